@@ -1,0 +1,158 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="2.0"
+  modelName="DemStepMonitor"
+  guid="{d29d1357-e619-40dd-a2ef-2c8031fc3c92}"
+  description="Discrete element (DEM) integrator for spheres with Hertz-Mindlin contacts, and a time-step safety monitor with the semantics of LIGGGHTS' fix check/timestep/gran"
+  author="DemStepMonitor developers"
+  version="0.1.0"
+  license="MIT OR Apache-2.0"
+  generationTool="DemStepMonitor build.rs"
+  variableNamingConvention="flat"
+  numberOfEventIndicators="0">
+
+  <CoSimulation
+    modelIdentifier="DemStepMonitor"
+    needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true"
+    canInterpolateInputs="false"
+    maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="false"
+    canSerializeFMUstate="false"
+    providesDirectionalDerivative="false"/>
+
+  <UnitDefinitions>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+    <Unit name="m"><BaseUnit m="1"/></Unit>
+    <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
+    <Unit name="J"><BaseUnit kg="1" m="2" s="-2"/></Unit>
+    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/></Unit>
+  </UnitDefinitions>
+
+  <LogCategories>
+    <Category name="logEvents" description="Initialization, scene loading, neighbour-list and step summaries"/>
+    <Category name="logSingularLinearSystems" description="Not used by this FMU (no linear systems)"/>
+    <Category name="logNonlinearSystems" description="Not used by this FMU (no nonlinear systems)"/>
+    <Category name="logDynamicStateSelection" description="Not used by this FMU"/>
+    <Category name="logStatusWarning" description="Calls that return fmi2Warning: time-step monitor violations"/>
+    <Category name="logStatusDiscard" description="Calls that return fmi2Discard"/>
+    <Category name="logStatusError" description="Calls that return fmi2Error: bad calls, bad values, scene errors, non-finite state"/>
+    <Category name="logStatusFatal" description="Calls that return fmi2Fatal: a caught internal panic"/>
+    <Category name="logStatusPending" description="Not used by this FMU (no asynchronous steps)"/>
+    <Category name="logFmiCalls" description="Every FMI function call with its arguments"/>
+    <Category name="logAll" description="All of the above"/>
+  </LogCategories>
+
+  <DefaultExperiment startTime="0.0" stopTime="0.2" stepSize="0.001"/>
+
+  <ModelVariables>
+    <!-- 1 --><ScalarVariable name="scene" valueReference="1" causality="parameter" variability="fixed" initial="exact"
+      description="Built-in scene name (impact, wall_impact, gas, bed, shaker) or path to a scene TOML file">
+      <String start="bed"/></ScalarVariable>
+    <!-- 2 --><ScalarVariable name="dt" valueReference="2" causality="parameter" variability="tunable" initial="exact"
+      description="Largest DEM time step; each fmi2DoStep(h) takes n = ceil(h/dt) equal steps of h/n">
+      <Real start="1e-05" unit="s" min="0.0"/></ScalarVariable>
+    <!-- 3 --><ScalarVariable name="skin" valueReference="3" causality="parameter" variability="fixed" initial="exact"
+      description="Neighbour-list skin: the list is rebuilt when a particle has moved more than skin/2">
+      <Real start="0.0005" unit="m" min="0.0"/></ScalarVariable>
+    <!-- 4 --><ScalarVariable name="nevery" valueReference="4" causality="parameter" variability="fixed" initial="exact"
+      description="Evaluate the time-step monitor every this many DEM steps, counted from the start">
+      <Integer start="1" min="1"/></ScalarVariable>
+    <!-- 5 --><ScalarVariable name="fraction_r" valueReference="5" causality="parameter" variability="tunable" initial="exact"
+      description="Violation when dt exceeds this fraction of the Rayleigh time">
+      <Real start="0.1" min="0.0"/></ScalarVariable>
+    <!-- 6 --><ScalarVariable name="fraction_h" valueReference="6" causality="parameter" variability="tunable" initial="exact"
+      description="Violation when dt exceeds this fraction of the Hertz time">
+      <Real start="0.1" min="0.0"/></ScalarVariable>
+    <!-- 7 --><ScalarVariable name="warn" valueReference="7" causality="parameter" variability="tunable" initial="exact"
+      description="Log each violated criterion (once per communication step) and return fmi2Warning from fmi2DoStep">
+      <Boolean start="true"/></ScalarVariable>
+    <!-- 8 --><ScalarVariable name="error" valueReference="8" causality="parameter" variability="tunable" initial="exact"
+      description="Stop at the first violating check and return fmi2Error from fmi2DoStep">
+      <Boolean start="false"/></ScalarVariable>
+    <!-- 9 --><ScalarVariable name="vmax" valueReference="9" causality="parameter" variability="tunable" initial="exact"
+      description="Lower bound for the largest particle speed used by the monitor">
+      <Real start="0.0" unit="m/s" min="0.0"/></ScalarVariable>
+    <!-- 10 --><ScalarVariable name="liggghts_compatible" valueReference="10" causality="parameter" variability="fixed" initial="exact"
+      description="Hertz time with m_eff = m as LIGGGHTS 3.8 computes it (2^0.4 times longer than with pair gran's m_eff = m/2)">
+      <Boolean start="false"/></ScalarVariable>
+    <!-- 11 --><ScalarVariable name="check_neighbors" valueReference="11" causality="parameter" variability="fixed" initial="exact"
+      description="Debug: after every DEM step compare the contacts found with an all-pairs search; a missed contact makes fmi2DoStep return fmi2Error">
+      <Boolean start="false"/></ScalarVariable>
+    <!-- 12 --><ScalarVariable name="wall_velocity" valueReference="100" causality="input" variability="continuous"
+      description="Velocity of the driven wall along its normal (added to the scene's own drive, if any)">
+      <Real start="0.0" unit="m/s"/></ScalarVariable>
+    <!-- 13 --><ScalarVariable name="fraction_rayleigh" valueReference="200" causality="output" variability="continuous" initial="calculated"
+      description="dt / Rayleigh time (latest check)">
+      <Real/></ScalarVariable>
+    <!-- 14 --><ScalarVariable name="fraction_hertz" valueReference="201" causality="output" variability="continuous" initial="calculated"
+      description="dt / Hertz time (latest check); 0 when nothing moves">
+      <Real/></ScalarVariable>
+    <!-- 15 --><ScalarVariable name="skin_ratio" valueReference="202" causality="output" variability="continuous" initial="calculated"
+      description="skin / (v_rel_max dt), should be greater than 1; 1.7976931348623157e308 (DBL_MAX) when nothing moves">
+      <Real/></ScalarVariable>
+    <!-- 16 --><ScalarVariable name="violation" valueReference="203" causality="output" variability="discrete" initial="calculated"
+      description="True when any check during the last communication step violated a criterion (latched for that step)">
+      <Boolean/></ScalarVariable>
+    <!-- 17 --><ScalarVariable name="violation_flags" valueReference="204" causality="output" variability="discrete" initial="calculated"
+      description="Criteria violated during the last communication step: 1 Rayleigh, 2 Hertz, 4 skin, 8 travel beyond the smallest radius">
+      <Integer/></ScalarVariable>
+    <!-- 18 --><ScalarVariable name="violation_count" valueReference="205" causality="output" variability="discrete" initial="calculated"
+      description="Number of violating checks since the start">
+      <Integer/></ScalarVariable>
+    <!-- 19 --><ScalarVariable name="rayleigh_time" valueReference="206" causality="output" variability="continuous" initial="calculated"
+      description="Rayleigh time, minimum over particles">
+      <Real unit="s"/></ScalarVariable>
+    <!-- 20 --><ScalarVariable name="hertz_time" valueReference="207" causality="output" variability="continuous" initial="calculated"
+      description="Hertz time at v_rel_max, minimum over particles; DBL_MAX when nothing moves">
+      <Real unit="s"/></ScalarVariable>
+    <!-- 21 --><ScalarVariable name="v_rel_max" valueReference="208" causality="output" variability="continuous" initial="calculated"
+      description="Largest relative velocity assumed by the monitor: max(2 v_p, v_p + v_wall)">
+      <Real unit="m/s"/></ScalarVariable>
+    <!-- 22 --><ScalarVariable name="dt_limit" valueReference="209" causality="output" variability="continuous" initial="calculated"
+      description="Largest dt meeting all criteria at the latest check: min(fraction_r t_r, fraction_h t_h, skin/v_rel, r_min/v_rel)">
+      <Real unit="s"/></ScalarVariable>
+    <!-- 23 --><ScalarVariable name="dt_used" valueReference="210" causality="output" variability="discrete" initial="calculated"
+      description="DEM time step actually used in the last communication step (h/n, never above dt)">
+      <Real unit="s"/></ScalarVariable>
+    <!-- 24 --><ScalarVariable name="kinetic_energy" valueReference="211" causality="output" variability="continuous" initial="calculated"
+      description="Translational plus rotational kinetic energy of all particles">
+      <Real unit="J"/></ScalarVariable>
+    <!-- 25 --><ScalarVariable name="n_particles" valueReference="212" causality="output" variability="discrete" initial="calculated"
+      description="Number of particles">
+      <Integer/></ScalarVariable>
+    <!-- 26 --><ScalarVariable name="n_contacts" valueReference="213" causality="output" variability="discrete" initial="calculated"
+      description="Particle-particle and particle-wall pairs with positive overlap">
+      <Integer/></ScalarVariable>
+    <!-- 27 --><ScalarVariable name="max_overlap" valueReference="214" causality="output" variability="continuous" initial="calculated"
+      description="Largest overlap divided by the smaller radius of its pair">
+      <Real/></ScalarVariable>
+    <!-- 28 --><ScalarVariable name="wall_force" valueReference="215" causality="output" variability="continuous" initial="calculated"
+      description="Normal force the particles exert on the driven wall, along the wall normal into the wall">
+      <Real unit="N"/></ScalarVariable>
+    <!-- 29 --><ScalarVariable name="wall_position" valueReference="216" causality="output" variability="continuous" initial="calculated"
+      description="Displacement of the driven wall along its normal since the start">
+      <Real unit="m"/></ScalarVariable>
+    <!-- 30 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
+      description="DEM steps taken since the start">
+      <Integer/></ScalarVariable>
+  </ModelVariables>
+
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="13"/><Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/>
+      <Unknown index="18"/><Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/>
+      <Unknown index="23"/><Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/>
+      <Unknown index="28"/><Unknown index="29"/><Unknown index="30"/>
+    </Outputs>
+    <InitialUnknowns>
+      <Unknown index="13"/><Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/>
+      <Unknown index="18"/><Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/>
+      <Unknown index="23"/><Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/>
+      <Unknown index="28"/><Unknown index="29"/><Unknown index="30"/>
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>

@@ -1,0 +1,102 @@
+//! Scenes: the TOML scene file (see README "Scene files"), built-in scenes, and the resolved,
+//! validated description (`Scene`) from which `World::new` builds the simulation.
+//!
+//! Everything below `Scene` is plain data, already validated: radii > 0, Poisson ratios in (-1, 0.5),
+//! restitution in (0, 1], friction >= 0, symmetric n x n pair matrices, unit wall normals,
+//! material indices in range (0-based here; 1-based in the file, like LIGGGHTS atom types).
+
+use crate::math::Vec3;
+
+/// Normal contact law.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NormalModel {
+    /// Hertz with LIGGGHTS' restitution-derived damping (default).
+    Hertz,
+    /// Linear spring-dashpot as LIGGGHTS `model hooke`: stiffness from the characteristic velocity.
+    Hooke { characteristic_velocity: f64 },
+}
+
+/// Tangential contact law.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TangentialModel {
+    /// Mindlin spring with contact history, tangential damping, Coulomb cap (LIGGGHTS `tangential history`).
+    History,
+    /// No tangential force (and, if nothing else produces torque, no rotation).
+    None,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactOptions {
+    pub normal: NormalModel,
+    pub tangential: TangentialModel,
+    /// Clamp the normal force at zero (LIGGGHTS `limitForce on`). Default false: the damped force may
+    /// pull briefly at the end of a contact, which makes the restitution equal the input e.
+    pub limit_force: bool,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Domain {
+    pub lo: Vec3,
+    pub hi: Vec3,
+    pub periodic: [bool; 3],
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaterialSpec {
+    pub youngs_modulus: f64,
+    pub poisson_ratio: f64,
+    pub density: f64,
+}
+
+/// Prescribed sinusoidal motion of a driven wall along its normal, added to the FMU input
+/// `wall_velocity`: v(t) = amplitude * 2 pi frequency * cos(2 pi frequency t), i.e. the displacement is
+/// amplitude * sin(2 pi frequency t).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drive {
+    pub amplitude: f64,
+    pub frequency: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct WallSpec {
+    /// A point on the plane.
+    pub point: Vec3,
+    /// Unit normal, pointing into the region where particles live.
+    pub normal: Vec3,
+    /// 0-based material index.
+    pub material: usize,
+    /// At most one wall is driven: it moves along its normal with `wall_velocity` (+ `drive`), and
+    /// its normal force is the FMU output `wall_force`.
+    pub driven: bool,
+    pub drive: Option<Drive>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleSpec {
+    pub radius: f64,
+    /// 0-based material index.
+    pub material: usize,
+    pub position: Vec3,
+    pub velocity: Vec3,
+    pub omega: Vec3,
+}
+
+/// A resolved, validated scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// Where it came from, for messages ("built-in scene 'bed'", or a file path).
+    pub source: String,
+    pub gravity: Vec3,
+    pub domain: Domain,
+    pub contact: ContactOptions,
+    pub materials: Vec<MaterialSpec>,
+    /// Symmetric n x n, n = materials.len().
+    pub restitution: Vec<Vec<f64>>,
+    /// Symmetric n x n.
+    pub friction: Vec<Vec<f64>>,
+    pub walls: Vec<WallSpec>,
+    pub particles: Vec<ParticleSpec>,
+}
+
+mod load;
+pub use load::{resolve, SceneError};

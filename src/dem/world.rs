@@ -1,0 +1,438 @@
+//! The world: all simulation state as plain data, and `step`, which spells out the order of one
+//! time step (as LIGGGHTS runs `fix nve/sphere`, neighbour decision, `pair gran`, `fix wall/gran`):
+//!
+//! 1. first half-kick and drift (integrator::initial), tracking the displacement since the last build;
+//! 2. the driven wall moves;
+//! 3. neighbour lists are rebuilt if anything moved more than skin/2;
+//! 4. forces: gravity, particle-particle contacts, particle-wall contacts;
+//! 5. second half-kick (integrator::finalize), measuring the largest speed and the kinetic energy;
+//! 6. checks: non-finite state, overlaps beyond a radius, and (debug) the neighbour list against an
+//!    all-pairs search.
+
+use crate::dem::contact::{self, Kinematics, NormalLaw};
+use crate::dem::integrator;
+use crate::dem::material::MaterialTable;
+use crate::dem::neighbor::{Geometry, NeighborList};
+use crate::dem::particles::Particles;
+use crate::dem::scene::{NormalModel, Scene, TangentialModel};
+use crate::dem::walls::Wall;
+use crate::math::{self, Vec3};
+
+/// Measurements of the latest step (or of the initial state).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    pub max_speed_sq: f64,
+    pub kinetic_energy: f64,
+    /// Particle-particle plus particle-wall pairs with positive overlap.
+    pub n_contacts: usize,
+    /// Largest overlap / smaller radius of its pair.
+    pub max_overlap: f64,
+    /// Sum of the normal forces on the driven wall.
+    pub wall_force: f64,
+}
+
+/// The FMU's diagnostic outputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Diagnostics {
+    pub kinetic_energy: f64,
+    pub n_contacts: usize,
+    pub max_overlap: f64,
+    pub wall_force: f64,
+    pub wall_position: f64,
+}
+
+/// A step that went wrong: the state is no longer trustworthy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepError {
+    pub message: String,
+}
+
+impl std::fmt::Display for StepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// The worst overlap seen in a force pass (pair indices for the message).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Worst {
+    ratio: f64,
+    i: u32,
+    /// Partner particle, or u32::MAX - wall for a wall contact.
+    j: u32,
+    deltan: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct World {
+    pub particles: Particles,
+    pub materials: MaterialTable,
+    pub walls: Vec<Wall>,
+    pub driven_wall: Option<usize>,
+    pub geometry: Geometry,
+    pub gravity: Vec3,
+    pub law: NormalLaw,
+    /// Tangential history on (and with it torques and rotation).
+    pub tangential: bool,
+    pub limit_force: bool,
+    pub neighbor: NeighborList,
+    /// FMU input `wall_velocity`.
+    pub wall_input: f64,
+    /// Time at the end of the latest step.
+    pub time: f64,
+    /// Debug: compare the contacts with an all-pairs search after every step.
+    pub check_neighbors: bool,
+    pub stats: StepStats,
+    /// Rotational kinetic energy when rotation is not integrated (it is then constant).
+    frozen_rotational_energy: f64,
+    worst: Worst,
+}
+
+fn validate_skin(skin: f64) -> Result<(), String> {
+    if !skin.is_finite() || skin < 0.0 {
+        return Err(format!("skin = {skin} must be finite and >= 0"));
+    }
+    Ok(())
+}
+
+impl World {
+    pub fn new(scene: &Scene, skin: f64) -> Result<World, String> {
+        validate_skin(skin)?;
+        let materials = MaterialTable::new(&scene.materials, &scene.restitution, &scene.friction);
+        let mut particles = Particles::default();
+        for (k, s) in scene.particles.iter().enumerate() {
+            if s.material >= materials.len() {
+                return Err(format!("particle {}: material {} does not exist", k + 1, s.material + 1));
+            }
+            particles.push(s.position, s.velocity, s.omega, s.radius, materials[s.material].density, s.material as u32);
+        }
+        let walls: Vec<Wall> = scene.walls.iter().map(Wall::new).collect();
+        let driven: Vec<usize> = walls.iter().enumerate().filter(|(_, w)| w.driven).map(|(k, _)| k).collect();
+        if driven.len() > 1 {
+            return Err(format!("{} walls are driven; at most one may be", driven.len()));
+        }
+        for (k, w) in walls.iter().enumerate() {
+            if w.material as usize >= materials.len() {
+                return Err(format!("wall {}: material {} does not exist", k + 1, w.material + 1));
+            }
+            for a in 0..3 {
+                if scene.domain.periodic[a] && w.normal[a].abs() > 1e-12 {
+                    return Err(format!("wall {}: its normal has a component along the periodic axis {}", k + 1, ["x", "y", "z"][a]));
+                }
+            }
+        }
+        let geometry = Geometry { lo: scene.domain.lo, hi: scene.domain.hi, periodic: scene.domain.periodic };
+        let r_max = particles.radius.iter().cloned().fold(0.0, f64::max);
+        let len = geometry.length();
+        for a in 0..3 {
+            if geometry.periodic[a] && len[a] <= 2.0 * (2.0 * r_max + skin) {
+                return Err(format!(
+                    "periodic axis {}: the domain length {} must exceed 2 (2 r_max + skin) = {}",
+                    ["x", "y", "z"][a],
+                    len[a],
+                    2.0 * (2.0 * r_max + skin)
+                ));
+            }
+        }
+        let law = match scene.contact.normal {
+            NormalModel::Hertz => NormalLaw::Hertz,
+            NormalModel::Hooke { characteristic_velocity } => NormalLaw::Hooke { characteristic_velocity },
+        };
+        let mut world = World {
+            particles,
+            materials,
+            walls,
+            driven_wall: driven.first().copied(),
+            geometry,
+            gravity: scene.gravity,
+            law,
+            tangential: scene.contact.tangential == TangentialModel::History,
+            limit_force: scene.contact.limit_force,
+            neighbor: NeighborList::new(skin),
+            wall_input: 0.0,
+            time: 0.0,
+            check_neighbors: false,
+            stats: StepStats::default(),
+            frozen_rotational_energy: 0.0,
+            worst: Worst::default(),
+        };
+        world.neighbor.build(&mut world.particles, &world.walls, &world.geometry);
+        if !world.tangential {
+            world.frozen_rotational_energy = (0..world.particles.len())
+                .map(|i| 0.5 * world.particles.omega[i].norm_squared() / world.particles.inv_inertia[i])
+                .sum();
+        }
+        // Forces at t = 0 (no history update: dt = 0), as LIGGGHTS' setup computes them.
+        world.compute_forces(0.0);
+        let m = integrator::measure(&world.particles);
+        world.stats.max_speed_sq = m.max_speed_sq;
+        world.stats.kinetic_energy = m.kinetic_energy;
+        world.check_state()?;
+        Ok(world)
+    }
+
+    pub fn n_particles(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Set the FMU input `wall_velocity` (used from the next step on; the driven wall's current
+    /// velocity also reflects it at once, for the monitor).
+    pub fn set_wall_velocity(&mut self, v: f64) {
+        self.wall_input = v;
+        if let Some(k) = self.driven_wall {
+            let t = self.time;
+            let w = &mut self.walls[k];
+            w.velocity = v + w.drive_velocity(t);
+        }
+    }
+
+    /// Largest particle speed after the latest step.
+    pub fn max_speed(&self) -> f64 {
+        self.stats.max_speed_sq.sqrt()
+    }
+
+    /// Largest speed of a moving wall (only the driven wall moves).
+    pub fn max_wall_speed(&self) -> f64 {
+        self.driven_wall.map(|k| self.walls[k].velocity.abs()).unwrap_or(0.0)
+    }
+
+    pub fn diagnostics(&self) -> Diagnostics {
+        Diagnostics {
+            kinetic_energy: self.stats.kinetic_energy,
+            n_contacts: self.stats.n_contacts,
+            max_overlap: self.stats.max_overlap,
+            wall_force: self.stats.wall_force,
+            wall_position: self.driven_wall.map(|k| self.walls[k].offset).unwrap_or(0.0),
+        }
+    }
+
+    /// One time step of size dt starting at time t.
+    pub fn step(&mut self, dt: f64, t: f64) -> Result<(), StepError> {
+        let max_disp_sq = if self.tangential {
+            integrator::initial::<true>(&mut self.particles, &self.neighbor.x_build, dt)
+        } else {
+            integrator::initial::<false>(&mut self.particles, &self.neighbor.x_build, dt)
+        };
+        if let Some(k) = self.driven_wall {
+            self.walls[k].advance(self.wall_input, t, dt);
+        }
+        if self.neighbor.needs_rebuild(max_disp_sq, &self.walls) || max_disp_sq.is_nan() {
+            self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
+        }
+        self.compute_forces(dt);
+        let kick = if self.tangential {
+            integrator::finalize::<true>(&mut self.particles, dt)
+        } else {
+            integrator::finalize::<false>(&mut self.particles, dt)
+        };
+        self.stats.max_speed_sq = kick.max_speed_sq;
+        self.stats.kinetic_energy = kick.kinetic_energy + self.frozen_rotational_energy;
+        self.time = t + dt;
+        self.check_state().map_err(|message| StepError { message })?;
+        if self.check_neighbors {
+            self.verify_neighbors().map_err(|message| StepError { message })?;
+        }
+        Ok(())
+    }
+
+    /// Non-finite state or an overlap beyond a radius: report which particle and what.
+    fn check_state(&self) -> Result<(), String> {
+        let p = &self.particles;
+        if !self.stats.kinetic_energy.is_finite() || !self.stats.max_speed_sq.is_finite() {
+            for i in 0..p.len() {
+                for (what, v) in [("position", &p.x[i]), ("velocity", &p.v[i]), ("angular velocity", &p.omega[i]), ("force", &p.f[i])] {
+                    if !math::is_finite(v) {
+                        return Err(format!(
+                            "particle {} has a non-finite {what} ({:e}, {:e}, {:e}): the state has blown up (time step too large?)",
+                            p.id[i] + 1,
+                            v[0],
+                            v[1],
+                            v[2]
+                        ));
+                    }
+                }
+            }
+            return Err(format!("the kinetic energy is not finite ({:e})", self.stats.kinetic_energy));
+        }
+        let w = self.worst;
+        if w.ratio > 1.0 {
+            let i = w.i as usize;
+            if w.j >= u32::MAX - 64 {
+                let wall = (u32::MAX - w.j) as usize;
+                return Err(format!(
+                    "particle {} has crossed wall {}: overlap {:e} m exceeds its radius {:e} m (time step too large?)",
+                    p.id[i] + 1,
+                    wall + 1,
+                    w.deltan,
+                    p.radius[i]
+                ));
+            }
+            let j = w.j as usize;
+            return Err(format!(
+                "particles {} and {} overlap by {:e} m, more than the smaller radius {:e} m (time step too large?)",
+                p.id[i] + 1,
+                p.id[j] + 1,
+                w.deltan,
+                p.radius[i].min(p.radius[j])
+            ));
+        }
+        Ok(())
+    }
+
+    /// Debug check: every touching pair an all-pairs search finds must be in the neighbour lists.
+    pub fn verify_neighbors(&self) -> Result<(), String> {
+        let p = &self.particles;
+        let len = self.geometry.length();
+        let n = p.len();
+        for i in 0..n {
+            for j in i + 1..n {
+                let mut d = p.x[i] - p.x[j];
+                self.geometry.min_image(&mut d, &len);
+                let radsum = p.radius[i] + p.radius[j];
+                if d.norm_squared() < radsum * radsum && self.neighbor.find(i, j).is_none() {
+                    return Err(format!(
+                        "neighbour list missed the contact of particles {} and {} (overlap {:e} m): the skin is too small for this time step",
+                        p.id[i] + 1,
+                        p.id[j] + 1,
+                        radsum - d.norm()
+                    ));
+                }
+            }
+            for (w, wall) in self.walls.iter().enumerate() {
+                if wall.distance(&p.x[i]) < p.radius[i] && self.neighbor.wall_pairs.binary_search(&(i as u32, w as u32)).is_err() {
+                    return Err(format!("neighbour list missed the contact of particle {} with wall {}", p.id[i] + 1, w + 1));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn compute_forces(&mut self, dt: f64) {
+        let periodic = self.geometry.periodic.iter().any(|&b| b);
+        match (self.tangential, periodic) {
+            (true, true) => self.forces::<true, true>(dt),
+            (true, false) => self.forces::<true, false>(dt),
+            (false, true) => self.forces::<false, true>(dt),
+            (false, false) => self.forces::<false, false>(dt),
+        }
+    }
+
+    /// The force kernel, specialised on tangential history and periodicity.
+    fn forces<const TANG: bool, const PERIODIC: bool>(&mut self, dt: f64) {
+        let law = self.law;
+        let limit = self.limit_force;
+        let gravity = self.gravity;
+        let len = self.geometry.length();
+        let geo = &self.geometry;
+        let mats = &self.materials;
+        let p = &mut self.particles;
+        let nl = &mut self.neighbor;
+        let n = p.len();
+        for i in 0..n {
+            p.f[i] = gravity * p.mass[i];
+            p.torque[i] = Vec3::zeros();
+        }
+        let mut n_contacts = 0usize;
+        let mut worst = Worst::default();
+        for i in 0..n {
+            let xi = p.x[i];
+            let vi = p.v[i];
+            let oi = p.omega[i];
+            let ri = p.radius[i];
+            let mi = p.mass[i];
+            let mat_i = p.material[i];
+            let mut fi = Vec3::zeros();
+            let mut ti = Vec3::zeros();
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.partner[k] as usize;
+                let mut d = xi - p.x[j];
+                if PERIODIC {
+                    geo.min_image(&mut d, &len);
+                }
+                let rsq = d.norm_squared();
+                let rj = p.radius[j];
+                let radsum = ri + rj;
+                if rsq >= radsum * radsum {
+                    if TANG {
+                        nl.shear[k] = Vec3::zeros();
+                    }
+                    continue;
+                }
+                let r = rsq.sqrt();
+                let deltan = radsum - r;
+                let mj = p.mass[j];
+                let kin = Kinematics {
+                    en: d * (1.0 / r),
+                    deltan,
+                    vr: vi - p.v[j],
+                    omega_i: oi,
+                    omega_j: p.omega[j],
+                    cri: ri - 0.5 * deltan,
+                    crj: rj - 0.5 * deltan,
+                    r_eff: ri * rj / radsum,
+                    m_eff: mi * mj / (mi + mj),
+                };
+                let props = mats.pair(mat_i, p.material[j]);
+                let cf = contact::resolve::<TANG>(law, limit, &kin, props, &mut nl.shear[k], dt);
+                fi += cf.force;
+                p.f[j] -= cf.force;
+                if TANG {
+                    ti += cf.torque_i;
+                    p.torque[j] += cf.torque_j;
+                }
+                n_contacts += 1;
+                let ratio = deltan / ri.min(rj);
+                if ratio > worst.ratio {
+                    worst = Worst { ratio, i: i as u32, j: j as u32, deltan };
+                }
+            }
+            p.f[i] += fi;
+            if TANG {
+                p.torque[i] += ti;
+            }
+        }
+        // Walls.
+        let mut wall_force = 0.0;
+        for (k, &(i, w)) in nl.wall_pairs.iter().enumerate() {
+            let (i, w) = (i as usize, w as usize);
+            let wall = &self.walls[w];
+            let ri = p.radius[i];
+            let deltan = ri - wall.distance(&p.x[i]);
+            if deltan <= 0.0 {
+                if TANG {
+                    nl.wall_shear[k] = Vec3::zeros();
+                }
+                continue;
+            }
+            let kin = Kinematics {
+                en: wall.normal,
+                deltan,
+                vr: p.v[i] - wall.velocity_vector(),
+                omega_i: p.omega[i],
+                omega_j: Vec3::zeros(),
+                cri: ri - 0.5 * deltan,
+                crj: 0.0,
+                r_eff: ri,
+                m_eff: p.mass[i],
+            };
+            let props = mats.pair(p.material[i], wall.material);
+            let cf = contact::resolve::<TANG>(law, limit, &kin, props, &mut nl.wall_shear[k], dt);
+            p.f[i] += cf.force;
+            if TANG {
+                p.torque[i] += cf.torque_i;
+            }
+            if wall.driven {
+                wall_force += cf.fn_;
+            }
+            n_contacts += 1;
+            let ratio = deltan / ri;
+            if ratio > worst.ratio {
+                worst = Worst { ratio, i: i as u32, j: u32::MAX - w as u32, deltan };
+            }
+        }
+        self.worst = worst;
+        self.stats.n_contacts = n_contacts;
+        self.stats.max_overlap = worst.ratio;
+        self.stats.wall_force = wall_force;
+    }
+}

@@ -1,0 +1,297 @@
+//! The model layer: FMI-independent. It holds the parameter, input and output values (the FMI
+//! variables, dispatched by `crate::variables`), builds the DEM world and the monitor at the end of
+//! initialization, and advances them in `do_step`. The FMI layer (`crate::fmi2`) owns the calling
+//! sequence, the communication-point bookkeeping and the logger; this layer returns messages and
+//! errors as values.
+
+use std::path::{Path, PathBuf};
+
+use crate::dem::scene;
+use crate::dem::world::World;
+use crate::monitor::{Check, Monitor, MonitorSettings};
+
+/// Parameter values (causality = parameter in modelDescription.xml).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Params {
+    pub scene: String,
+    pub dt: f64,
+    pub skin: f64,
+    pub nevery: i32,
+    pub fraction_r: f64,
+    pub fraction_h: f64,
+    pub warn: bool,
+    pub error: bool,
+    pub vmax: f64,
+    pub liggghts_compatible: bool,
+    pub check_neighbors: bool,
+}
+
+/// Input values (causality = input).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Inputs {
+    pub wall_velocity: f64,
+}
+
+/// Output values (causality = output). They always hold finite numbers: a step that fails leaves
+/// them at the last good values.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Outputs {
+    pub fraction_rayleigh: f64,
+    pub fraction_hertz: f64,
+    pub skin_ratio: f64,
+    pub violation: bool,
+    pub violation_flags: i32,
+    pub violation_count: i32,
+    pub rayleigh_time: f64,
+    pub hertz_time: f64,
+    pub v_rel_max: f64,
+    pub dt_limit: f64,
+    pub dt_used: f64,
+    pub kinetic_energy: f64,
+    pub n_particles: i32,
+    pub n_contacts: i32,
+    pub max_overlap: f64,
+    pub wall_force: f64,
+    pub wall_position: f64,
+    pub n_steps: i32,
+}
+
+/// A message for the master's logger.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Message {
+    pub warning: bool,
+    pub text: String,
+}
+
+/// What a successful initialization or step reports.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Outcome {
+    /// True when the monitor found a violation and `warn` is on: the FMI call returns fmi2Warning.
+    pub warning: bool,
+    pub messages: Vec<Message>,
+}
+
+/// A failure: the FMI call returns fmi2Error and logs `message`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelError {
+    pub message: String,
+}
+
+impl ModelError {
+    pub fn new(message: impl Into<String>) -> Self {
+        ModelError { message: message.into() }
+    }
+}
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// The running simulation: exists from the end of initialization on.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    pub world: World,
+    pub monitor: Monitor,
+    /// Total DEM steps since the start (the monitor checks when this is a multiple of nevery).
+    pub steps: u64,
+    /// The latest monitor evaluation.
+    pub last_check: Check,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Model {
+    pub params: Params,
+    pub inputs: Inputs,
+    pub outputs: Outputs,
+    pub sim: Option<Simulation>,
+}
+
+/// Number of equal DEM steps for a communication step h with largest step dt: the smallest n with
+/// h/n <= dt (evaluated in floating point, so the step actually used never exceeds dt).
+pub fn steps_for(h: f64, dt: f64) -> u64 {
+    let mut n = (h / dt).ceil().max(1.0) as u64;
+    while n > 1 && h / ((n - 1) as f64) <= dt {
+        n -= 1;
+    }
+    while h / (n as f64) > dt {
+        n += 1;
+    }
+    n
+}
+
+impl Model {
+    pub fn monitor_settings(&self) -> MonitorSettings {
+        MonitorSettings {
+            fraction_r: self.params.fraction_r,
+            fraction_h: self.params.fraction_h,
+            vmax: self.params.vmax,
+            skin: self.params.skin,
+            liggghts_compatible: self.params.liggghts_compatible,
+        }
+    }
+
+    pub fn is_initialized(&self) -> bool {
+        self.sim.is_some()
+    }
+
+    /// Load the scene, build the world and the monitor, evaluate the monitor once (with dt = the
+    /// `dt` parameter) so the outputs at the start time are meaningful.
+    /// `resource_dir`: the FMU's resources folder, where the built-in scenes live.
+    pub fn initialize(&mut self, resource_dir: Option<&Path>) -> Result<Outcome, ModelError> {
+        let scene = scene::resolve(&self.params.scene, resource_dir).map_err(|e| ModelError::new(e.to_string()))?;
+        let mut world = World::new(&scene, self.params.skin).map_err(|e| ModelError::new(format!("{}: {}", scene.source, e)))?;
+        world.check_neighbors = self.params.check_neighbors;
+        world.set_wall_velocity(self.inputs.wall_velocity);
+        let monitor = Monitor::new(&world, self.params.liggghts_compatible);
+        let check = monitor.check(&world, self.params.dt, &self.monitor_settings());
+        let mut outcome = Outcome::default();
+        outcome.messages.push(Message {
+            warning: false,
+            text: format!(
+                "{}: {} particles, {} materials, {} walls; t_r = {:.4e} s, dt_limit = {:.4e} s",
+                scene.source,
+                world.n_particles(),
+                scene.materials.len(),
+                scene.walls.len(),
+                check.rayleigh_time,
+                check.dt_limit
+            ),
+        });
+        let flags = check.flags;
+        self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check });
+        self.outputs.violation_count = if flags != 0 { 1 } else { 0 };
+        self.refresh_outputs(flags, self.params.dt);
+        if flags != 0 && self.params.warn {
+            outcome.warning = true;
+            let check = self.sim.as_ref().unwrap().last_check.clone();
+            outcome.messages.extend(violation_messages(&check, flags, self.params.dt, 0.0, &self.monitor_settings()));
+        }
+        Ok(outcome)
+    }
+
+    /// Advance by h starting at communication point t (already checked by the FMI layer).
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<Outcome, ModelError> {
+        let settings = self.monitor_settings();
+        let nevery = self.params.nevery.max(1) as u64;
+        let (warn, stop_on_error) = (self.params.warn, self.params.error);
+        let n = steps_for(h, self.params.dt);
+        let dt = h / n as f64;
+        let wall_velocity = self.inputs.wall_velocity;
+        let sim = self.sim.as_mut().ok_or_else(|| ModelError::new("the model is not initialized"))?;
+        sim.world.set_wall_velocity(wall_velocity);
+        let mut latched = 0u32;
+        // For each criterion, the first violating check of this communication step (for the log).
+        let mut first: [Option<(Check, f64)>; 4] = [None, None, None, None];
+        let mut new_violations = 0i32;
+        for k in 0..n {
+            let t_k = t + k as f64 * dt;
+            if let Err(e) = sim.world.step(dt, t_k) {
+                return Err(ModelError::new(format!("at t = {:.9e} s (DEM step {}): {}", t_k, sim.steps + 1, e)));
+            }
+            sim.steps += 1;
+            if sim.steps % nevery == 0 {
+                let check = sim.monitor.check(&sim.world, dt, &settings);
+                if check.flags != 0 {
+                    new_violations = new_violations.saturating_add(1);
+                    latched |= check.flags;
+                    for (bit, slot) in first.iter_mut().enumerate() {
+                        if check.flags & (1 << bit) != 0 && slot.is_none() {
+                            *slot = Some((check.clone(), t_k + dt));
+                        }
+                    }
+                    if stop_on_error {
+                        let msgs = violation_messages(&check, check.flags, dt, t_k + dt, &settings);
+                        sim.last_check = check;
+                        self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
+                        self.refresh_outputs(latched, dt);
+                        let text: Vec<String> = msgs.into_iter().map(|m| m.text).collect();
+                        return Err(ModelError::new(format!(
+                            "time-step check failed and error = true, stopping: {}",
+                            text.join("; ")
+                        )));
+                    }
+                }
+                sim.last_check = check;
+            }
+        }
+        self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
+        self.refresh_outputs(latched, dt);
+        let mut outcome = Outcome::default();
+        if latched != 0 && warn {
+            outcome.warning = true;
+            for (bit, slot) in first.iter().enumerate() {
+                if let Some((check, at)) = slot {
+                    outcome.messages.extend(violation_messages(check, 1 << bit, dt, *at, &settings));
+                }
+            }
+        }
+        Ok(outcome)
+    }
+
+    /// Copy the world's diagnostics and the latest check into the outputs.
+    fn refresh_outputs(&mut self, latched: u32, dt_used: f64) {
+        let sim = match &self.sim {
+            Some(s) => s,
+            None => return,
+        };
+        let c = &sim.last_check;
+        let d = sim.world.diagnostics();
+        let o = &mut self.outputs;
+        o.fraction_rayleigh = c.fraction_rayleigh;
+        o.fraction_hertz = c.fraction_hertz;
+        o.skin_ratio = c.skin_ratio;
+        o.rayleigh_time = c.rayleigh_time;
+        o.hertz_time = c.hertz_time;
+        o.v_rel_max = c.v_rel;
+        o.dt_limit = c.dt_limit;
+        o.violation = latched != 0;
+        o.violation_flags = latched as i32;
+        o.dt_used = dt_used;
+        o.kinetic_energy = d.kinetic_energy;
+        o.n_particles = i32::try_from(sim.world.n_particles()).unwrap_or(i32::MAX);
+        o.n_contacts = i32::try_from(d.n_contacts).unwrap_or(i32::MAX);
+        o.max_overlap = d.max_overlap;
+        o.wall_force = d.wall_force;
+        o.wall_position = d.wall_position;
+        o.n_steps = i32::try_from(sim.steps).unwrap_or(i32::MAX);
+    }
+}
+
+/// One message per violated criterion in `flags`, with the numbers.
+pub fn violation_messages(c: &Check, flags: u32, dt: f64, at: f64, s: &MonitorSettings) -> Vec<Message> {
+    use crate::monitor::{FLAG_HERTZ, FLAG_RAYLEIGH, FLAG_RMIN, FLAG_SKIN};
+    let mut out = Vec::new();
+    let mut push = |text: String| out.push(Message { warning: true, text });
+    if flags & FLAG_RAYLEIGH != 0 {
+        push(format!(
+            "t = {:.6e} s: time step {:.4e} s is {:.4} of the Rayleigh time {:.4e} s, above fraction_r = {} (use dt <= {:.4e} s)",
+            at, dt, c.fraction_rayleigh, c.rayleigh_time, s.fraction_r, s.fraction_r * c.rayleigh_time
+        ));
+    }
+    if flags & FLAG_HERTZ != 0 {
+        push(format!(
+            "t = {:.6e} s: time step {:.4e} s is {:.4} of the Hertz time {:.4e} s (v_rel = {:.4e} m/s), above fraction_h = {} (use dt <= {:.4e} s)",
+            at, dt, c.fraction_hertz, c.hertz_time, c.v_rel, s.fraction_h, s.fraction_h * c.hertz_time
+        ));
+    }
+    if flags & FLAG_SKIN != 0 {
+        push(format!(
+            "t = {:.6e} s: skin {:.4e} m is only {:.4} times the relative travel per step v_rel dt = {:.4e} m (v_rel = {:.4e} m/s): contacts may be missed (use dt <= {:.4e} s or a larger skin)",
+            at, s.skin, c.skin_ratio, c.v_rel * dt, c.v_rel, s.skin / c.v_rel
+        ));
+    }
+    if flags & FLAG_RMIN != 0 {
+        push(format!(
+            "t = {:.6e} s: particles can travel v_rel dt = {:.4e} m per step, more than the smallest radius {:.4e} m (use dt <= {:.4e} s)",
+            at, c.v_rel * dt, c.r_min, c.r_min / c.v_rel
+        ));
+    }
+    out
+}
+
+/// Where the built-in scenes live inside an FMU: `<resources>/scenes/<name>.toml`.
+pub fn builtin_scene_dir(resource_dir: &Path) -> PathBuf {
+    resource_dir.join("scenes")
+}

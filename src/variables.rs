@@ -1,0 +1,1 @@
+//! Variable table generated from modelDescription.xml (lands with issue 2).
