@@ -41,6 +41,22 @@ pub struct Diagnostics {
     pub wall_position: f64,
 }
 
+/// Energy bookkeeping (J). `gravitational` is -sum m g.x (zero level at the origin).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energy {
+    pub kinetic: f64,
+    /// Normal elastic energy of the contacts (Hertz: 8/15 Y* sqrt(R*) delta^5/2; Hooke: kn delta^2 / 2)
+    /// plus the tangential spring energy kt |shear|^2 / 2.
+    pub elastic: f64,
+    pub gravitational: f64,
+}
+
+impl Energy {
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic + self.gravitational
+    }
+}
+
 /// A step that went wrong: the state is no longer trustworthy.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepError {
@@ -204,6 +220,62 @@ impl World {
             wall_force: self.stats.wall_force,
             wall_position: self.driven_wall.map(|k| self.walls[k].offset).unwrap_or(0.0),
         }
+    }
+
+    /// Kinetic, elastic and gravitational energy of the current state (a diagnostic: one pass over
+    /// the contacts).
+    pub fn energy(&self) -> Energy {
+        let p = &self.particles;
+        let nl = &self.neighbor;
+        let len = self.geometry.length();
+        let normal_energy = |deltan: f64, r_eff: f64, m_eff: f64, y_eff: f64| match self.law {
+            NormalLaw::Hertz => 8.0 / 15.0 * y_eff * r_eff.sqrt() * deltan.powf(2.5),
+            NormalLaw::Hooke { characteristic_velocity: v } => {
+                let sr = r_eff.sqrt();
+                let kn = 16.0 / 15.0 * sr * y_eff * (15.0 * m_eff * v * v / (16.0 * sr * y_eff)).powf(0.2);
+                0.5 * kn * deltan * deltan
+            }
+        };
+        let tangential_stiffness = |deltan: f64, r_eff: f64, m_eff: f64, props: &crate::dem::material::PairProps| match self.law {
+            NormalLaw::Hertz => 8.0 * props.g_eff * (r_eff * deltan).sqrt(),
+            NormalLaw::Hooke { characteristic_velocity: v } => {
+                let sr = r_eff.sqrt();
+                16.0 / 15.0 * sr * props.y_eff * (15.0 * m_eff * v * v / (16.0 * sr * props.y_eff)).powf(0.2)
+            }
+        };
+        let mut elastic = 0.0;
+        for i in 0..p.len() {
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.partner[k] as usize;
+                let mut d = p.x[i] - p.x[j];
+                self.geometry.min_image(&mut d, &len);
+                let radsum = p.radius[i] + p.radius[j];
+                let r = d.norm();
+                if r < radsum {
+                    let deltan = radsum - r;
+                    let r_eff = p.radius[i] * p.radius[j] / radsum;
+                    let m_eff = p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]);
+                    let props = self.materials.pair(p.material[i], p.material[j]);
+                    elastic += normal_energy(deltan, r_eff, m_eff, props.y_eff);
+                    if self.tangential {
+                        elastic += 0.5 * tangential_stiffness(deltan, r_eff, m_eff, props) * nl.shear[k].norm_squared();
+                    }
+                }
+            }
+        }
+        for (k, &(i, w)) in nl.wall_pairs.iter().enumerate() {
+            let (i, wall) = (i as usize, &self.walls[w as usize]);
+            let deltan = p.radius[i] - wall.distance(&p.x[i]);
+            if deltan > 0.0 {
+                let props = self.materials.pair(p.material[i], wall.material);
+                elastic += normal_energy(deltan, p.radius[i], p.mass[i], props.y_eff);
+                if self.tangential {
+                    elastic += 0.5 * tangential_stiffness(deltan, p.radius[i], p.mass[i], props) * nl.wall_shear[k].norm_squared();
+                }
+            }
+        }
+        let gravitational = -(0..p.len()).map(|i| p.mass[i] * self.gravity.dot(&p.x[i])).sum::<f64>();
+        Energy { kinetic: self.stats.kinetic_energy, elastic, gravitational }
     }
 
     /// One time step of size dt starting at time t.
