@@ -141,7 +141,12 @@ impl Model {
     /// `resource_dir`: the FMU's resources folder, where the built-in scenes live.
     pub fn initialize(&mut self, resource_dir: Option<&Path>) -> Result<Outcome, ModelError> {
         let scene = scene::resolve(&self.params.scene, resource_dir).map_err(|e| ModelError::new(e.to_string()))?;
-        let mut world = World::new(&scene, self.params.skin).map_err(|e| ModelError::new(format!("{}: {}", scene.source, e)))?;
+        self.initialize_scene(&scene)
+    }
+
+    /// As `initialize`, with an already resolved scene (tests, benchmarks).
+    pub fn initialize_scene(&mut self, scene: &scene::Scene) -> Result<Outcome, ModelError> {
+        let mut world = World::new(scene, self.params.skin).map_err(|e| ModelError::new(format!("{}: {}", scene.source, e)))?;
         world.check_neighbors = self.params.check_neighbors;
         world.set_wall_velocity(self.inputs.wall_velocity);
         let monitor = Monitor::new(&world, self.params.liggghts_compatible);
