@@ -26,7 +26,7 @@ fn main() {
     let dt = 1e-5;
     let mut t = 0.0;
     let t0 = Instant::now();
-    for _ in 0..30000 { w.step(dt, t).unwrap(); t += dt; }
+    for _ in 0..3000 { w.step(dt, t).unwrap(); t += dt; }
     println!("settle: {:.2} s, contacts/particle {:.2}, KE {:.3e}", t0.elapsed().as_secs_f64(), w.stats.n_contacts as f64 / w.n_particles() as f64, w.stats.kinetic_energy);
     let t0 = Instant::now();
     let steps = 5000;

@@ -9,7 +9,8 @@
 //! 6. checks: non-finite state, overlaps beyond a radius, and (debug) the neighbour list against an
 //!    all-pairs search.
 
-use crate::dem::contact::{self, Kinematics, NormalLaw};
+use crate::dem::contact::NormalLaw;
+use crate::dem::forces::{self, Exec, Features, Slabs, Worst, WALL_BASE};
 use crate::dem::integrator;
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::{Geometry, NeighborList};
@@ -69,16 +70,6 @@ impl std::fmt::Display for StepError {
     }
 }
 
-/// The worst overlap seen in a force pass (pair indices for the message).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Worst {
-    ratio: f64,
-    i: u32,
-    /// Partner particle, or u32::MAX - wall for a wall contact.
-    j: u32,
-    deltan: f64,
-}
-
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
     pub particles: Particles,
@@ -99,6 +90,12 @@ pub struct World {
     /// Debug: compare the contacts with an all-pairs search after every step.
     pub check_neighbors: bool,
     pub stats: StepStats,
+    /// The kernel's specialisation (what the scene uses).
+    pub features: Features,
+    /// Slab decomposition of the particles (recomputed at each neighbour build).
+    pub slabs: Slabs,
+    /// Where the slabs run (results do not depend on it).
+    pub exec: Exec,
     /// Rotational kinetic energy when rotation is not integrated (it is then constant).
     frozen_rotational_energy: f64,
     worst: Worst,
@@ -169,11 +166,15 @@ impl World {
             time: 0.0,
             check_neighbors: false,
             stats: StepStats::default(),
+            features: Features::GENERAL,
+            slabs: Slabs::default(),
+            exec: Exec::Serial,
             frozen_rotational_energy: 0.0,
             worst: Worst::default(),
         };
-        world.neighbor.build(&mut world.particles, &world.walls, &world.geometry);
-        if !world.tangential {
+        world.features = world.scene_features();
+        world.rebuild();
+        if !world.features.tangential {
             world.frozen_rotational_energy = (0..world.particles.len())
                 .map(|i| 0.5 * world.particles.omega[i].norm_squared() / world.particles.inv_inertia[i])
                 .sum();
@@ -280,22 +281,22 @@ impl World {
 
     /// One time step of size dt starting at time t.
     pub fn step(&mut self, dt: f64, t: f64) -> Result<(), StepError> {
-        let max_disp_sq = if self.tangential {
-            integrator::initial::<true>(&mut self.particles, &self.neighbor.x_build, dt)
+        let max_disp_sq = if self.features.tangential {
+            integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
         } else {
-            integrator::initial::<false>(&mut self.particles, &self.neighbor.x_build, dt)
+            integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
         };
         if let Some(k) = self.driven_wall {
             self.walls[k].advance(self.wall_input, t, dt);
         }
         if self.neighbor.needs_rebuild(max_disp_sq, &self.walls) || max_disp_sq.is_nan() {
-            self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
+            self.rebuild();
         }
         self.compute_forces(dt);
-        let kick = if self.tangential {
-            integrator::finalize::<true>(&mut self.particles, dt)
+        let kick = if self.features.tangential {
+            integrator::finalize_par::<true>(&mut self.particles, dt, &self.slabs, &self.exec)
         } else {
-            integrator::finalize::<false>(&mut self.particles, dt)
+            integrator::finalize_par::<false>(&mut self.particles, dt, &self.slabs, &self.exec)
         };
         self.stats.max_speed_sq = kick.max_speed_sq;
         self.stats.kinetic_energy = kick.kinetic_energy + self.frozen_rotational_energy;
@@ -329,8 +330,8 @@ impl World {
         let w = self.worst;
         if w.ratio > 1.0 {
             let i = w.i as usize;
-            if w.j >= u32::MAX - 64 {
-                let wall = (u32::MAX - w.j) as usize;
+            if w.j >= WALL_BASE - 64 {
+                let wall = (WALL_BASE - w.j) as usize;
                 return Err(format!(
                     "particle {} has crossed wall {}: overlap {:e} m exceeds its radius {:e} m (time step too large?)",
                     p.id[i] + 1,
@@ -379,132 +380,58 @@ impl World {
         Ok(())
     }
 
-    fn compute_forces(&mut self, dt: f64) {
-        let periodic = self.geometry.periodic.iter().any(|&b| b);
-        match (self.tangential, periodic) {
-            (true, true) => self.forces::<true, true>(dt),
-            (true, false) => self.forces::<true, false>(dt),
-            (false, true) => self.forces::<false, true>(dt),
-            (false, false) => self.forces::<false, false>(dt),
+    /// The features this world's scene uses (each one off selects a cheaper kernel).
+    pub fn scene_features(&self) -> Features {
+        let p = &self.particles;
+        let polydisperse = p.radius.iter().any(|&r| r != p.radius[0]) || p.mass.iter().any(|&m| m != p.mass[0]);
+        // With zero friction everywhere the history law gives exactly zero force and torque.
+        let friction = self.materials.pairs.iter().any(|pp| pp.mu > 0.0);
+        Features {
+            tangential: self.tangential && friction,
+            periodic: self.geometry.periodic.iter().any(|&b| b),
+            gravity: self.gravity != Vec3::zeros(),
+            multi_material: self.materials.len() > 1,
+            polydisperse,
         }
     }
 
-    /// The force kernel, specialised on tangential history and periodicity.
-    fn forces<const TANG: bool, const PERIODIC: bool>(&mut self, dt: f64) {
-        let law = self.law;
-        let limit = self.limit_force;
-        let gravity = self.gravity;
-        let len = self.geometry.length();
-        let geo = &self.geometry;
-        let mats = &self.materials;
-        let p = &mut self.particles;
-        let nl = &mut self.neighbor;
-        let n = p.len();
-        for i in 0..n {
-            p.f[i] = gravity * p.mass[i];
-            p.torque[i] = Vec3::zeros();
+    /// Run the general kernel (every feature on) instead of the specialised one: for comparisons.
+    /// Where the physics is the same (a feature unused), positions and velocities stay bit-identical.
+    pub fn use_general_kernel(&mut self) {
+        self.features = Features::GENERAL;
+        self.frozen_rotational_energy = 0.0;
+    }
+
+    /// Run on `threads` threads (1: serial). Results are bit-identical for any thread count.
+    pub fn set_threads(&mut self, threads: usize) {
+        if threads != self.exec.threads() {
+            self.exec = Exec::with_threads(threads);
         }
-        let mut n_contacts = 0usize;
-        let mut worst = Worst::default();
-        for i in 0..n {
-            let xi = p.x[i];
-            let vi = p.v[i];
-            let oi = p.omega[i];
-            let ri = p.radius[i];
-            let mi = p.mass[i];
-            let mat_i = p.material[i];
-            let mut fi = Vec3::zeros();
-            let mut ti = Vec3::zeros();
-            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                let j = nl.partner[k] as usize;
-                let mut d = xi - p.x[j];
-                if PERIODIC {
-                    geo.min_image(&mut d, &len);
-                }
-                let rsq = d.norm_squared();
-                let rj = p.radius[j];
-                let radsum = ri + rj;
-                if rsq >= radsum * radsum {
-                    if TANG {
-                        nl.shear[k] = Vec3::zeros();
-                    }
-                    continue;
-                }
-                let r = rsq.sqrt();
-                let deltan = radsum - r;
-                let mj = p.mass[j];
-                let kin = Kinematics {
-                    en: d * (1.0 / r),
-                    deltan,
-                    vr: vi - p.v[j],
-                    omega_i: oi,
-                    omega_j: p.omega[j],
-                    cri: ri - 0.5 * deltan,
-                    crj: rj - 0.5 * deltan,
-                    r_eff: ri * rj / radsum,
-                    m_eff: mi * mj / (mi + mj),
-                };
-                let props = mats.pair(mat_i, p.material[j]);
-                let cf = contact::resolve::<TANG>(law, limit, &kin, props, &mut nl.shear[k], dt);
-                fi += cf.force;
-                p.f[j] -= cf.force;
-                if TANG {
-                    ti += cf.torque_i;
-                    p.torque[j] += cf.torque_j;
-                }
-                n_contacts += 1;
-                let ratio = deltan / ri.min(rj);
-                if ratio > worst.ratio {
-                    worst = Worst { ratio, i: i as u32, j: j as u32, deltan };
-                }
-            }
-            p.f[i] += fi;
-            if TANG {
-                p.torque[i] += ti;
-            }
-        }
-        // Walls.
-        let mut wall_force = 0.0;
-        for (k, &(i, w)) in nl.wall_pairs.iter().enumerate() {
-            let (i, w) = (i as usize, w as usize);
-            let wall = &self.walls[w];
-            let ri = p.radius[i];
-            let deltan = ri - wall.distance(&p.x[i]);
-            if deltan <= 0.0 {
-                if TANG {
-                    nl.wall_shear[k] = Vec3::zeros();
-                }
-                continue;
-            }
-            let kin = Kinematics {
-                en: wall.normal,
-                deltan,
-                vr: p.v[i] - wall.velocity_vector(),
-                omega_i: p.omega[i],
-                omega_j: Vec3::zeros(),
-                cri: ri - 0.5 * deltan,
-                crj: 0.0,
-                r_eff: ri,
-                m_eff: p.mass[i],
-            };
-            let props = mats.pair(p.material[i], wall.material);
-            let cf = contact::resolve::<TANG>(law, limit, &kin, props, &mut nl.wall_shear[k], dt);
-            p.f[i] += cf.force;
-            if TANG {
-                p.torque[i] += cf.torque_i;
-            }
-            if wall.driven {
-                wall_force += cf.fn_;
-            }
-            n_contacts += 1;
-            let ratio = deltan / ri;
-            if ratio > worst.ratio {
-                worst = Worst { ratio, i: i as u32, j: u32::MAX - w as u32, deltan };
-            }
-        }
-        self.worst = worst;
-        self.stats.n_contacts = n_contacts;
-        self.stats.max_overlap = worst.ratio;
-        self.stats.wall_force = wall_force;
+    }
+
+    fn rebuild(&mut self) {
+        self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
+        self.slabs = Slabs::new(&self.neighbor, self.particles.len());
+    }
+
+    fn compute_forces(&mut self, dt: f64) {
+        let st = forces::compute(
+            self.features,
+            self.law,
+            self.limit_force,
+            self.gravity,
+            &mut self.particles,
+            &mut self.neighbor,
+            &self.materials,
+            &self.walls,
+            &self.geometry,
+            &self.slabs,
+            &self.exec,
+            dt,
+        );
+        self.worst = st.worst;
+        self.stats.n_contacts = st.n_contacts;
+        self.stats.max_overlap = st.worst.ratio;
+        self.stats.wall_force = st.wall_force;
     }
 }
