@@ -1,5 +1,10 @@
-//! Scenes: the TOML scene file (see README "Scene files"), built-in scenes, and the resolved,
-//! validated description (`Scene`) from which `World::new` builds the simulation.
+//! Scenes: the TOML scene file (see docs/scenes.md, README "Scene files"), the LAMMPS/LIGGGHTS
+//! `write_data` reader (`data_file`), random non-overlapping placement (`generate`), the built-in
+//! scenes, and the resolved, validated description (`Scene`) from which `World::new` builds the
+//! simulation.
+//!
+//! `resolve` (the `scene` parameter) -> `load::parse_str` (TOML, `file` types) -> `validate::build`
+//! (defaults, checks, data files, generation) -> `Scene`.
 //!
 //! Everything below `Scene` is plain data, already validated: radii > 0, Poisson ratios in (-1, 0.5),
 //! restitution in (0, 1], friction >= 0, symmetric n x n pair matrices, unit wall normals,
@@ -98,5 +103,15 @@ pub struct Scene {
     pub particles: Vec<ParticleSpec>,
 }
 
+mod builtin;
+pub mod data_file;
+mod error;
+mod file;
+pub mod generate;
 mod load;
-pub use load::{resolve, SceneError};
+mod validate;
+
+pub use builtin::{embedded as builtin_text, BUILTIN_SCENES};
+pub use error::SceneError;
+pub use load::{load_file, parse_str, resolve};
+pub use validate::{Origin, DENSITY_TOLERANCE, MAX_PARTICLES};

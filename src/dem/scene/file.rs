@@ -1,0 +1,156 @@
+//! The scene file as written (TOML, deserialized with serde): every key of docs/scenes.md, unknown
+//! keys rejected. Nothing here is validated beyond its type; `validate` turns it into a `Scene`.
+
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub gravity: Option<[f64; 3]>,
+    pub domain: Option<DomainFile>,
+    pub contact: Option<ContactFile>,
+    #[serde(default)]
+    pub material: Vec<MaterialFile>,
+    pub pair: Option<PairFile>,
+    #[serde(default)]
+    pub wall: Vec<WallFile>,
+    #[serde(default)]
+    pub particles: Vec<ParticlesFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainFile {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    pub periodic: Option<[bool; 3]>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalFile {
+    Hertz,
+    Hooke,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub enum TangentialFile {
+    #[serde(rename = "history")]
+    History,
+    #[serde(rename = "none")]
+    Off,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactFile {
+    pub normal: Option<NormalFile>,
+    pub tangential: Option<TangentialFile>,
+    pub limit_force: Option<bool>,
+    pub characteristic_velocity: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialFile {
+    pub youngs_modulus: f64,
+    pub poisson_ratio: f64,
+    pub density: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairFile {
+    pub restitution: Option<Vec<Vec<f64>>>,
+    pub friction: Option<Vec<Vec<f64>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveFile {
+    pub amplitude: f64,
+    pub frequency: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallFile {
+    pub point: [f64; 3],
+    pub normal: [f64; 3],
+    /// 1-based; signed so that 0 and negative numbers get our own message.
+    pub material: Option<i64>,
+    pub driven: Option<bool>,
+    pub drive: Option<DriveFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxFile {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+}
+
+/// `{ mean = [..], sigma = .. }`: Gaussian per component.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaussianFile {
+    pub mean: Option<[f64; 3]>,
+    pub sigma: Option<f64>,
+}
+
+/// `radius = 0.002` or `radius = [0.0019, 0.0021]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RadiusFile {
+    One(f64),
+    Range(f64, f64),
+}
+
+impl<'de> Deserialize<'de> for RadiusFile {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RadiusFile;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a radius in m: a number, or [min, max] for a uniform range")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<RadiusFile, E> {
+                Ok(RadiusFile::One(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<RadiusFile, E> {
+                Ok(RadiusFile::One(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<RadiusFile, E> {
+                Ok(RadiusFile::One(v as f64))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<RadiusFile, A::Error> {
+                let mut v: Vec<f64> = Vec::new();
+                while let Some(x) = seq.next_element::<f64>()? {
+                    v.push(x);
+                }
+                if v.len() != 2 {
+                    return Err(de::Error::invalid_length(v.len(), &"[min, max] (2 numbers)"));
+                }
+                Ok(RadiusFile::Range(v[0], v[1]))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticlesFile {
+    // Generated.
+    pub count: Option<u64>,
+    pub radius: Option<RadiusFile>,
+    pub material: Option<i64>,
+    pub region: Option<BoxFile>,
+    pub velocity: Option<GaussianFile>,
+    pub omega: Option<GaussianFile>,
+    pub seed: Option<u64>,
+    // One particle at a given position.
+    pub position: Option<[f64; 3]>,
+    // Read from a write_data file.
+    pub data: Option<String>,
+}

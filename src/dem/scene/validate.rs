@@ -1,0 +1,535 @@
+//! From the scene file as written (`file::SceneFile`) to a validated `Scene`: defaults, checks with
+//! messages naming the file and the key, data files, and particle generation.
+
+use std::path::{Path, PathBuf};
+
+use super::data_file;
+use super::error::{SceneError, AXES};
+use super::file::*;
+use super::generate::{self, Generated, Placer};
+use super::*;
+use crate::math::Vec3;
+
+/// Most particles a scene may have (ids are 32-bit in the DEM core; memory is the practical bound).
+pub const MAX_PARTICLES: u64 = 100_000_000;
+
+/// Relative tolerance for the data file's per-atom density against the material's density.
+pub const DENSITY_TOLERANCE: f64 = 1e-9;
+
+/// Where a scene text came from: `label` starts every message ("scene file /p/x.toml"); relative
+/// `data` paths are resolved against `base_dir` (the scene file's directory; None: the current one).
+#[derive(Clone, Debug)]
+pub struct Origin {
+    pub label: String,
+    pub base_dir: Option<PathBuf>,
+}
+
+impl Origin {
+    fn err(&self, key: &str, reason: impl std::fmt::Display) -> SceneError {
+        SceneError::new(format!("{}: {key}: {reason}", self.label))
+    }
+}
+
+fn v3(a: [f64; 3]) -> Vec3 {
+    Vec3::new(a[0], a[1], a[2])
+}
+
+fn fmt3(a: &Vec3) -> String {
+    format!("[{}, {}, {}]", a[0], a[1], a[2])
+}
+
+fn finite3(o: &Origin, key: &str, a: &[f64; 3]) -> Result<Vec3, SceneError> {
+    if a.iter().all(|x| x.is_finite()) {
+        Ok(v3(*a))
+    } else {
+        Err(o.err(key, format!("{a:?} is not finite")))
+    }
+}
+
+fn finite(o: &Origin, key: &str, x: f64) -> Result<f64, SceneError> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(o.err(key, format!("{x} is not finite")))
+    }
+}
+
+/// 1-based material number from the file to a 0-based index, checked.
+fn material_index(o: &Origin, key: &str, m: Option<i64>, n: usize) -> Result<usize, SceneError> {
+    let m = m.unwrap_or(1);
+    if m < 1 || m as u64 > n as u64 {
+        return Err(o.err(
+            key,
+            format!("material = {m} does not exist: the scene defines {n} material{} ([[material]] blocks), numbered from 1", if n == 1 { "" } else { "s" }),
+        ));
+    }
+    Ok((m - 1) as usize)
+}
+
+fn matrix(o: &Origin, name: &str, m: &Option<Vec<Vec<f64>>>, n: usize) -> Result<Vec<Vec<f64>>, SceneError> {
+    let key = format!("[pair] {name}");
+    let m = match m {
+        Some(m) => m,
+        None => return Err(o.err(&key, format!("missing: give a symmetric {n}x{n} matrix, one row per material"))),
+    };
+    let cols = m.iter().map(|r| r.len()).collect::<Vec<_>>();
+    if m.len() != n || cols.iter().any(|&c| c != n) {
+        let shape = if cols.windows(2).all(|w| w[0] == w[1]) {
+            format!("{}x{}", m.len(), cols.first().copied().unwrap_or(0))
+        } else {
+            format!("{} rows of lengths {:?}", m.len(), cols)
+        };
+        return Err(o.err(&key, format!("matrix is {shape}, expected {n}x{n} (one row per material)")));
+    }
+    for i in 0..n {
+        for j in 0..n {
+            let x = m[i][j];
+            let (a, b) = (i + 1, j + 1);
+            if !x.is_finite() {
+                return Err(o.err(&key, format!("entry ({a}, {b}) = {x} is not finite")));
+            }
+            if name == "restitution" && !(x > 0.0 && x <= 1.0) {
+                return Err(o.err(&key, format!("entry ({a}, {b}) = {x} is outside (0, 1]")));
+            }
+            if name == "friction" && x < 0.0 {
+                return Err(o.err(&key, format!("entry ({a}, {b}) = {x} is negative")));
+            }
+            if j > i && m[i][j] != m[j][i] {
+                return Err(o.err(&key, format!("matrix is not symmetric: entry ({a}, {b}) = {} but ({b}, {a}) = {}", m[i][j], m[j][i])));
+            }
+        }
+    }
+    Ok(m.clone())
+}
+
+fn gaussian(o: &Origin, key: &str, g: &Option<GaussianFile>) -> Result<(Vec3, f64), SceneError> {
+    match g {
+        None => Ok((Vec3::zeros(), 0.0)),
+        Some(g) => {
+            let mean = finite3(o, &format!("{key}.mean"), &g.mean.unwrap_or([0.0; 3]))?;
+            let sigma = finite(o, &format!("{key}.sigma"), g.sigma.unwrap_or(0.0))?;
+            if sigma < 0.0 {
+                return Err(o.err(&format!("{key}.sigma"), format!("{sigma} is negative")));
+            }
+            Ok((mean, sigma))
+        }
+    }
+}
+
+fn radius_one(o: &Origin, key: &str, r: f64) -> Result<f64, SceneError> {
+    if !(r > 0.0) || !r.is_finite() {
+        return Err(o.err(key, format!("radius {r} must be > 0 and finite")));
+    }
+    Ok(r)
+}
+
+/// Which keys of a `[[particles]]` block are set (for the exclusivity messages).
+fn keys_set(p: &ParticlesFile) -> Vec<&'static str> {
+    let mut k = Vec::new();
+    let mut add = |set: bool, name: &'static str| {
+        if set {
+            k.push(name)
+        }
+    };
+    add(p.count.is_some(), "count");
+    add(p.radius.is_some(), "radius");
+    add(p.material.is_some(), "material");
+    add(p.region.is_some(), "region");
+    add(p.velocity.is_some(), "velocity");
+    add(p.omega.is_some(), "omega");
+    add(p.seed.is_some(), "seed");
+    add(p.position.is_some(), "position");
+    add(p.data.is_some(), "data");
+    k
+}
+
+/// A `[[particles]]` block after the first pass.
+enum Block {
+    /// Particles whose positions are given (a data file, or `position`): placed as they are.
+    Fixed(Vec<ParticleSpec>),
+    Generated(Generated),
+}
+
+fn in_domain_check(o: &Origin, key: &str, x: &Vec3, domain: &Domain) -> Result<(), SceneError> {
+    for a in 0..3 {
+        if !domain.periodic[a] && (x[a] < domain.lo[a] || x[a] > domain.hi[a]) {
+            return Err(o.err(
+                key,
+                format!(
+                    "the centre {} is outside the domain along {} ([{}, {}], not periodic)",
+                    fmt3(x),
+                    AXES[a],
+                    domain.lo[a],
+                    domain.hi[a]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn behind_wall_check(o: &Origin, key: &str, x: &Vec3, walls: &[WallSpec]) -> Result<(), SceneError> {
+    for (w, wall) in walls.iter().enumerate() {
+        let d = wall.normal.dot(&(x - wall.point));
+        if d < 0.0 {
+            return Err(o.err(key, format!("the centre {} lies behind wall {} (signed distance {d:e} m)", fmt3(x), w + 1)));
+        }
+    }
+    Ok(())
+}
+
+fn read_data_block(
+    o: &Origin,
+    key: &str,
+    data: &str,
+    scene: &Scene,
+) -> Result<Vec<ParticleSpec>, SceneError> {
+    let path = Path::new(data);
+    let path: PathBuf = match (&o.base_dir, path.is_relative()) {
+        (Some(dir), true) => dir.join(path),
+        _ => path.to_path_buf(),
+    };
+    let shown = std::path::absolute(&path).unwrap_or(path.clone());
+    let fkey = format!("{key}: data file {}", shown.display());
+    if data.trim().is_empty() {
+        return Err(o.err(key, "data = \"\": give the path of a write_data file"));
+    }
+    let df = data_file::read(&path).map_err(|e| o.err(&fkey, e))?;
+    let domain = &scene.domain;
+    for a in 0..3 {
+        if domain.periodic[a] {
+            let len = domain.hi[a] - domain.lo[a];
+            let tol = 1e-9 * len;
+            if (df.lo[a] - domain.lo[a]).abs() > tol || (df.hi[a] - domain.hi[a]).abs() > tol {
+                return Err(o.err(
+                    &fkey,
+                    format!(
+                        "its box along {} is [{}, {}] but the scene's domain, periodic along {}, is [{}, {}]: they must agree on periodic axes",
+                        AXES[a], df.lo[a], df.hi[a], AXES[a], domain.lo[a], domain.hi[a]
+                    ),
+                ));
+            }
+        }
+    }
+    let n_mat = scene.materials.len();
+    let mut out = Vec::with_capacity(df.atoms.len());
+    for atom in &df.atoms {
+        let lkey = format!("{fkey}: line {}", atom.line);
+        if atom.atom_type > n_mat {
+            return Err(o.err(
+                &lkey,
+                format!("atom type {} has no material: the scene defines {n_mat} ([[material]] blocks, atom type k = material k)", atom.atom_type),
+            ));
+        }
+        let m = atom.atom_type - 1;
+        let rho = scene.materials[m].density;
+        if (atom.density - rho).abs() > DENSITY_TOLERANCE * rho {
+            return Err(o.err(
+                &lkey,
+                format!(
+                    "density {} differs from the density {} of material {}: masses come from the material, so make them equal (or give these atoms their own material)",
+                    atom.density,
+                    rho,
+                    m + 1
+                ),
+            ));
+        }
+        let x = v3(atom.x);
+        in_domain_check(o, &lkey, &x, domain)?;
+        behind_wall_check(o, &lkey, &x, &scene.walls)?;
+        out.push(ParticleSpec { radius: 0.5 * atom.diameter, material: m, position: x, velocity: v3(atom.v), omega: v3(atom.omega) });
+    }
+    Ok(out)
+}
+
+/// Validate and resolve a parsed scene file.
+pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
+    let gravity = finite3(o, "gravity", &f.gravity.unwrap_or([0.0; 3]))?;
+
+    let d = match &f.domain {
+        Some(d) => d,
+        None => return Err(o.err("domain", "missing: give domain = { lo = [x, y, z], hi = [x, y, z] } (m)")),
+    };
+    let lo = finite3(o, "domain.lo", &d.lo)?;
+    let hi = finite3(o, "domain.hi", &d.hi)?;
+    for a in 0..3 {
+        if lo[a] >= hi[a] {
+            return Err(o.err("domain", format!("along {}: lo = {} is not below hi = {}", AXES[a], lo[a], hi[a])));
+        }
+    }
+    let domain = Domain { lo, hi, periodic: d.periodic.unwrap_or([false; 3]) };
+
+    let contact = {
+        let c = f.contact.as_ref();
+        let normal = c.and_then(|c| c.normal).unwrap_or(NormalFile::Hertz);
+        let tangential = c.and_then(|c| c.tangential).unwrap_or(TangentialFile::History);
+        let cv = c.and_then(|c| c.characteristic_velocity);
+        let normal = match (normal, cv) {
+            (NormalFile::Hertz, None) => NormalModel::Hertz,
+            (NormalFile::Hertz, Some(_)) => {
+                return Err(o.err("contact.characteristic_velocity", "only used with normal = \"hooke\" (Hertz needs none)"));
+            }
+            (NormalFile::Hooke, None) => {
+                return Err(o.err("contact.characteristic_velocity", "missing: normal = \"hooke\" needs characteristic_velocity (m/s), as LIGGGHTS' characteristicVelocity"));
+            }
+            (NormalFile::Hooke, Some(v)) => {
+                if !(v > 0.0) || !v.is_finite() {
+                    return Err(o.err("contact.characteristic_velocity", format!("{v} must be > 0 and finite")));
+                }
+                NormalModel::Hooke { characteristic_velocity: v }
+            }
+        };
+        ContactOptions {
+            normal,
+            tangential: match tangential {
+                TangentialFile::History => TangentialModel::History,
+                TangentialFile::Off => TangentialModel::None,
+            },
+            limit_force: c.and_then(|c| c.limit_force).unwrap_or(false),
+        }
+    };
+
+    if f.material.is_empty() {
+        return Err(o.err("[[material]]", "missing: define at least one material (youngs_modulus, poisson_ratio, density)"));
+    }
+    let mut materials = Vec::with_capacity(f.material.len());
+    for (k, m) in f.material.iter().enumerate() {
+        let key = format!("[[material]] {}", k + 1);
+        let y = finite(o, &format!("{key} youngs_modulus"), m.youngs_modulus)?;
+        let nu = finite(o, &format!("{key} poisson_ratio"), m.poisson_ratio)?;
+        let rho = finite(o, &format!("{key} density"), m.density)?;
+        if y <= 0.0 {
+            return Err(o.err(&format!("{key} youngs_modulus"), format!("{y} must be > 0 (Pa)")));
+        }
+        if !(nu > -1.0 && nu < 0.5) {
+            return Err(o.err(&format!("{key} poisson_ratio"), format!("{nu} is outside (-1, 0.5)")));
+        }
+        if rho <= 0.0 {
+            return Err(o.err(&format!("{key} density"), format!("{rho} must be > 0 (kg/m^3)")));
+        }
+        materials.push(MaterialSpec { youngs_modulus: y, poisson_ratio: nu, density: rho });
+    }
+    let n = materials.len();
+    let pair = match &f.pair {
+        Some(p) => p,
+        None => return Err(o.err("[pair]", format!("missing: give restitution and friction, symmetric {n}x{n} matrices (one row per material)"))),
+    };
+    let restitution = matrix(o, "restitution", &pair.restitution, n)?;
+    let friction = matrix(o, "friction", &pair.friction, n)?;
+
+    let mut walls = Vec::with_capacity(f.wall.len());
+    for (k, w) in f.wall.iter().enumerate() {
+        let key = format!("[[wall]] {}", k + 1);
+        let point = finite3(o, &format!("{key} point"), &w.point)?;
+        let normal = finite3(o, &format!("{key} normal"), &w.normal)?;
+        let len = normal.norm();
+        if !(len > 0.0) || !len.is_finite() {
+            return Err(o.err(&format!("{key} normal"), format!("{} has no direction (zero length)", fmt3(&normal))));
+        }
+        let normal = normal / len;
+        for a in 0..3 {
+            if domain.periodic[a] && normal[a].abs() > 1e-12 {
+                return Err(o.err(
+                    &format!("{key} normal"),
+                    format!("{} has a component along {}, which is periodic: walls must be parallel to periodic axes", fmt3(&normal), AXES[a]),
+                ));
+            }
+        }
+        let material = material_index(o, &format!("{key} material"), w.material, n)?;
+        let driven = w.driven.unwrap_or(false);
+        let drive = match &w.drive {
+            None => None,
+            Some(_) if !driven => {
+                return Err(o.err(&format!("{key} drive"), "only a driven wall (driven = true) can have a drive"));
+            }
+            Some(dr) => {
+                let amplitude = finite(o, &format!("{key} drive.amplitude"), dr.amplitude)?;
+                let frequency = finite(o, &format!("{key} drive.frequency"), dr.frequency)?;
+                if amplitude < 0.0 {
+                    return Err(o.err(&format!("{key} drive.amplitude"), format!("{amplitude} is negative (m)")));
+                }
+                if frequency < 0.0 {
+                    return Err(o.err(&format!("{key} drive.frequency"), format!("{frequency} is negative (Hz)")));
+                }
+                Some(Drive { amplitude, frequency })
+            }
+        };
+        walls.push(WallSpec { point, normal, material, driven, drive });
+    }
+    let driven: Vec<usize> = walls.iter().enumerate().filter(|(_, w)| w.driven).map(|(k, _)| k + 1).collect();
+    if driven.len() > 1 {
+        return Err(o.err("[[wall]]", format!("walls {driven:?} are all driven = true; at most one wall may be driven")));
+    }
+
+    let mut scene = Scene {
+        source: o.label.clone(),
+        gravity,
+        domain,
+        contact,
+        materials,
+        restitution,
+        friction,
+        walls,
+        particles: Vec::new(),
+    };
+
+    // First pass: check every block, read data files, place explicit particles.
+    let mut blocks = Vec::with_capacity(f.particles.len());
+    let mut total: u64 = 0;
+    for (k, p) in f.particles.iter().enumerate() {
+        let key = format!("[[particles]] {}", k + 1);
+        let set = keys_set(p);
+        let block = if let Some(data) = &p.data {
+            let other: Vec<&str> = set.iter().copied().filter(|s| *s != "data").collect();
+            if !other.is_empty() {
+                return Err(o.err(
+                    &key,
+                    format!("data reads everything from the file (type = material, diameter, velocities); remove {}", other.join(", ")),
+                ));
+            }
+            Block::Fixed(read_data_block(o, &key, data, &scene)?)
+        } else if let Some(pos) = &p.position {
+            let other: Vec<&str> = set.iter().copied().filter(|s| ["count", "region"].contains(s)).collect();
+            if !other.is_empty() {
+                return Err(o.err(&key, format!("position places one particle; remove {}", other.join(", "))));
+            }
+            let x = finite3(o, &format!("{key} position"), pos)?;
+            let r = match p.radius {
+                Some(RadiusFile::One(r)) => radius_one(o, &format!("{key} radius"), r)?,
+                Some(RadiusFile::Range(..)) => return Err(o.err(&format!("{key} radius"), "a particle at a given position needs one radius, not a range")),
+                None => return Err(o.err(&format!("{key} radius"), "missing (m)")),
+            };
+            let material = material_index(o, &format!("{key} material"), p.material, n)?;
+            let (vm, vs) = gaussian(o, &format!("{key} velocity"), &p.velocity)?;
+            let (wm, ws) = gaussian(o, &format!("{key} omega"), &p.omega)?;
+            in_domain_check(o, &format!("{key} position"), &x, &scene.domain)?;
+            behind_wall_check(o, &format!("{key} position"), &x, &scene.walls)?;
+            // Velocity spread, if any, from the block's seed (same streams as generated blocks).
+            let g = Generated {
+                count: 1,
+                r_min: r,
+                r_max: r,
+                material,
+                region_lo: x,
+                region_hi: x,
+                velocity_mean: vm,
+                velocity_sigma: vs,
+                omega_mean: wm,
+                omega_sigma: ws,
+                seed: p.seed.unwrap_or(1),
+            };
+            let (v, w) = generate::draw_velocities(&g, k);
+            Block::Fixed(vec![ParticleSpec { radius: r, material, position: x, velocity: v, omega: w }])
+        } else {
+            let count = match p.count {
+                Some(c) => c,
+                None => {
+                    return Err(o.err(
+                        &key,
+                        "needs count (random placement), position (one particle) or data (a write_data file)",
+                    ))
+                }
+            };
+            if count > MAX_PARTICLES {
+                return Err(o.err(&format!("{key} count"), format!("{count} particles is more than the {MAX_PARTICLES} a scene may have")));
+            }
+            let (r_min, r_max) = match p.radius {
+                Some(RadiusFile::One(r)) => {
+                    let r = radius_one(o, &format!("{key} radius"), r)?;
+                    (r, r)
+                }
+                Some(RadiusFile::Range(a, b)) => {
+                    let a = radius_one(o, &format!("{key} radius"), a)?;
+                    let b = radius_one(o, &format!("{key} radius"), b)?;
+                    if a > b {
+                        return Err(o.err(&format!("{key} radius"), format!("[{a}, {b}]: min is above max")));
+                    }
+                    (a, b)
+                }
+                None => return Err(o.err(&format!("{key} radius"), "missing: a number or [min, max] (m)")),
+            };
+            let material = material_index(o, &format!("{key} material"), p.material, n)?;
+            let (region_lo, region_hi) = match &p.region {
+                None => (scene.domain.lo, scene.domain.hi),
+                Some(r) => {
+                    let rl = finite3(o, &format!("{key} region.lo"), &r.lo)?;
+                    let rh = finite3(o, &format!("{key} region.hi"), &r.hi)?;
+                    for a in 0..3 {
+                        if rl[a] >= rh[a] {
+                            return Err(o.err(&format!("{key} region"), format!("along {}: lo = {} is not below hi = {}", AXES[a], rl[a], rh[a])));
+                        }
+                        if rl[a] < scene.domain.lo[a] || rh[a] > scene.domain.hi[a] {
+                            return Err(o.err(
+                                &format!("{key} region"),
+                                format!(
+                                    "along {} it is [{}, {}], outside the domain [{}, {}]",
+                                    AXES[a], rl[a], rh[a], scene.domain.lo[a], scene.domain.hi[a]
+                                ),
+                            ));
+                        }
+                    }
+                    (rl, rh)
+                }
+            };
+            let (vm, vs) = gaussian(o, &format!("{key} velocity"), &p.velocity)?;
+            let (wm, ws) = gaussian(o, &format!("{key} omega"), &p.omega)?;
+            Block::Generated(Generated {
+                count: count as usize,
+                r_min,
+                r_max,
+                material,
+                region_lo,
+                region_hi,
+                velocity_mean: vm,
+                velocity_sigma: vs,
+                omega_mean: wm,
+                omega_sigma: ws,
+                seed: p.seed.unwrap_or(1),
+            })
+        };
+        total += match &block {
+            Block::Fixed(v) => v.len() as u64,
+            Block::Generated(g) => g.count as u64,
+        };
+        if total > MAX_PARTICLES {
+            return Err(o.err(&key, format!("the scene has {total} particles so far, more than the {MAX_PARTICLES} allowed")));
+        }
+        blocks.push(block);
+    }
+    if total == 0 {
+        return Err(SceneError::new(format!(
+            "{}: scene has no particles (add a [[particles]] block with count, position or data)",
+            o.label
+        )));
+    }
+
+    // Second pass: everything whose position is given goes into the grid first, then the generated
+    // blocks are placed in order, each avoiding all particles before it.
+    let r_max = blocks
+        .iter()
+        .map(|b| match b {
+            Block::Fixed(v) => v.iter().map(|p| p.radius).fold(0.0, f64::max),
+            Block::Generated(g) => g.r_max,
+        })
+        .fold(0.0, f64::max);
+    let mut placer = Placer::new(&scene.domain, r_max, total as usize);
+    for b in &blocks {
+        if let Block::Fixed(v) = b {
+            for p in v {
+                placer.insert(p.position, p.radius);
+            }
+        }
+    }
+    let mut particles = Vec::with_capacity(total as usize);
+    for (k, b) in blocks.into_iter().enumerate() {
+        match b {
+            Block::Fixed(v) => particles.extend(v),
+            Block::Generated(g) => {
+                generate::generate(&g, k, &scene.domain, &scene.walls, &mut placer, &mut particles)
+                    .map_err(|e| o.err(&format!("[[particles]] {}", k + 1), e))?;
+            }
+        }
+    }
+    scene.particles = particles;
+    Ok(scene)
+}

@@ -1,0 +1,91 @@
+//! The built-in scenes load (embedded and from a resources directory) and run.
+use std::time::Instant;
+
+use dem_step_monitor::dem::scene::{self, BUILTIN_SCENES};
+use dem_step_monitor::dem::world::World;
+
+const DT: f64 = 1e-5;
+const SKIN: f64 = 0.0005;
+
+#[test]
+fn builtin_scenes_load_build_and_run() {
+    for name in BUILTIN_SCENES {
+        let s = scene::resolve(name, None).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(s.source, format!("built-in scene '{name}'"));
+        let mut world = World::new(&s, SKIN).unwrap_or_else(|e| panic!("{name}: {e}"));
+        world.check_neighbors = s.particles.len() <= 500;
+        let mut t = 0.0;
+        for _ in 0..300 {
+            world.step(DT, t).unwrap_or_else(|e| panic!("{name}: {e}"));
+            t += DT;
+        }
+        assert!(world.diagnostics().kinetic_energy.is_finite());
+    }
+}
+
+#[test]
+fn builtin_scene_counts() {
+    let count = |n: &str| scene::resolve(n, None).unwrap().particles.len();
+    assert_eq!(count("impact"), 2);
+    assert_eq!(count("wall_impact"), 1);
+    assert_eq!(count("gas"), 500);
+    assert_eq!(count("bed"), 2000);
+    assert_eq!(count("shaker"), 1000);
+    let shaker = scene::resolve("shaker", None).unwrap();
+    assert_eq!(shaker.walls.iter().filter(|w| w.driven).count(), 1);
+}
+
+#[test]
+fn resource_dir_copy_wins_over_embedded() {
+    let dir = std::env::temp_dir().join(format!("dsm_res_{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("scenes")).unwrap();
+    let text = scene::builtin_text("impact").unwrap().replace("radius = 0.002", "radius = 0.0015");
+    std::fs::write(dir.join("scenes/impact.toml"), text).unwrap();
+    let s = scene::resolve("impact", Some(&dir)).unwrap();
+    assert!(s.source.starts_with("built-in scene 'impact' ("), "{}", s.source);
+    assert_eq!(s.particles[0].radius, 0.0015);
+    // A resources directory without the file: the embedded copy.
+    let s = scene::resolve("bed", Some(&dir)).unwrap();
+    assert_eq!(s.source, "built-in scene 'bed'");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The shipped files in resources/scenes are the embedded ones.
+#[test]
+fn resources_match_embedded() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for name in BUILTIN_SCENES {
+        let s = scene::resolve(name, Some(&root.join("resources"))).unwrap();
+        assert!(s.source.contains("resources/scenes"), "{}", s.source);
+        let e = scene::resolve(name, None).unwrap();
+        assert_eq!(s.particles, e.particles, "{name}");
+    }
+}
+
+/// Time the default experiment (0.2 s at dt = 1e-5 s = 20,000 steps) of every built-in scene.
+/// `cargo test --release --test scene_builtin -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn builtin_scene_run_times() {
+    for name in BUILTIN_SCENES {
+        let s = scene::resolve(name, None).unwrap();
+        let t0 = Instant::now();
+        let mut world = World::new(&s, SKIN).unwrap();
+        let mut t = 0.0;
+        for _ in 0..20_000 {
+            world.step(DT, t).unwrap_or_else(|e| panic!("{name} at t = {t}: {e}"));
+            t += DT;
+        }
+        let secs = t0.elapsed().as_secs_f64();
+        let d = world.diagnostics();
+        println!(
+            "{name:12} {:5} particles: 20000 steps in {secs:.2} s ({:.2} M particle-steps/s); KE {:.3e} J, contacts {}, max overlap {:.4}, rebuilds {}",
+            s.particles.len(),
+            s.particles.len() as f64 * 20_000.0 / secs / 1e6,
+            d.kinetic_energy,
+            d.n_contacts,
+            d.max_overlap,
+            world.neighbor.builds
+        );
+    }
+}
