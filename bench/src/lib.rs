@@ -1,1 +1,3 @@
 //! Shared helpers of the benchmark commands (`perf`, `accuracy`).
+
+pub mod accuracy;

@@ -1,0 +1,7 @@
+//! The `accuracy` command (issue 6): work-precision sweeps, stress sweeps to failure with the
+//! monitor flag's record, and long-run stability.
+
+pub mod csv;
+pub mod scenes;
+pub mod stress;
+pub mod stress_core;
