@@ -2,6 +2,8 @@
 //! monitor flag's record, and long-run stability.
 
 pub mod csv;
+pub mod exact;
 pub mod scenes;
 pub mod stress;
 pub mod stress_core;
+pub mod workprec;

@@ -22,7 +22,7 @@ pub const REFERENCE_FRACTION: f64 = 0.1;
 pub const STEPS_PER_OCTAVE: i32 = 6;
 pub const K_FIRST: i32 = -12;
 pub const K_LAST: i32 = 36;
-pub const STOP_AFTER: usize = 3;
+pub const STOP_AFTER: usize = 6;
 
 pub struct Scenario {
     pub scene: &'static str,
@@ -31,9 +31,10 @@ pub struct Scenario {
     pub what: &'static str,
 }
 
-pub const SCENARIOS: [Scenario; 8] = [
+pub const SCENARIOS: [Scenario; 9] = [
     Scenario { scene: "bed_small", duration: 0.3, what: "bed: 250 spheres settling (the built-in bed reduced)" },
     Scenario { scene: "bed_small_steel_floor", duration: 0.3, what: "bed on a steel floor (wall 40000x stiffer)" },
+    Scenario { scene: "bed_piston", duration: 0.3, what: "bed compressed by a piston (loaded contacts at modest speed)" },
     Scenario { scene: "shaker_fast", duration: 0.2, what: "shaker at high drive speed (2 mm, 50 Hz: 0.63 m/s, 20 g)" },
     Scenario { scene: "shaker_fast_steel_floor", duration: 0.2, what: "fast shaker on a steel floor" },
     Scenario { scene: "gas_dense_fast", duration: 0.005, what: "dense gas at high speed (phi 0.25, 5 m/s per component, Y = 500 MPa)" },

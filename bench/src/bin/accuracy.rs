@@ -13,7 +13,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dem_bench::accuracy::stress;
+use dem_bench::accuracy::{stress, workprec};
 use dem_bench::accuracy::stress_core::ContactCheck;
 
 #[derive(Parser)]
@@ -28,6 +28,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// dt sweeps from t_h/200 to beyond t_h: error against exact answers or reference runs, run
+    /// time, the monitor's ratios, observed orders, recommended thresholds.
+    WorkPrecision,
     /// Sweep dt up to failure on the stress scenes; record the monitor flag against the failures.
     Stress {
         /// Only these scenes (default: all).
@@ -44,6 +47,12 @@ fn main() -> std::io::Result<()> {
     let cli = Cli::parse();
     std::fs::create_dir_all(&cli.out)?;
     match cli.command {
+        Command::WorkPrecision => {
+            let results = workprec::run_all(&cli.out)?;
+            let text = workprec::summary(&results);
+            println!("{text}");
+            std::fs::write(cli.out.join("work_precision_summary.md"), text)?;
+        }
         Command::Stress { scene, all_pairs } => {
             let contacts = if all_pairs { ContactCheck::AllPairs } else { ContactCheck::Cheap };
             let rows = stress::sweep(&cli.out, &scene, contacts)?;

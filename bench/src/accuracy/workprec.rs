@@ -1,0 +1,584 @@
+//! `accuracy work-precision`: error against run time and against the monitor's ratios, for dt from
+//! t_h/200 to beyond t_h.
+//!
+//! Scenes and error metrics (all relative errors):
+//! - `impact` (two spheres head-on at 1 m/s, e = 0.9) and `wall_impact` (a sphere onto a floor,
+//!   e = 0.9, gravity), the built-in scenes, against the exact solution of the damped Hertz contact
+//!   equation (`exact`):
+//!   - `duration`: contact duration; start and end are the instants where the surface gap, linearly
+//!     interpolated between the two steps around its sign change, is zero;
+//!   - `max_overlap`: largest overlap, refined by the parabola through the three samples around the
+//!     largest sampled overlap;
+//!   - `rebound`: separation speed at the end of the contact, from the velocity at the first step
+//!     after it (corrected for gravity over the part of that step after the contact ended).
+//! - `bed_small` (250 spheres settling for 0.3 s) and `shaker_small` (150 spheres on a floor driven
+//!   at 2 mm, 15 Hz, 0.2 s), reduced versions of the built-in `bed` and `shaker`
+//!   (bench/scenes), against a reference run at dt = t_h/1000:
+//!   - `kinetic_energy`: the history KE(t_k) at K = 200 equally spaced instants t_k = k T/K
+//!     (linear interpolation between steps), error = ||KE - KE_ref||_2 / ||KE_ref||_2;
+//!   - `wall_force`: the floor's normal force averaged over each of the K windows
+//!     ((k-1) T/K, k T/K] (impulse / window length), same L2 error;
+//!   - `packing_height`: H = 2 <z - z_floor> (the height of a uniform bed with the same centre of
+//!     mass), averaged over the samples in the last 10% of the run; error |H - H_ref| / H_ref;
+//!   - `coordination`: mean coordination number Z = 2 N_pp / N (N_pp particle-particle contacts),
+//!     averaged the same way; error |Z - Z_ref| / Z_ref.
+//!   These flows are chaotic: a second reference run from initial positions displaced by 5e-5 radii
+//!   gives the `floor` of each metric, the difference between two equally valid runs. Errors below
+//!   the floor mean nothing.
+//!
+//! t_h is the monitor's Hertz time: for the impacts at the initial state; for the bed and shaker,
+//! which start at rest, its smallest value over a pilot run at dt = t_r/20. dt = t_h/N for
+//! N = 200 * 2^(-j/4), j = 0..32 (N = 200 down to 0.84, i.e. dt up to 1.19 t_h), plus the largest dt
+//! the default thresholds allow (`dt_limit` at fraction_r = fraction_h = 0.1, smallest over the run).
+
+use std::path::Path;
+
+use dem_step_monitor::dem::material::PairProps;
+use dem_step_monitor::dem::scene::Scene;
+use dem_step_monitor::dem::world::World;
+use dem_step_monitor::monitor::Monitor;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::csv::Csv;
+use super::exact::ContactOde;
+use super::scenes;
+use super::stress_core::{cpu_seconds, default_settings, perturbed};
+
+/// The FMU's default skin.
+pub const SKIN: f64 = 0.0005;
+/// History samples / force windows.
+pub const K: usize = 200;
+/// The averaging tail for packing height and coordination number.
+pub const TAIL: f64 = 0.1;
+/// Reference step: t_h / REFERENCE_N.
+pub const REFERENCE_N: f64 = 1000.0;
+
+/// t_h / dt of the sweep.
+pub fn sweep_n() -> Vec<f64> {
+    (0..=32).map(|j| 200.0 * 2f64.powf(-(j as f64) / 4.0)).collect()
+}
+
+/// What the monitor said over a run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Ratios {
+    pub fraction_rayleigh: f64,
+    pub max_fraction_hertz: f64,
+    pub min_skin_ratio: f64,
+    pub min_hertz_time: f64,
+    pub min_dt_limit: f64,
+}
+
+struct Tracker {
+    monitor: Monitor,
+    r: Ratios,
+}
+
+impl Tracker {
+    fn new(w: &World, dt: f64) -> Tracker {
+        let mut t = Tracker {
+            monitor: Monitor::new(w, false),
+            r: Ratios { min_skin_ratio: f64::INFINITY, min_hertz_time: f64::INFINITY, min_dt_limit: f64::INFINITY, ..Default::default() },
+        };
+        t.check(w, dt);
+        t
+    }
+    fn check(&mut self, w: &World, dt: f64) {
+        let c = self.monitor.check(w, dt, &default_settings(SKIN));
+        self.r.fraction_rayleigh = c.fraction_rayleigh;
+        self.r.max_fraction_hertz = self.r.max_fraction_hertz.max(c.fraction_hertz);
+        self.r.min_skin_ratio = self.r.min_skin_ratio.min(c.skin_ratio);
+        self.r.min_hertz_time = self.r.min_hertz_time.min(c.hertz_time);
+        self.r.min_dt_limit = self.r.min_dt_limit.min(c.dt_limit);
+    }
+}
+
+/// One run: its status, metric values, run time and the monitor's ratios.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub dt: f64,
+    /// None: ran through; Some(reason): the step failed or the measurement is impossible.
+    pub failure: Option<String>,
+    pub cpu_seconds: f64,
+    pub wall_seconds: f64,
+    pub ratios: Ratios,
+    pub values: Measured,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Measured {
+    // Impacts.
+    pub duration: f64,
+    pub max_overlap: f64,
+    pub rebound: f64,
+    // Bed and shaker.
+    pub ke: Vec<f64>,
+    pub wall_force: Vec<f64>,
+    pub height: f64,
+    pub coordination: f64,
+}
+
+/// A normal impact: the gap between the surfaces and the separation speed along the normal.
+pub struct ImpactSetup {
+    pub scene: Scene,
+    pub exact: super::exact::Impact,
+    /// Acceleration into the contact (gravity towards the floor), for the rebound correction.
+    pub push: f64,
+    pub wall: bool,
+}
+
+fn index_of(w: &World, id: u32) -> usize {
+    w.particles.id.iter().position(|&k| k == id).expect("particle id")
+}
+
+/// (gap, separation speed) of the impact's pair.
+fn impact_state(w: &World, wall: bool) -> (f64, f64) {
+    let p = &w.particles;
+    if wall {
+        let i = 0;
+        let wl = &w.walls[0];
+        (wl.distance(&p.x[i]) - p.radius[i], p.v[i].dot(&wl.normal))
+    } else {
+        let (a, b) = (index_of(w, 0), index_of(w, 1));
+        let d = p.x[b] - p.x[a];
+        let n = d / d.norm();
+        (d.norm() - p.radius[a] - p.radius[b], (p.v[b] - p.v[a]).dot(&n))
+    }
+}
+
+/// The exact impact of a built-in impact scene (head-on pair, or one sphere onto wall 0).
+pub fn impact_setup(name: &str) -> ImpactSetup {
+    let scene = scenes::load(name);
+    let w = World::new(&scene, SKIN).expect("scene");
+    let p = &w.particles;
+    let e = scene.restitution[0][0];
+    let mu = scene.friction[0][0];
+    let mat = &scene.materials;
+    let wall = !scene.walls.is_empty();
+    let (m_eff, r_eff, props, v, push) = if wall {
+        let wl = &w.walls[0];
+        let props = PairProps::new(&mat[p.material[0] as usize], &mat[wl.material as usize], e, mu);
+        let g_n = -scene.gravity.dot(&wl.normal);
+        let (gap, vn) = impact_state(&w, true);
+        // Ballistic approach under gravity, exact.
+        let v = (vn * vn + 2.0 * g_n * gap).sqrt();
+        (p.mass[0], p.radius[0], props, v, g_n)
+    } else {
+        let (a, b) = (index_of(&w, 0), index_of(&w, 1));
+        let props = PairProps::new(&mat[p.material[a] as usize], &mat[p.material[b] as usize], e, mu);
+        let (_, vn) = impact_state(&w, false);
+        (p.mass[a] * p.mass[b] / (p.mass[a] + p.mass[b]), p.radius[a] * p.radius[b] / (p.radius[a] + p.radius[b]), props, -vn, 0.0)
+    };
+    let ode = ContactOde { m_eff, r_eff, y_eff: props.y_eff, gn_coef: props.gn_coef, push, limit_force: scene.contact.limit_force };
+    let exact = ode.solve(v, 1e-12);
+    ImpactSetup { scene, exact, push, wall }
+}
+
+/// Run an impact at step dt and measure it.
+pub fn impact_run(s: &ImpactSetup, dt: f64) -> Run {
+    let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
+    let mut w = World::new(&s.scene, SKIN).expect("scene");
+    w.set_wall_velocity(0.0);
+    let mut tr = Tracker::new(&w, dt);
+    let (mut prev_gap, _) = impact_state(&w, s.wall);
+    let mut start = None;
+    let mut end: Option<f64> = None;
+    let mut ov: Vec<f64> = Vec::new();
+    let mut failure = None;
+    let mut rebound = f64::NAN;
+    // Approach time plus ten contact times is plenty.
+    let approach = prev_gap / (s.exact.rebound_speed.abs().max(1e-3));
+    let max_steps = ((approach.abs() * 10.0 + 10.0 * s.exact.duration) / dt).ceil() as u64 + 10;
+    let mut t = 0.0;
+    for n in 1..=max_steps {
+        if let Err(e) = w.step(dt, t) {
+            failure = Some(e.message);
+            break;
+        }
+        t = n as f64 * dt;
+        tr.check(&w, dt);
+        let (g, vsep) = impact_state(&w, s.wall);
+        if start.is_none() && g < 0.0 && prev_gap >= 0.0 {
+            start = Some(t - dt + dt * prev_gap / (prev_gap - g));
+        }
+        if start.is_some() && end.is_none() {
+            if g < 0.0 {
+                ov.push(-g);
+            } else {
+                let te = t - dt + dt * prev_gap / (prev_gap - g);
+                end = Some(te);
+                rebound = vsep + s.push * (t - te);
+                break;
+            }
+        }
+        prev_gap = g;
+    }
+    let mut values = Measured::default();
+    if failure.is_none() {
+        match (start, end) {
+            (Some(a), Some(b)) => {
+                values.duration = b - a;
+                let k = ov.iter().enumerate().fold(0, |b, (i, &x)| if x > ov[b] { i } else { b });
+                values.max_overlap = if k > 0 && k + 1 < ov.len() {
+                    let (a, b, c) = (ov[k - 1], ov[k], ov[k + 1]);
+                    let den = a - 2.0 * b + c;
+                    if den != 0.0 {
+                        b - 0.125 * (a - c) * (a - c) / den
+                    } else {
+                        b
+                    }
+                } else {
+                    ov[k]
+                };
+                values.rebound = rebound;
+            }
+            (None, _) => failure = Some("the contact was never seen (the surfaces passed each other within one step)".into()),
+            (Some(_), None) => failure = Some("the contact did not end".into()),
+        }
+    }
+    Run { dt, failure, cpu_seconds: cpu_seconds() - c0, wall_seconds: t0.elapsed().as_secs_f64(), ratios: tr.r, values }
+}
+
+/// Particle-particle contacts (positive overlap) of the current state.
+pub fn particle_contacts(w: &World) -> usize {
+    let p = &w.particles;
+    let nl = &w.neighbor;
+    let len = w.geometry.length();
+    let mut n = 0;
+    for i in 0..p.len() {
+        for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+            let j = nl.partner[k] as usize;
+            let mut d = p.x[i] - p.x[j];
+            w.geometry.min_image(&mut d, &len);
+            let rs = p.radius[i] + p.radius[j];
+            if d.norm_squared() < rs * rs {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+/// Run a bed or shaker scene (its driven wall is the floor) for `duration` at step dt.
+pub fn granular_run(scene: &Scene, dt: f64, duration: f64) -> Run {
+    let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
+    let mut w = World::new(scene, SKIN).expect("scene");
+    w.set_wall_velocity(0.0);
+    let floor = w.driven_wall.expect("the floor is the driven wall");
+    let mut tr = Tracker::new(&w, dt);
+    let steps = (duration / dt).ceil() as u64;
+    let window = duration / K as f64;
+    let mut ke = vec![f64::NAN; K];
+    let mut impulse = vec![0.0; K];
+    let (mut h_sum, mut z_sum, mut tail_n) = (0.0, 0.0, 0usize);
+    let mut failure = None;
+    let (mut t_prev, mut ke_prev, mut f_prev) = (0.0, w.stats.kinetic_energy, w.stats.wall_force);
+    let mut next = 0usize; // next history sample index
+    for n in 1..=steps {
+        if let Err(e) = w.step(dt, t_prev) {
+            failure = Some(e.message);
+            break;
+        }
+        let t = n as f64 * dt;
+        tr.check(&w, dt);
+        let (kin, f) = (w.stats.kinetic_energy, w.stats.wall_force);
+        let mid = t - 0.5 * dt;
+        let win = ((mid / window).floor() as usize).min(K - 1);
+        impulse[win] += 0.5 * dt * (f_prev + f);
+        while next < K && (next + 1) as f64 * window <= t + 1e-12 * dt {
+            let tk = (next + 1) as f64 * window;
+            let s = ((tk - t_prev) / dt).clamp(0.0, 1.0);
+            ke[next] = ke_prev + s * (kin - ke_prev);
+            if tk >= (1.0 - TAIL) * duration - 1e-12 {
+                let zf = w.walls[floor].offset;
+                let np = w.n_particles();
+                let hz: f64 = w.particles.x.iter().map(|x| x.z - zf).sum::<f64>() / np as f64;
+                h_sum += 2.0 * hz;
+                z_sum += 2.0 * particle_contacts(&w) as f64 / np as f64;
+                tail_n += 1;
+            }
+            next += 1;
+        }
+        t_prev = t;
+        ke_prev = kin;
+        f_prev = f;
+    }
+    let values = Measured {
+        ke,
+        wall_force: impulse.iter().map(|i| i / window).collect(),
+        height: h_sum / tail_n.max(1) as f64,
+        coordination: z_sum / tail_n.max(1) as f64,
+        ..Default::default()
+    };
+    Run { dt, failure, cpu_seconds: cpu_seconds() - c0, wall_seconds: t0.elapsed().as_secs_f64(), ratios: tr.r, values }
+}
+
+fn l2_rel(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    (num / den).sqrt()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+pub const IMPACT_METRICS: [&str; 3] = ["duration", "max_overlap", "rebound"];
+pub const GRANULAR_METRICS: [&str; 4] = ["kinetic_energy", "wall_force", "packing_height", "coordination"];
+
+fn granular_errors(v: &Measured, r: &Measured) -> [f64; 4] {
+    [l2_rel(&v.ke, &r.ke), l2_rel(&v.wall_force, &r.wall_force), rel(v.height, r.height), rel(v.coordination, r.coordination)]
+}
+
+/// One point of the sweep: a run and its errors per metric.
+pub struct Point {
+    pub scene: &'static str,
+    /// t_h / dt.
+    pub n: f64,
+    /// True for the run at the default thresholds' dt_limit.
+    pub default: bool,
+    pub run: Run,
+    pub errors: Vec<f64>,
+}
+
+pub struct SceneResult {
+    pub scene: &'static str,
+    pub t_h: f64,
+    pub t_r: f64,
+    pub metrics: Vec<&'static str>,
+    /// Chaos floor per metric (0 for exact references).
+    pub floor: Vec<f64>,
+    pub points: Vec<Point>,
+    pub reference_cpu: f64,
+}
+
+fn progress(len: usize, scene: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(ProgressStyle::with_template(&format!("  {scene} {{bar:40}} {{pos}}/{{len}} {{msg}}")).unwrap());
+    bar
+}
+
+pub fn impact_scene(name: &'static str) -> SceneResult {
+    let s = impact_setup(name);
+    let w = World::new(&s.scene, SKIN).expect("scene");
+    let mut tr = Tracker::new(&w, 1.0);
+    tr.check(&w, 1.0);
+    let t_h = tr.r.min_hertz_time;
+    let t_r = 1.0 / tr.r.fraction_rayleigh;
+    let dt_default = tr.r.min_dt_limit;
+    let ex = s.exact;
+    eprintln!(
+        "{name}: t_h = {t_h:.4e} s, t_r = {t_r:.4e} s; exact: duration {:.6e} s, max overlap {:.6e} m, rebound {:.6} m/s; default dt_limit {:.4e} s = t_h/{:.1}",
+        ex.duration,
+        ex.max_overlap,
+        ex.rebound_speed,
+        dt_default,
+        t_h / dt_default
+    );
+    let mut ns: Vec<(f64, bool)> = sweep_n().into_iter().map(|n| (n, false)).collect();
+    ns.push((t_h / dt_default, true));
+    let bar = progress(ns.len(), name);
+    let mut points = Vec::new();
+    for (n, default) in ns {
+        let run = impact_run(&s, t_h / n);
+        let v = &run.values;
+        let errors = if run.failure.is_none() {
+            vec![rel(v.duration, ex.duration), rel(v.max_overlap, ex.max_overlap), rel(v.rebound, ex.rebound_speed)]
+        } else {
+            vec![f64::NAN; 3]
+        };
+        bar.inc(1);
+        points.push(Point { scene: name, n, default, run, errors });
+    }
+    bar.finish_and_clear();
+    SceneResult { scene: name, t_h, t_r, metrics: IMPACT_METRICS.to_vec(), floor: vec![0.0; 3], points, reference_cpu: 0.0 }
+}
+
+pub fn granular_scene(name: &'static str, duration: f64) -> SceneResult {
+    let scene = scenes::load(name);
+    let w = World::new(&scene, SKIN).expect("scene");
+    let tr = Tracker::new(&w, 1.0);
+    let t_r = 1.0 / tr.r.fraction_rayleigh;
+    let pilot = granular_run(&scene, 0.05 * t_r, duration);
+    assert!(pilot.failure.is_none(), "{name}: pilot run failed");
+    let t_h = pilot.ratios.min_hertz_time;
+    let dt_default = pilot.ratios.min_dt_limit;
+    eprintln!("{name}: t_h = {t_h:.4e} s (smallest over the pilot run), t_r = {t_r:.4e} s, default dt_limit {dt_default:.4e} s = t_h/{:.1}; reference at t_h/{REFERENCE_N}", t_h / dt_default);
+    let reference = granular_run(&scene, t_h / REFERENCE_N, duration);
+    assert!(reference.failure.is_none(), "{name}: reference run failed");
+    let twin = granular_run(&perturbed(&scene, 1), t_h / REFERENCE_N, duration);
+    assert!(twin.failure.is_none(), "{name}: perturbed reference run failed");
+    let floor = granular_errors(&twin.values, &reference.values).to_vec();
+    eprintln!(
+        "  reference: {:.1} s CPU; KE at the end {:.3e} J, H = {:.4e} m, Z = {:.3}; chaos floor {:?}",
+        reference.cpu_seconds,
+        reference.values.ke[K - 1],
+        reference.values.height,
+        reference.values.coordination,
+        floor
+    );
+    let mut ns: Vec<(f64, bool)> = sweep_n().into_iter().map(|n| (n, false)).collect();
+    ns.push((t_h / dt_default, true));
+    let bar = progress(ns.len(), name);
+    let mut points = Vec::new();
+    for (n, default) in ns {
+        let run = granular_run(&scene, t_h / n, duration);
+        let errors = if run.failure.is_none() { granular_errors(&run.values, &reference.values).to_vec() } else { vec![f64::NAN; 4] };
+        bar.inc(1);
+        points.push(Point { scene: name, n, default, run, errors });
+    }
+    bar.finish_and_clear();
+    SceneResult { scene: name, t_h, t_r, metrics: GRANULAR_METRICS.to_vec(), floor, points, reference_cpu: reference.cpu_seconds }
+}
+
+/// Least-squares slope of log(error) against log(dt) over the points with fraction_hertz <= 0.1
+/// and an error above three times the floor: the observed order.
+pub fn observed_order(r: &SceneResult, m: usize) -> Option<(f64, usize)> {
+    let pts: Vec<(f64, f64)> = r
+        .points
+        .iter()
+        .filter(|p| !p.default && p.run.failure.is_none() && p.run.ratios.max_fraction_hertz <= 0.1 + 1e-12)
+        .filter(|p| p.errors[m] > 3.0 * r.floor[m] && p.errors[m] > 0.0)
+        .map(|p| (p.run.dt.ln(), p.errors[m].ln()))
+        .collect();
+    if pts.len() < 3 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
+    Some((sxy / sxx, pts.len()))
+}
+
+/// The largest value of a ratio (fraction_hertz or fraction_rayleigh) such that every run at that
+/// ratio or below met `target` on metric m (failed runs count as missing it). None if even the
+/// smallest dt misses it.
+pub fn threshold(r: &SceneResult, m: usize, target: f64, ratio: impl Fn(&Ratios) -> f64) -> Option<f64> {
+    let mut pts: Vec<(f64, f64)> = r
+        .points
+        .iter()
+        .map(|p| (ratio(&p.run.ratios), if p.run.failure.is_none() { p.errors[m] } else { f64::INFINITY }))
+        .collect();
+    pts.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+    let mut best = None;
+    for (x, e) in pts {
+        if e <= target {
+            best = Some(x);
+        } else {
+            break;
+        }
+    }
+    best
+}
+
+pub fn write_csv(results: &[SceneResult], out: &Path) -> std::io::Result<()> {
+    let mut csv = Csv::create(
+        &out.join("work_precision.csv"),
+        &[
+            "scene",
+            "metric",
+            "th_over_dt",
+            "dt",
+            "default_dt",
+            "fraction_rayleigh",
+            "fraction_hertz",
+            "min_skin_ratio",
+            "cpu_seconds",
+            "wall_seconds",
+            "failed",
+            "error",
+            "floor",
+            "t_h",
+            "t_r",
+            "message",
+        ],
+    )?;
+    for r in results {
+        for p in &r.points {
+            for (m, name) in r.metrics.iter().enumerate() {
+                csv.row(vec![
+                    r.scene.into(),
+                    (*name).into(),
+                    p.n.into(),
+                    p.run.dt.into(),
+                    p.default.into(),
+                    p.run.ratios.fraction_rayleigh.into(),
+                    p.run.ratios.max_fraction_hertz.into(),
+                    p.run.ratios.min_skin_ratio.into(),
+                    p.run.cpu_seconds.into(),
+                    p.run.wall_seconds.into(),
+                    p.run.failure.is_some().into(),
+                    p.errors[m].into(),
+                    r.floor[m].into(),
+                    r.t_h.into(),
+                    r.t_r.into(),
+                    p.run.failure.clone().unwrap_or_default().into(),
+                ])?;
+            }
+        }
+    }
+    csv.finish()
+}
+
+fn fmt_opt(x: Option<f64>) -> String {
+    match x {
+        Some(v) => format!("{v:.3}"),
+        None => "-".into(),
+    }
+}
+
+pub fn summary(results: &[SceneResult]) -> String {
+    let mut s = String::new();
+    s.push_str("| scene | metric | observed order (points) | error at the defaults (dt = t_h/N) | chaos floor | fraction_hertz for 1% / 0.1% / 0.01% | fraction_rayleigh for 1% / 0.1% / 0.01% |\n");
+    s.push_str("|---|---|---|---|---|---|---|\n");
+    for r in results {
+        let d = r.points.iter().find(|p| p.default).expect("default point");
+        for (m, name) in r.metrics.iter().enumerate() {
+            let order = match observed_order(r, m) {
+                Some((o, n)) => format!("{o:.2} ({n})"),
+                None => "- (at the floor)".into(),
+            };
+            let fh: Vec<String> = [1e-2, 1e-3, 1e-4].iter().map(|&t| fmt_opt(threshold(r, m, t, |x| x.max_fraction_hertz))).collect();
+            let fr: Vec<String> = [1e-2, 1e-3, 1e-4].iter().map(|&t| fmt_opt(threshold(r, m, t, |x| x.fraction_rayleigh))).collect();
+            s.push_str(&format!(
+                "| {} | {} | {} | {:.2e} (N = {:.1}) | {} | {} | {} |\n",
+                r.scene,
+                name,
+                order,
+                d.errors[m],
+                d.n,
+                if r.floor[m] > 0.0 { format!("{:.1e}", r.floor[m]) } else { "exact".into() },
+                fh.join(" / "),
+                fr.join(" / ")
+            ));
+        }
+    }
+    s.push_str("\nRuns beyond stability (failed or unmeasurable):\n");
+    for r in results {
+        let failed: Vec<String> = r
+            .points
+            .iter()
+            .filter(|p| p.run.failure.is_some())
+            .map(|p| format!("t_h/{:.2} ({})", p.n, p.run.failure.as_deref().unwrap_or("").chars().take(80).collect::<String>()))
+            .collect();
+        s.push_str(&format!("- {}: {}\n", r.scene, if failed.is_empty() { "none".into() } else { failed.join("; ") }));
+    }
+    s.push_str("\nRun time (CPU, one thread):\n");
+    for r in results {
+        let tot: f64 = r.points.iter().map(|p| p.run.cpu_seconds).sum();
+        s.push_str(&format!("- {}: sweep {:.1} s, reference {:.1} s; t_h = {:.4e} s, t_r = {:.4e} s\n", r.scene, tot, r.reference_cpu, r.t_h, r.t_r));
+    }
+    s
+}
+
+/// The whole work-precision benchmark.
+pub fn run_all(out: &Path) -> std::io::Result<Vec<SceneResult>> {
+    let results = vec![
+        impact_scene("impact"),
+        impact_scene("wall_impact"),
+        granular_scene("bed_small", 0.3),
+        granular_scene("shaker_small", 0.2),
+    ];
+    write_csv(&results, out)?;
+    Ok(results)
+}
