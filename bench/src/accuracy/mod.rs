@@ -3,6 +3,7 @@
 
 pub mod csv;
 pub mod exact;
+pub mod longrun;
 pub mod scenes;
 pub mod stress;
 pub mod stress_core;

@@ -141,6 +141,12 @@ pub const CHAOS_SIGMAS: f64 = 3.0;
 
 /// Member `member` of a reference ensemble (0: the scene itself).
 pub fn perturbed(scene: &Scene, member: u64) -> Scene {
+    perturbed_by(scene, member, PERTURBATION)
+}
+
+/// `scene` with every particle displaced by a pseudo-random vector (stream `member`) of length up to
+/// `relative` times its radius (member 0: unchanged).
+pub fn perturbed_by(scene: &Scene, member: u64, relative: f64) -> Scene {
     let mut s = scene.clone();
     if member == 0 {
         return s;
@@ -156,7 +162,7 @@ pub fn perturbed(scene: &Scene, member: u64) -> Scene {
         (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
     for p in s.particles.iter_mut() {
-        let d = PERTURBATION * p.radius / 3f64.sqrt();
+        let d = relative * p.radius / 3f64.sqrt();
         for a in 0..3 {
             p.position[a] += 2.0 * d * next();
         }

@@ -48,15 +48,25 @@ use super::stress_core::{cpu_seconds, default_settings, perturbed};
 pub const SKIN: f64 = 0.0005;
 /// History samples / force windows.
 pub const K: usize = 200;
-/// The averaging tail for packing height and coordination number.
-pub const TAIL: f64 = 0.1;
 /// Reference step: t_h / REFERENCE_N.
 pub const REFERENCE_N: f64 = 1000.0;
+/// The impact sweeps start at t_h/2000 (cheap, and the 0.01% thresholds need it); the bed and
+/// shaker sweeps at t_h/200.
+pub const IMPACT_N_MAX: f64 = 2000.0;
+pub const GRANULAR_N_MAX: f64 = 200.0;
 
-/// t_h / dt of the sweep.
-pub fn sweep_n() -> Vec<f64> {
-    (0..=32).map(|j| 200.0 * 2f64.powf(-(j as f64) / 4.0)).collect()
+/// t_h / dt of the sweep: n_max * 2^(-j/4) down to 0.84.
+pub fn sweep_n(n_max: f64) -> Vec<f64> {
+    (0..).map(|j| n_max * 2f64.powf(-(j as f64) / 4.0)).take_while(|&n| n > 0.8).collect()
 }
+
+/// Members of the granular ensembles: the scene with placement seeds 1..=MEMBERS (independent
+/// initial packings; seed 1 is the scene as given), at t_h/REFERENCE_N and at the `ENSEMBLE_N` steps.
+pub const MEMBERS: u64 = 6;
+/// Perturbed copies of the reference run (positions displaced by 5e-5 radii) that give the chaos floor.
+pub const TWINS: u64 = 3;
+/// t_h / dt of the ensemble comparisons (plus the default dt_limit).
+pub const ENSEMBLE_N: [f64; 5] = [100.0, 25.0, 10.0, 5.0, 3.5];
 
 /// What the monitor said over a run.
 #[derive(Clone, Copy, Debug, Default)]
@@ -145,9 +155,20 @@ fn impact_state(w: &World, wall: bool) -> (f64, f64) {
     }
 }
 
-/// The exact impact of a built-in impact scene (head-on pair, or one sphere onto wall 0).
+/// The scene of an impact sweep: a built-in scene, or `impact_elastic` (`impact` with e = 1).
+pub fn impact_scene_by_name(name: &str) -> Scene {
+    if name == "impact_elastic" {
+        let mut s = scenes::load("impact");
+        s.restitution = vec![vec![1.0]];
+        s.source = "impact with e = 1".into();
+        return s;
+    }
+    scenes::load(name)
+}
+
+/// The exact impact of an impact scene (head-on pair, or one sphere onto wall 0).
 pub fn impact_setup(name: &str) -> ImpactSetup {
-    let scene = scenes::load(name);
+    let scene = impact_scene_by_name(name);
     let w = World::new(&scene, SKIN).expect("scene");
     let p = &w.particles;
     let e = scene.restitution[0][0];
@@ -258,8 +279,9 @@ pub fn particle_contacts(w: &World) -> usize {
     n
 }
 
-/// Run a bed or shaker scene (its driven wall is the floor) for `duration` at step dt.
-pub fn granular_run(scene: &Scene, dt: f64, duration: f64) -> Run {
+/// Run a bed or shaker scene (its driven wall is the floor) for `duration` at step dt; packing
+/// height and coordination number are averaged over the last `tail` of it.
+pub fn granular_run(scene: &Scene, dt: f64, duration: f64, tail: f64) -> Run {
     let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
     let mut w = World::new(scene, SKIN).expect("scene");
     w.set_wall_velocity(0.0);
@@ -288,7 +310,7 @@ pub fn granular_run(scene: &Scene, dt: f64, duration: f64) -> Run {
             let tk = (next + 1) as f64 * window;
             let s = ((tk - t_prev) / dt).clamp(0.0, 1.0);
             ke[next] = ke_prev + s * (kin - ke_prev);
-            if tk >= (1.0 - TAIL) * duration - 1e-12 {
+            if tk >= (1.0 - tail) * duration - 1e-12 {
                 let zf = w.walls[floor].offset;
                 let np = w.n_particles();
                 let hz: f64 = w.particles.x.iter().map(|x| x.z - zf).sum::<f64>() / np as f64;
@@ -340,7 +362,20 @@ pub struct Point {
     pub errors: Vec<f64>,
 }
 
+/// An ensemble of `MEMBERS` runs at one dt against the reference ensemble: relative differences of
+/// the ensemble means (histories: L2 norm of the difference of the mean histories) and the noise of
+/// that difference (one standard error, from the members' spread).
+pub struct EnsemblePoint {
+    pub n: f64,
+    pub default: bool,
+    pub fraction_rayleigh: f64,
+    pub max_fraction_hertz: f64,
+    pub diff: [f64; 4],
+    pub noise: [f64; 4],
+}
+
 pub struct SceneResult {
+    pub ensemble: Vec<EnsemblePoint>,
     pub scene: &'static str,
     pub t_h: f64,
     pub t_r: f64,
@@ -374,7 +409,7 @@ pub fn impact_scene(name: &'static str) -> SceneResult {
         dt_default,
         t_h / dt_default
     );
-    let mut ns: Vec<(f64, bool)> = sweep_n().into_iter().map(|n| (n, false)).collect();
+    let mut ns: Vec<(f64, bool)> = sweep_n(IMPACT_N_MAX).into_iter().map(|n| (n, false)).collect();
     ns.push((t_h / dt_default, true));
     let bar = progress(ns.len(), name);
     let mut points = Vec::new();
@@ -390,44 +425,119 @@ pub fn impact_scene(name: &'static str) -> SceneResult {
         points.push(Point { scene: name, n, default, run, errors });
     }
     bar.finish_and_clear();
-    SceneResult { scene: name, t_h, t_r, metrics: IMPACT_METRICS.to_vec(), floor: vec![0.0; 3], points, reference_cpu: 0.0 }
+    SceneResult { ensemble: vec![], scene: name, t_h, t_r, metrics: IMPACT_METRICS.to_vec(), floor: vec![0.0; 3], points, reference_cpu: 0.0 }
 }
 
-pub fn granular_scene(name: &'static str, duration: f64) -> SceneResult {
+/// A bed or shaker sweep: `tail` is the averaging tail of packing height and coordination number.
+pub fn granular_scene(name: &'static str, duration: f64, tail: f64) -> SceneResult {
     let scene = scenes::load(name);
     let w = World::new(&scene, SKIN).expect("scene");
     let tr = Tracker::new(&w, 1.0);
     let t_r = 1.0 / tr.r.fraction_rayleigh;
-    let pilot = granular_run(&scene, 0.05 * t_r, duration);
+    let pilot = granular_run(&scene, 0.05 * t_r, duration, tail);
     assert!(pilot.failure.is_none(), "{name}: pilot run failed");
     let t_h = pilot.ratios.min_hertz_time;
     let dt_default = pilot.ratios.min_dt_limit;
     eprintln!("{name}: t_h = {t_h:.4e} s (smallest over the pilot run), t_r = {t_r:.4e} s, default dt_limit {dt_default:.4e} s = t_h/{:.1}; reference at t_h/{REFERENCE_N}", t_h / dt_default);
-    let reference = granular_run(&scene, t_h / REFERENCE_N, duration);
+    let reference = granular_run(&scene, t_h / REFERENCE_N, duration, tail);
     assert!(reference.failure.is_none(), "{name}: reference run failed");
-    let twin = granular_run(&perturbed(&scene, 1), t_h / REFERENCE_N, duration);
-    assert!(twin.failure.is_none(), "{name}: perturbed reference run failed");
-    let floor = granular_errors(&twin.values, &reference.values).to_vec();
+    // The chaos floor: root mean square over the perturbed twins of their errors.
+    let mut sq = [0.0; 4];
+    for k in 1..=TWINS {
+        let twin = granular_run(&perturbed(&scene, k), t_h / REFERENCE_N, duration, tail);
+        assert!(twin.failure.is_none(), "{name}: perturbed reference run {k} failed");
+        let e = granular_errors(&twin.values, &reference.values);
+        eprintln!("  perturbed reference {k}: errors {e:.3?}");
+        for m in 0..4 {
+            sq[m] += e[m] * e[m];
+        }
+    }
+    let floor: Vec<f64> = sq.iter().map(|x| (x / TWINS as f64).sqrt()).collect();
     eprintln!(
-        "  reference: {:.1} s CPU; KE at the end {:.3e} J, H = {:.4e} m, Z = {:.3}; chaos floor {:?}",
+        "  reference: {:.1} s CPU; KE at the end {:.3e} J, H = {:.4e} m, Z = {:.3}; chaos floor {:.3?}",
         reference.cpu_seconds,
         reference.values.ke[K - 1],
         reference.values.height,
         reference.values.coordination,
         floor
     );
-    let mut ns: Vec<(f64, bool)> = sweep_n().into_iter().map(|n| (n, false)).collect();
+    let members = ensemble_runs(name, t_h / REFERENCE_N, duration, tail);
+    let mut ensemble = Vec::new();
+    let mut ens_n: Vec<(f64, bool)> = ENSEMBLE_N.iter().map(|&n| (n, false)).collect();
+    ens_n.push((t_h / dt_default, true));
+    ens_n.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap());
+    for (n, default) in ens_n {
+        let runs = ensemble_runs(name, t_h / n, duration, tail);
+        let (diff, noise) = compare_ensembles(&runs, &members);
+        eprintln!("  ensemble at t_h/{n:.1}: differences {diff:.4?}, noise {noise:.4?}");
+        ensemble.push(EnsemblePoint {
+            n,
+            default,
+            fraction_rayleigh: runs[0].ratios.fraction_rayleigh,
+            max_fraction_hertz: runs.iter().map(|r| r.ratios.max_fraction_hertz).fold(0.0, f64::max),
+            diff,
+            noise,
+        });
+    }
+    let mut ns: Vec<(f64, bool)> = sweep_n(GRANULAR_N_MAX).into_iter().map(|n| (n, false)).collect();
     ns.push((t_h / dt_default, true));
     let bar = progress(ns.len(), name);
     let mut points = Vec::new();
     for (n, default) in ns {
-        let run = granular_run(&scene, t_h / n, duration);
+        let run = granular_run(&scene, t_h / n, duration, tail);
         let errors = if run.failure.is_none() { granular_errors(&run.values, &reference.values).to_vec() } else { vec![f64::NAN; 4] };
         bar.inc(1);
         points.push(Point { scene: name, n, default, run, errors });
     }
     bar.finish_and_clear();
-    SceneResult { scene: name, t_h, t_r, metrics: GRANULAR_METRICS.to_vec(), floor, points, reference_cpu: reference.cpu_seconds }
+    SceneResult { ensemble, scene: name, t_h, t_r, metrics: GRANULAR_METRICS.to_vec(), floor, points, reference_cpu: reference.cpu_seconds }
+}
+
+/// `MEMBERS` runs of the scene with placement seeds 1..=MEMBERS at step dt (panics if one fails:
+/// only stable dt here).
+fn ensemble_runs(name: &str, dt: f64, duration: f64, tail: f64) -> Vec<Run> {
+    (1..=MEMBERS)
+        .map(|seed| {
+            let r = granular_run(&scenes::load_seeded(name, seed), dt, duration, tail);
+            assert!(r.failure.is_none(), "{name}: ensemble run (seed {seed}) at dt = {dt:e} s failed: {:?}", r.failure);
+            r
+        })
+        .collect()
+}
+
+fn mean_and_var(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    (m, xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0))
+}
+
+/// Relative differences of the ensemble means of `a` against `b`, and one standard error of each.
+fn compare_ensembles(a: &[Run], b: &[Run]) -> ([f64; 4], [f64; 4]) {
+    let (na, nb) = (a.len() as f64, b.len() as f64);
+    let mut diff = [0.0; 4];
+    let mut noise = [0.0; 4];
+    // Histories: per sample means and variances.
+    for (m, get) in [(0usize, (|r: &Run| r.values.ke.clone()) as fn(&Run) -> Vec<f64>), (1, |r: &Run| r.values.wall_force.clone())] {
+        let ha: Vec<Vec<f64>> = a.iter().map(get).collect();
+        let hb: Vec<Vec<f64>> = b.iter().map(get).collect();
+        let (mut num, mut den, mut var) = (0.0, 0.0, 0.0);
+        for k in 0..K {
+            let (ma, va) = mean_and_var(&ha.iter().map(|h| h[k]).collect::<Vec<_>>());
+            let (mb, vb) = mean_and_var(&hb.iter().map(|h| h[k]).collect::<Vec<_>>());
+            num += (ma - mb) * (ma - mb);
+            den += mb * mb;
+            var += va / na + vb / nb;
+        }
+        diff[m] = (num / den).sqrt();
+        noise[m] = (var / den).sqrt();
+    }
+    for (m, get) in [(2usize, (|r: &Run| r.values.height) as fn(&Run) -> f64), (3, |r: &Run| r.values.coordination)] {
+        let (ma, va) = mean_and_var(&a.iter().map(get).collect::<Vec<_>>());
+        let (mb, vb) = mean_and_var(&b.iter().map(get).collect::<Vec<_>>());
+        diff[m] = (ma - mb) / mb;
+        noise[m] = (va / na + vb / nb).sqrt() / mb.abs();
+    }
+    (diff, noise)
 }
 
 /// Least-squares slope of log(error) against log(dt) over the points with fraction_hertz <= 0.1
@@ -517,7 +627,28 @@ pub fn write_csv(results: &[SceneResult], out: &Path) -> std::io::Result<()> {
             }
         }
     }
-    csv.finish()
+    csv.finish()?;
+    let mut ens = Csv::create(
+        &out.join("work_precision_ensemble.csv"),
+        &["scene", "metric", "th_over_dt", "default_dt", "fraction_rayleigh", "fraction_hertz", "difference", "noise"],
+    )?;
+    for r in results {
+        for e in &r.ensemble {
+            for (m, name) in r.metrics.iter().enumerate() {
+                ens.row(vec![
+                    r.scene.into(),
+                    (*name).into(),
+                    e.n.into(),
+                    e.default.into(),
+                    e.fraction_rayleigh.into(),
+                    e.max_fraction_hertz.into(),
+                    e.diff[m].into(),
+                    e.noise[m].into(),
+                ])?;
+            }
+        }
+    }
+    ens.finish()
 }
 
 fn fmt_opt(x: Option<f64>) -> String {
@@ -538,8 +669,9 @@ pub fn summary(results: &[SceneResult]) -> String {
                 Some((o, n)) => format!("{o:.2} ({n})"),
                 None => "- (at the floor)".into(),
             };
-            let fh: Vec<String> = [1e-2, 1e-3, 1e-4].iter().map(|&t| fmt_opt(threshold(r, m, t, |x| x.max_fraction_hertz))).collect();
-            let fr: Vec<String> = [1e-2, 1e-3, 1e-4].iter().map(|&t| fmt_opt(threshold(r, m, t, |x| x.fraction_rayleigh))).collect();
+            let th = |t: f64, f: &dyn Fn(&Ratios) -> f64| if r.floor[m] > 0.0 { "n/a".to_string() } else { fmt_opt(threshold(r, m, t, f)) };
+            let fh: Vec<String> = [1e-2, 1e-3, 1e-4].iter().map(|&t| th(t, &|x: &Ratios| x.max_fraction_hertz)).collect();
+            let fr: Vec<String> = [1e-2, 1e-3, 1e-4].iter().map(|&t| th(t, &|x: &Ratios| x.fraction_rayleigh)).collect();
             s.push_str(&format!(
                 "| {} | {} | {} | {:.2e} (N = {:.1}) | {} | {} | {} |\n",
                 r.scene,
@@ -550,6 +682,42 @@ pub fn summary(results: &[SceneResult]) -> String {
                 if r.floor[m] > 0.0 { format!("{:.1e}", r.floor[m]) } else { "exact".into() },
                 fh.join(" / "),
                 fr.join(" / ")
+            ));
+        }
+    }
+    s.push_str("\nn/a: a single run of a chaotic flow differs from another equally valid run by the chaos floor; see the ensembles below.\n");
+    s.push_str("\nBed and shaker: the largest fraction_hertz / fraction_rayleigh up to which every run stays within twice the chaos floor:\n");
+    for r in results.iter().filter(|r| r.floor.iter().any(|&f| f > 0.0)) {
+        let parts: Vec<String> = r
+            .metrics
+            .iter()
+            .enumerate()
+            .map(|(m, name)| {
+                let t = 2.0 * r.floor[m];
+                format!("{name} {} / {}", fmt_opt(threshold(r, m, t, |x| x.max_fraction_hertz)), fmt_opt(threshold(r, m, t, |x| x.fraction_rayleigh)))
+            })
+            .collect();
+        s.push_str(&format!("- {}: {}\n", r.scene, parts.join("; ")));
+    }
+    s.push_str(&format!("\nBed and shaker, ensembles of {MEMBERS} runs (independent random packings, placement seeds 1 to {MEMBERS}) against the reference ensemble at t_h/{REFERENCE_N}: relative difference of the ensemble means +- one standard error (histories: L2 norm of the difference of the mean histories, and its noise level):\n\n"));
+    s.push_str("| scene | dt | fraction_r | fraction_h (max) | kinetic_energy | wall_force | packing_height | coordination |\n|---|---|---|---|---|---|---|---|\n");
+    for r in results {
+        for e in &r.ensemble {
+            s.push_str(&format!(
+                "| {} | t_h/{:.1}{} | {:.3} | {:.3} | {:.1e} (noise {:.1e}) | {:.1e} (noise {:.1e}) | {:+.1e} +- {:.1e} | {:+.1e} +- {:.1e} |\n",
+                r.scene,
+                e.n,
+                if e.default { " (default)" } else { "" },
+                e.fraction_rayleigh,
+                e.max_fraction_hertz,
+                e.diff[0],
+                e.noise[0],
+                e.diff[1],
+                e.noise[1],
+                e.diff[2],
+                e.noise[2],
+                e.diff[3],
+                e.noise[3]
             ));
         }
     }
@@ -575,9 +743,11 @@ pub fn summary(results: &[SceneResult]) -> String {
 pub fn run_all(out: &Path) -> std::io::Result<Vec<SceneResult>> {
     let results = vec![
         impact_scene("impact"),
+        impact_scene("impact_elastic"),
         impact_scene("wall_impact"),
-        granular_scene("bed_small", 0.3),
-        granular_scene("shaker_small", 0.2),
+        granular_scene("bed_small", 0.3, 0.1),
+        // Three drive periods of 1/15 s; averages over the last two.
+        granular_scene("shaker_small", 0.2, 2.0 / 3.0),
     ];
     write_csv(&results, out)?;
     Ok(results)

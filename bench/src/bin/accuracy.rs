@@ -13,7 +13,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dem_bench::accuracy::{stress, workprec};
+use dem_bench::accuracy::{longrun, stress, workprec};
 use dem_bench::accuracy::stress_core::ContactCheck;
 
 #[derive(Parser)]
@@ -31,6 +31,12 @@ enum Command {
     /// dt sweeps from t_h/200 to beyond t_h: error against exact answers or reference runs, run
     /// time, the monitor's ratios, observed orders, recommended thresholds.
     WorkPrecision,
+    /// The elastic gas and the damped bed at rest over many steps: energy drift and creep.
+    LongRun {
+        /// Steps of each run.
+        #[arg(long, default_value_t = 1_000_000)]
+        steps: u64,
+    },
     /// Sweep dt up to failure on the stress scenes; record the monitor flag against the failures.
     Stress {
         /// Only these scenes (default: all).
@@ -52,6 +58,11 @@ fn main() -> std::io::Result<()> {
             let text = workprec::summary(&results);
             println!("{text}");
             std::fs::write(cli.out.join("work_precision_summary.md"), text)?;
+        }
+        Command::LongRun { steps } => {
+            let text = longrun::run_all(&cli.out, steps)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("long_run_summary.md"), text)?;
         }
         Command::Stress { scene, all_pairs } => {
             let contacts = if all_pairs { ContactCheck::AllPairs } else { ContactCheck::Cheap };
