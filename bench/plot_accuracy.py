@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 DIR = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "accuracy")
 DEFAULT_FRACTION = 0.1
 TARGETS = [1e-2, 1e-3, 1e-4]
-COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
+COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
 
 def read(name):
@@ -69,13 +69,13 @@ def work_precision():
                 ok.sort(key=lambda r: num(r[xkey]))
                 xs = [num(r[xkey]) for r in ok]
                 ys = [num(r["error"]) for r in ok]
-                ax.loglog(xs, ys, "o-", ms=3, lw=1, color=COLORS[c % 4], label=metric)
+                ax.loglog(xs, ys, "o-", ms=3, lw=1, color=COLORS[c % len(COLORS)], label=metric)
                 d = [r for r in rs if r["default_dt"] == "1" and r["failed"] == "0"]
                 if d:
-                    ax.loglog([num(d[0][xkey])], [max(num(d[0]["error"]), 1e-12)], "*", ms=12, color=COLORS[c % 4], mec="k")
+                    ax.loglog([num(d[0][xkey])], [max(num(d[0]["error"]), 1e-12)], "*", ms=12, color=COLORS[c % len(COLORS)], mec="k")
                 floor = num(rs[0]["floor"])
                 if floor > 0:
-                    ax.axhline(floor, color=COLORS[c % 4], ls="--", lw=0.8)
+                    ax.axhline(floor, color=COLORS[c % len(COLORS)], ls="--", lw=0.8)
                 failed = [r for r in rs if r["failed"] == "1"]
                 if failed and c == 0:
                     fx = [num(r[xkey]) for r in failed]
@@ -118,7 +118,7 @@ def work_precision():
                 xs = [num(r["fraction_hertz"]) * (1 + 0.03 * c) for r in rs]
                 ys = [abs(num(r["difference"])) for r in rs]
                 es = [num(r["noise"]) for r in rs]
-                ax.errorbar(xs, ys, yerr=es, fmt="o-", ms=4, lw=1, capsize=3, color=COLORS[c % 4], label=m)
+                ax.errorbar(xs, ys, yerr=es, fmt="o-", ms=4, lw=1, capsize=3, color=COLORS[c % len(COLORS)], label=m)
             ax.axvline(DEFAULT_FRACTION, color="k", ls=":", lw=1.2)
             ax.set_xscale("log")
             ax.set_yscale("symlog", linthresh=1e-3)
@@ -182,8 +182,9 @@ def long_run():
         axes[0].plot([num(r["step"]) for r in rs], [num(r["relative_energy_change"]) for r in rs], lw=0.8, color=COLORS[c], label=run)
     axes[0].axhline(1e-5, color="0.5", ls=":", lw=0.8)
     axes[0].axhline(-1e-5, color="0.5", ls=":", lw=0.8)
+    axes[0].set_yscale("symlog", linthresh=1e-6)
     axes[0].set_xlabel("step")
-    axes[0].set_ylabel("(E - E0) / E0")
+    axes[0].set_ylabel("(E - E0) / E0 (symmetric log)")
     axes[0].set_title("elastic gas (dotted: +-1e-5)")
     axes[0].legend(fontsize=8)
     axes[0].grid(True, alpha=0.3)

@@ -2,9 +2,10 @@
 //!
 //! 1. The elastic gas: the built-in `gas` scene (500 spheres, periodic, no gravity) made elastic and
 //!    frictionless (e = 1, mu = 0), so that its total energy E = kinetic + elastic is exactly
-//!    conserved by the physics. Two step sizes: the largest the default thresholds allow
-//!    (`dt_limit` at fraction_r = fraction_h = 0.1 for the initial state; here the Rayleigh
-//!    criterion binds), and dt = 0.1 t_h (fraction_hertz at its threshold). E is sampled every
+//!    conserved by the physics. Step sizes: dt = 0.1 t_h (fraction_hertz at its default threshold),
+//!    the largest dt the default thresholds allow (`dt_limit` at fraction_r = fraction_h = 0.1 for
+//!    the initial state; here the Rayleigh criterion binds), and 0.05, 0.02 and 0.01 t_h (to show what
+//!    a drift target needs). E is sampled every
 //!    `SAMPLE_EVERY` steps, e(t) = (E(t) - E0)/E0, and reported as
 //!    - bounded fluctuation: max |e| and the root mean square of e about its trend;
 //!    - secular drift: the slope of the least-squares line through e(t), times the run's duration
@@ -17,7 +18,8 @@
 //!    the default dt (= 0.1 t_r: at rest the Rayleigh criterion is the only one). Reported: the
 //!    kinetic energy (largest over the run and over its last half, and at the end), the total energy's
 //!    change and line-fit slope (creeping energy would show as a rise), the largest displacement of
-//!    any particle (creep) and the change of the packing height.
+//!    any particle (creep) and the change of the packing height; and, to tell the time step's part
+//!    from the model's, the first tenth of the run repeated from the same settled state at dt/2.
 
 use std::path::Path;
 
@@ -33,7 +35,7 @@ use super::stress_core::{cpu_seconds, default_settings};
 pub const SKIN: f64 = 0.0005;
 pub const SAMPLE_EVERY: u64 = 100;
 /// Rows of the time-series CSV per run.
-pub const CSV_ROWS: u64 = 2000;
+pub const CSV_ROWS: u64 = 500;
 
 /// The built-in gas, elastic and frictionless.
 pub fn elastic_gas() -> Scene {
@@ -145,7 +147,23 @@ pub struct BedResult {
     pub max_displacement: f64,
     pub height_change: f64,
     pub radius: f64,
+    /// The same settled state run for the first tenth of the run's time at dt and at dt/2:
+    /// (steps, energy change, largest kinetic energy) for each.
+    pub check_dt: (u64, f64, f64),
+    pub check_half_dt: (u64, f64, f64),
     pub cpu_seconds: f64,
+}
+
+/// Run a clone of `w` for `steps` steps of dt from time t: (energy change, largest kinetic energy).
+fn window(w: &World, dt: f64, t: f64, steps: u64) -> (f64, f64) {
+    let mut v = w.clone();
+    let e0 = v.energy().total();
+    let mut ke: f64 = v.stats.kinetic_energy;
+    for k in 1..=steps {
+        v.step(dt, t + (k - 1) as f64 * dt).unwrap_or_else(|e| panic!("bed window: {e}"));
+        ke = ke.max(v.stats.kinetic_energy);
+    }
+    (v.energy().total() - e0, ke)
 }
 
 fn height(w: &World) -> f64 {
@@ -176,6 +194,13 @@ fn bed_run(csv: &mut Csv, steps: u64) -> std::io::Result<BedResult> {
     }
     b.finish_and_clear();
     let settle_steps = n;
+    // Is what happens at rest a matter of the time step? The first tenth at dt and at dt/2.
+    let tenth = (steps / 10).max(1);
+    let b = bar(3 * tenth, "bed at rest, dt and dt/2 from the same state");
+    let (de1, ke1) = window(&w, dt, t, tenth);
+    b.set_position(tenth);
+    let (de2, ke2) = window(&w, 0.5 * dt, t, 2 * tenth);
+    b.finish_and_clear();
     let e_start = w.energy();
     let ke_start = w.stats.kinetic_energy;
     let h0 = height(&w);
@@ -231,6 +256,8 @@ fn bed_run(csv: &mut Csv, steps: u64) -> std::io::Result<BedResult> {
         max_displacement: max_disp,
         height_change: height(&w) - h0,
         radius: p.radius.iter().cloned().fold(f64::INFINITY, f64::min),
+        check_dt: (tenth, de1, ke1),
+        check_half_dt: (2 * tenth, de2, ke2),
         cpu_seconds: cpu_seconds() - c0,
     })
 }
@@ -244,7 +271,13 @@ pub fn run_all(out: &Path, steps: u64) -> std::io::Result<String> {
     let dt_limit = c.dt_limit;
     let dt_hertz = 0.1 * c.hertz_time;
     eprintln!("elastic gas: dt_limit = {dt_limit:.4e} s (t_r = {:.4e} s, t_h = {:.4e} s); dt = 0.1 t_h = {dt_hertz:.4e} s", c.rayleigh_time, c.hertz_time);
-    let gases = vec![gas_run(&mut csv, "gas_dt_limit", dt_limit, steps)?, gas_run(&mut csv, "gas_0.1_t_h", dt_hertz, steps)?];
+    let gases = vec![
+        gas_run(&mut csv, "gas_0.1_t_h", dt_hertz, steps)?,
+        gas_run(&mut csv, "gas_dt_limit", dt_limit, steps)?,
+        gas_run(&mut csv, "gas_0.05_t_h", 0.5 * dt_hertz, steps)?,
+        gas_run(&mut csv, "gas_0.02_t_h", 0.2 * dt_hertz, steps)?,
+        gas_run(&mut csv, "gas_0.01_t_h", 0.1 * dt_hertz, steps)?,
+    ];
     let bed = bed_run(&mut csv, steps)?;
     csv.finish()?;
     let mut s = String::new();
@@ -289,10 +322,20 @@ pub fn run_all(out: &Path, steps: u64) -> std::io::Result<String> {
         bed.trend_drift
     ));
     s.push_str(&format!(
-        "- largest displacement of any particle {:.2e} m ({:.2e} of the smallest radius); packing height change {:.2e} m\n- CPU {:.0} s\n",
+        "- largest displacement of any particle {:.2e} m ({:.2e} of the smallest radius); packing height change {:.2e} m\n",
         bed.max_displacement,
         bed.max_displacement / bed.radius,
-        bed.height_change,
+        bed.height_change
+    ));
+    s.push_str(&format!(
+        "- from the same settled state over {:.2} s: at dt, {} steps: energy change {:.3e} J, largest kinetic energy {:.3e} J; at dt/2, {} steps: {:.3e} J, {:.3e} J\n- CPU {:.0} s\n",
+        bed.check_dt.0 as f64 * bed.dt,
+        bed.check_dt.0,
+        bed.check_dt.1,
+        bed.check_dt.2,
+        bed.check_half_dt.0,
+        bed.check_half_dt.1,
+        bed.check_half_dt.2,
         bed.cpu_seconds
     ));
     Ok(s)

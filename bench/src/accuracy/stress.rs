@@ -81,6 +81,7 @@ pub fn sweep(out: &Path, only: &[String], contacts: ContactCheck) -> std::io::Re
         "failed",
         "failure",
         "failure_step",
+        "failure_time",
         "steps_planned",
         "caught",
         "net_energy",
@@ -155,6 +156,7 @@ pub fn sweep(out: &Path, only: &[String], contacts: ContactCheck) -> std::io::Re
                 r.failed().into(),
                 r.failure.map(|f| f.name()).unwrap_or("").into(),
                 r.failure_step.into(),
+                r.failure_step.map(|n| n as f64 * dt).unwrap_or(f64::NAN).into(),
                 r.steps_planned.into(),
                 r.caught().into(),
                 r.tail_net_energy.into(),
@@ -201,7 +203,7 @@ fn print_scenario(rows: &[Row], scene: &str) {
 /// The whole record, as Markdown.
 pub fn summary(rows: &[Row]) -> String {
     let mut s = String::new();
-    s.push_str("| scene | runs | failed | caught | flagged, not failed | not flagged | smallest failing dt / dt_limit | its fraction_r, max fraction_h | first failure criteria |\n");
+    s.push_str("| scene | runs | failed | caught | flagged, not failed | not flagged | smallest failing dt / dt_limit | its fraction_r, max fraction_h | criteria the failed runs failed |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|\n");
     let mut tot = [0usize; 5];
     for sc in SCENARIOS.iter() {

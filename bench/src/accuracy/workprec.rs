@@ -3,8 +3,8 @@
 //!
 //! Scenes and error metrics (all relative errors):
 //! - `impact` (two spheres head-on at 1 m/s, e = 0.9) and `wall_impact` (a sphere onto a floor,
-//!   e = 0.9, gravity), the built-in scenes, against the exact solution of the damped Hertz contact
-//!   equation (`exact`):
+//!   e = 0.9, gravity), the built-in scenes, and `impact` with e = 1 (`impact_elastic`) and e = 0.5
+//!   (`impact_e0.5`), against the exact solution of the damped Hertz contact equation (`exact`):
 //!   - `duration`: contact duration; start and end are the instants where the surface gap, linearly
 //!     interpolated between the two steps around its sign change, is zero;
 //!   - `max_overlap`: largest overlap, refined by the parabola through the three samples around the
@@ -22,9 +22,11 @@
 //!     mass), averaged over the samples in the last 10% of the run; error |H - H_ref| / H_ref;
 //!   - `coordination`: mean coordination number Z = 2 N_pp / N (N_pp particle-particle contacts),
 //!     averaged the same way; error |Z - Z_ref| / Z_ref.
-//!   These flows are chaotic: a second reference run from initial positions displaced by 5e-5 radii
-//!   gives the `floor` of each metric, the difference between two equally valid runs. Errors below
-//!   the floor mean nothing.
+//!   These flows are chaotic: `TWINS` copies of the reference run from initial positions displaced
+//!   by 5e-5 radii give the `floor` of each metric (root mean square of their errors), the difference
+//!   between two equally valid runs; a single run's error below it means nothing. To see systematic
+//!   effects of dt below that floor, ensembles of `MEMBERS` independent packings (placement seeds) at
+//!   a few dt are compared with an ensemble at t_h/1000 (`EnsemblePoint`).
 //!
 //! t_h is the monitor's Hertz time: for the impacts at the initial state; for the bed and shaker,
 //! which start at rest, its smallest value over a pilot run at dt = t_r/20. dt = t_h/N for
@@ -155,15 +157,18 @@ fn impact_state(w: &World, wall: bool) -> (f64, f64) {
     }
 }
 
-/// The scene of an impact sweep: a built-in scene, or `impact_elastic` (`impact` with e = 1).
+/// The scene of an impact sweep: a built-in scene, `impact_elastic` (`impact` with e = 1) or
+/// `impact_e0.5` (`impact` with e = 0.5, the restitution of the bed and the shaker).
 pub fn impact_scene_by_name(name: &str) -> Scene {
-    if name == "impact_elastic" {
-        let mut s = scenes::load("impact");
-        s.restitution = vec![vec![1.0]];
-        s.source = "impact with e = 1".into();
-        return s;
-    }
-    scenes::load(name)
+    let e = match name {
+        "impact_elastic" => 1.0,
+        "impact_e0.5" => 0.5,
+        _ => return scenes::load(name),
+    };
+    let mut s = scenes::load("impact");
+    s.restitution = vec![vec![e]];
+    s.source = format!("impact with e = {e}");
+    s
 }
 
 /// The exact impact of an impact scene (head-on pair, or one sphere onto wall 0).
@@ -550,7 +555,7 @@ pub fn observed_order(r: &SceneResult, m: usize) -> Option<(f64, usize)> {
         .filter(|p| p.errors[m] > 3.0 * r.floor[m] && p.errors[m] > 0.0)
         .map(|p| (p.run.dt.ln(), p.errors[m].ln()))
         .collect();
-    if pts.len() < 3 {
+    if pts.len() < 5 {
         return None;
     }
     let n = pts.len() as f64;
@@ -686,19 +691,6 @@ pub fn summary(results: &[SceneResult]) -> String {
         }
     }
     s.push_str("\nn/a: a single run of a chaotic flow differs from another equally valid run by the chaos floor; see the ensembles below.\n");
-    s.push_str("\nBed and shaker: the largest fraction_hertz / fraction_rayleigh up to which every run stays within twice the chaos floor:\n");
-    for r in results.iter().filter(|r| r.floor.iter().any(|&f| f > 0.0)) {
-        let parts: Vec<String> = r
-            .metrics
-            .iter()
-            .enumerate()
-            .map(|(m, name)| {
-                let t = 2.0 * r.floor[m];
-                format!("{name} {} / {}", fmt_opt(threshold(r, m, t, |x| x.max_fraction_hertz)), fmt_opt(threshold(r, m, t, |x| x.fraction_rayleigh)))
-            })
-            .collect();
-        s.push_str(&format!("- {}: {}\n", r.scene, parts.join("; ")));
-    }
     s.push_str(&format!("\nBed and shaker, ensembles of {MEMBERS} runs (independent random packings, placement seeds 1 to {MEMBERS}) against the reference ensemble at t_h/{REFERENCE_N}: relative difference of the ensemble means +- one standard error (histories: L2 norm of the difference of the mean histories, and its noise level):\n\n"));
     s.push_str("| scene | dt | fraction_r | fraction_h (max) | kinetic_energy | wall_force | packing_height | coordination |\n|---|---|---|---|---|---|---|---|\n");
     for r in results {
@@ -744,6 +736,7 @@ pub fn run_all(out: &Path) -> std::io::Result<Vec<SceneResult>> {
     let results = vec![
         impact_scene("impact"),
         impact_scene("impact_elastic"),
+        impact_scene("impact_e0.5"),
         impact_scene("wall_impact"),
         granular_scene("bed_small", 0.3, 0.1),
         // Three drive periods of 1/15 s; averages over the last two.
