@@ -1,0 +1,96 @@
+//! `cargo run --release -p dem-bench --bin perf -- <subcommand>`: performance of this project,
+//! side by side with LIGGGHTS 3.8 (serial). See docs/performance.md.
+
+#[path = "../../../tests/common/liggghts.rs"]
+#[allow(dead_code)]
+mod liggghts;
+#[path = "../perf/common.rs"]
+mod common;
+#[path = "../perf/compare.rs"]
+mod compare;
+#[path = "../perf/scenes.rs"]
+mod scenes;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(about = "Performance benchmarks of DemStepMonitor (docs/performance.md)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// This project vs LIGGGHTS 3.8 (serial) on the same particles: time per particle-step, ratio,
+    /// contacts per particle.
+    Compare {
+        /// Runs of each code per scene (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Scenes, comma-separated: bed, poly, gas, gas-frictionless.
+        #[arg(long, default_value = "bed,poly,gas", value_delimiter = ',')]
+        scenes: Vec<String>,
+        /// Multiply the default number of steps (bed, poly: 1000; gas: 2000).
+        #[arg(long, default_value_t = 1.0)]
+        steps_scale: f64,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Compare { runs, scenes, steps_scale } => {
+            let list = compare::scenes(&scenes, steps_scale);
+            let mut rows = Vec::new();
+            for (name, scene, steps) in &list {
+                rows.push(compare::compare(name, scene, *steps, runs));
+            }
+            print_compare(&rows, runs);
+        }
+    }
+}
+
+fn print_compare(rows: &[compare::Row], runs: usize) {
+    use common::median;
+    println!("machine: {}", common::machine());
+    println!("median of {runs} runs; time per particle-step (ns); Z = particle-particle contacts per particle (coordination number) at the last step");
+    println!("| scene | particles | steps | this project (ns) | LIGGGHTS 3.8 serial (ns) | speed-up | Z this project | Z LIGGGHTS | wall contacts/particle | neighbour builds (ours / LIGGGHTS) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let mut csv = Vec::new();
+    for r in rows {
+        println!(
+            "| {} | {} | {} | {:.1} | {:.1} | {:.1}x | {:.3} | {:.3} | {:.3} | {} / {} |",
+            r.scene,
+            r.particles,
+            r.steps,
+            median(&r.ours_ns),
+            median(&r.lig_ns),
+            r.ratio(),
+            r.ours_z,
+            r.lig_z,
+            r.ours_wall_contacts,
+            r.ours_builds,
+            r.lig_builds
+        );
+        csv.push(format!(
+            "{},{},{},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{}",
+            r.scene,
+            r.particles,
+            r.steps,
+            median(&r.ours_ns),
+            median(&r.lig_ns),
+            r.ratio(),
+            r.ours_z,
+            r.lig_z,
+            r.ours_wall_contacts,
+            r.ours_builds,
+            r.lig_builds
+        ));
+    }
+    common::write_csv(
+        &scenes::out_dir().join("compare.csv"),
+        "scene,particles,steps,ours_ns,liggghts_ns,speedup,z_ours,z_liggghts,wall_contacts_per_particle,builds_ours,builds_liggghts",
+        &csv,
+    );
+}

@@ -1,0 +1,91 @@
+//! Small helpers of the `perf` command: statistics, counting contacts, CSV output.
+
+use std::io::Write as _;
+use std::path::Path;
+
+use dem_step_monitor::dem::world::World;
+
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = s.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
+
+pub fn min(v: &[f64]) -> f64 {
+    v.iter().cloned().fold(f64::INFINITY, f64::min)
+}
+
+pub fn max(v: &[f64]) -> f64 {
+    v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Contacts of the current state: (particle-particle pairs, particle-wall pairs) with positive
+/// overlap, and the neighbour-list pairs (within 2 r + skin at the last build).
+pub struct Contacts {
+    pub pairs: usize,
+    pub walls: usize,
+    pub neighbor_pairs: usize,
+}
+
+impl Contacts {
+    pub fn of(world: &World) -> Contacts {
+        let p = &world.particles;
+        let nl = &world.neighbor;
+        let len = world.geometry.length();
+        let mut pairs = 0;
+        for i in 0..p.len() {
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.partner[k] as usize;
+                let mut d = p.x[i] - p.x[j];
+                world.geometry.min_image(&mut d, &len);
+                let rs = p.radius[i] + p.radius[j];
+                if d.norm_squared() < rs * rs {
+                    pairs += 1;
+                }
+            }
+        }
+        let walls = nl.wall_pairs.iter().filter(|&&(i, w)| world.walls[w as usize].distance(&p.x[i as usize]) < p.radius[i as usize]).count();
+        Contacts { pairs, walls, neighbor_pairs: nl.partner.len() }
+    }
+
+    /// Coordination number: particle-particle contacts per particle, each counted for both.
+    pub fn coordination(&self, n: usize) -> f64 {
+        2.0 * self.pairs as f64 / n as f64
+    }
+}
+
+/// Write a CSV file (header + rows).
+pub fn write_csv(path: &Path, header: &str, rows: &[String]) {
+    let mut f = std::fs::File::create(path).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
+    writeln!(f, "{header}").unwrap();
+    for r in rows {
+        writeln!(f, "{r}").unwrap();
+    }
+    eprintln!("  wrote {}", path.display());
+}
+
+/// Peak resident set size of this process so far (bytes), from getrusage.
+pub fn peak_rss_bytes() -> u64 {
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage writes into the struct we own.
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    ru.ru_maxrss as u64 * 1024
+}
+
+/// The CPU model of this machine (lscpu's "Model name") and its number of online processors.
+pub fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    format!("{model}, {cpus} cores")
+}

@@ -1,0 +1,127 @@
+//! This project against LIGGGHTS 3.8 (serial) on the same particles: `perf compare`.
+//!
+//! Per scene: the state is written once as a LIGGGHTS data file; then, alternating, this project
+//! (`World::new` + `steps` x `World::step` on one thread, the step loop timed with a monotonic
+//! clock) and LIGGGHTS (a fresh `liggghts -in in.script` process each run, its `Loop time`, which
+//! likewise covers the run loop and not the set-up) run the same number of steps with the same
+//! dt, skin and neighbour trigger. Reported: medians over the runs of the time per particle-step,
+//! the ratio, and the contacts per particle of both at the last step.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use dem_step_monitor::dem::scene::Scene;
+use dem_step_monitor::dem::world::World;
+
+use crate::common::{median, Contacts};
+use crate::liggghts::{self, Setup};
+use crate::scenes::{self, DT, SKIN};
+
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub scene: String,
+    pub particles: usize,
+    pub steps: u64,
+    pub ours_ns: Vec<f64>,
+    pub lig_ns: Vec<f64>,
+    /// Coordination numbers (2 x particle-particle contacts / N) at the last step.
+    pub ours_z: f64,
+    pub lig_z: f64,
+    pub ours_wall_contacts: f64,
+    pub ours_builds: u64,
+    pub lig_builds: u64,
+    pub ours_neighbors: f64,
+}
+
+impl Row {
+    pub fn ratio(&self) -> f64 {
+        median(&self.lig_ns) / median(&self.ours_ns)
+    }
+}
+
+/// Run this project once: seconds of the step loop, and the final world.
+pub fn run_ours(scene: &Scene, steps: u64, threads: usize) -> (f64, World) {
+    let mut w = World::new(scene, SKIN).unwrap_or_else(|e| panic!("{}: {e}", scene.source));
+    w.set_threads(threads);
+    let t0 = Instant::now();
+    let mut t = 0.0;
+    for _ in 0..steps {
+        w.step(DT, t).unwrap_or_else(|e| panic!("{}: {e}", scene.source));
+        t += DT;
+    }
+    (t0.elapsed().as_secs_f64(), w)
+}
+
+/// The LIGGGHTS work directory for `name`, with the script and data file written.
+pub fn prepare_liggghts(name: &str, scene: &Scene, steps: u64) -> PathBuf {
+    let mut setup = Setup::new(DT, SKIN, steps);
+    setup.commands = vec!["compute cn all contact/atom".into(), "compute cns all reduce sum c_cn".into()];
+    setup.thermo = vec!["c_cns".into()];
+    let script = liggghts::script(scene, &setup).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let dir = scenes::out_dir().join("liggghts").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("in.script"), &script.text).unwrap();
+    for (f, text) in &script.files {
+        std::fs::write(dir.join(f), text).unwrap();
+    }
+    dir
+}
+
+pub fn compare(name: &str, scene: &Scene, steps: u64, runs: usize) -> Row {
+    let n = scene.particles.len();
+    let dir = prepare_liggghts(name, scene, steps);
+    let per = (n as f64) * steps as f64;
+    let mut row = Row {
+        scene: name.to_string(),
+        particles: n,
+        steps,
+        ours_ns: vec![],
+        lig_ns: vec![],
+        ours_z: 0.0,
+        lig_z: 0.0,
+        ours_wall_contacts: 0.0,
+        ours_builds: 0,
+        lig_builds: 0,
+        ours_neighbors: 0.0,
+    };
+    for r in 0..runs {
+        let (secs, w) = run_ours(scene, steps, 1);
+        row.ours_ns.push(secs / per * 1e9);
+        let c = Contacts::of(&w);
+        row.ours_z = c.coordination(n);
+        row.ours_wall_contacts = c.walls as f64 / n as f64;
+        row.ours_builds = w.neighbor.builds - 1;
+        row.ours_neighbors = 2.0 * c.neighbor_pairs as f64 / n as f64;
+        let out = liggghts::run_in(&dir);
+        let lt = out.loop_times.first().unwrap_or_else(|| panic!("{name}: LIGGGHTS printed no Loop time"));
+        assert_eq!(lt.procs, 1, "LIGGGHTS must run on one process");
+        assert_eq!(lt.atoms as usize, n, "{name}: LIGGGHTS lost atoms");
+        row.lig_ns.push(lt.seconds / per * 1e9);
+        row.lig_z = out.last_thermo().get(steps, "c_cns") / n as f64;
+        row.lig_builds = out.neighbor_builds.first().copied().unwrap_or(0);
+        eprintln!(
+            "  {name} run {}/{runs}: this project {:.1} ns, LIGGGHTS {:.1} ns per particle-step",
+            r + 1,
+            row.ours_ns.last().unwrap(),
+            row.lig_ns.last().unwrap()
+        );
+    }
+    row
+}
+
+/// The benchmark scenes of the comparison: (name, scene, steps).
+pub fn scenes(which: &[String], steps_scale: f64) -> Vec<(String, Scene, u64)> {
+    let mut out = Vec::new();
+    let s = |k: f64| ((k * steps_scale).round() as u64).max(1);
+    for name in which {
+        match name.as_str() {
+            "bed" => out.push(("bed".into(), scenes::settled("bed", scenes::bed_unsettled(), 0.6).0, s(1000.0))),
+            "poly" => out.push(("poly".into(), scenes::settled("poly", scenes::poly_unsettled(), 0.6).0, s(1000.0))),
+            "gas" => out.push(("gas".into(), scenes::gas(true), s(2000.0))),
+            "gas-frictionless" => out.push(("gas-frictionless".into(), scenes::gas(false), s(2000.0))),
+            other => panic!("unknown scene '{other}' (bed, poly, gas, gas-frictionless)"),
+        }
+    }
+    out
+}
