@@ -60,7 +60,7 @@ impl Geometry {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct NeighborList {
     pub skin: f64,
-    /// Pairs of particle i: `partner[start[i]..start[i + 1]]`, every partner j > i.
+    /// Pairs of particle i: `partner[start[i]..start[i + 1]]`, every partner j > i, sorted.
     pub start: Vec<u32>,
     pub partner: Vec<u32>,
     /// Tangential shear displacement per pair (zero when not in contact).
@@ -78,6 +78,31 @@ pub struct NeighborList {
     pub ncell: [usize; 3],
     pub cell_start: Vec<u32>,
     pub cell_size: Vec3,
+    /// Work arrays kept from build to build, so that a build allocates nothing once warm.
+    scratch: Scratch,
+}
+
+/// Work arrays of a build (not state: two lists compare equal whatever they hold).
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    cell_of: Vec<u32>,
+    fill: Vec<u32>,
+    order: Vec<u32>,
+    /// New index of the particle that was at old index k.
+    new_index: Vec<u32>,
+    old_start: Vec<u32>,
+    old_partner: Vec<u32>,
+    old_shear: Vec<Vec3>,
+    old_wall_pairs: Vec<(u32, u32)>,
+    old_wall_shear: Vec<Vec3>,
+    permute: crate::dem::particles::PermuteBuffers,
+    neighbor_cells: Vec<usize>,
+}
+
+impl PartialEq for Scratch {
+    fn eq(&self, _: &Scratch) -> bool {
+        true
+    }
 }
 
 fn cell_coord(x: f64, lo: f64, inv: f64, n: usize) -> usize {
@@ -88,6 +113,40 @@ fn cell_coord(x: f64, lo: f64, inv: f64, n: usize) -> usize {
         n - 1
     } else {
         c as usize
+    }
+}
+
+/// Append to `out` every j in `range` within `ri + r_j + skin` of `xi` (direct displacement, or
+/// the minimum image when `PERIODIC`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scan<const PERIODIC: bool, const MONO: bool>(
+    out: &mut Vec<u32>,
+    range: std::ops::Range<usize>,
+    xi: &Vec3,
+    ri: f64,
+    x: &[Vec3],
+    radius: &[f64],
+    skin: f64,
+    geo: &Geometry,
+    len: &Vec3,
+) {
+    let cut0 = ri + ri + skin;
+    let cut0_sq = cut0 * cut0;
+    for j in range {
+        let mut d = xi - x[j];
+        if PERIODIC {
+            geo.min_image(&mut d, len);
+        }
+        let cut_sq = if MONO {
+            cut0_sq
+        } else {
+            let cut = ri + radius[j] + skin;
+            cut * cut
+        };
+        if d.norm_squared() < cut_sq {
+            out.push(j as u32);
+        }
     }
 }
 
@@ -111,7 +170,13 @@ impl NeighborList {
     pub fn build(&mut self, p: &mut Particles, walls: &[Wall], geo: &Geometry) {
         let n = p.len();
         geo.wrap(&mut p.x);
-        let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
+        let r0 = p.radius.first().copied().unwrap_or(0.0);
+        let mut r_max = 0.0f64;
+        let mut mono = true;
+        for &r in &p.radius {
+            r_max = r_max.max(r);
+            mono &= r == r0;
+        }
         let cut_max = 2.0 * r_max + self.skin;
         let len = geo.length();
 
@@ -128,153 +193,188 @@ impl NeighborList {
         self.cell_size = Vec3::new(len[0] / ncell[0] as f64, len[1] / ncell[1] as f64, len[2] / ncell[2] as f64);
         let inv = Vec3::new(1.0 / self.cell_size[0], 1.0 / self.cell_size[1], 1.0 / self.cell_size[2]);
         let total = ncell[0] * ncell[1] * ncell[2];
+        let sc = &mut self.scratch;
 
-        // Counting sort by cell.
-        let cell_of: Vec<u32> = p
-            .x
-            .iter()
-            .map(|x| {
-                let cx = cell_coord(x[0], geo.lo[0], inv[0], ncell[0]);
-                let cy = cell_coord(x[1], geo.lo[1], inv[1], ncell[1]);
-                let cz = cell_coord(x[2], geo.lo[2], inv[2], ncell[2]);
-                ((cz * ncell[1] + cy) * ncell[0] + cx) as u32
-            })
-            .collect();
-        let mut cell_start = vec![0u32; total + 1];
-        for &c in &cell_of {
-            cell_start[c as usize + 1] += 1;
+        // Counting sort by cell (stable: particles of a cell keep their relative order).
+        sc.cell_of.clear();
+        sc.cell_of.extend(p.x.iter().map(|x| {
+            let cx = cell_coord(x[0], geo.lo[0], inv[0], ncell[0]);
+            let cy = cell_coord(x[1], geo.lo[1], inv[1], ncell[1]);
+            let cz = cell_coord(x[2], geo.lo[2], inv[2], ncell[2]);
+            ((cz * ncell[1] + cy) * ncell[0] + cx) as u32
+        }));
+        self.cell_start.clear();
+        self.cell_start.resize(total + 1, 0);
+        for &c in &sc.cell_of {
+            self.cell_start[c as usize + 1] += 1;
         }
         for c in 0..total {
-            cell_start[c + 1] += cell_start[c];
+            self.cell_start[c + 1] += self.cell_start[c];
         }
-        let mut fill = cell_start.clone();
-        let mut order = vec![0u32; n];
-        for (i, &c) in cell_of.iter().enumerate() {
-            order[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
-
-        // Keep the contact histories by particle id before reordering.
-        let mut old_pairs: Vec<(u32, u32, Vec3)> = Vec::new();
-        for i in 0..self.start.len().saturating_sub(1) {
-            for k in self.start[i] as usize..self.start[i + 1] as usize {
-                let s = self.shear[k];
-                if s != Vec3::zeros() {
-                    old_pairs.push((p.id[i], p.id[self.partner[k] as usize], s));
-                }
-            }
-        }
-        let mut old_walls: Vec<(u32, u32, Vec3)> = Vec::new();
-        for (k, &(i, w)) in self.wall_pairs.iter().enumerate() {
-            let s = self.wall_shear[k];
-            if s != Vec3::zeros() {
-                old_walls.push((p.id[i as usize], w, s));
-            }
+        sc.fill.clear();
+        sc.fill.extend_from_slice(&self.cell_start[..total]);
+        sc.order.clear();
+        sc.order.resize(n, 0);
+        sc.new_index.clear();
+        sc.new_index.resize(n, 0);
+        let mut identity = true;
+        for (i, &c) in sc.cell_of.iter().enumerate() {
+            let k = sc.fill[c as usize] as usize;
+            sc.order[k] = i as u32;
+            sc.new_index[i] = k as u32;
+            identity &= k == i;
+            sc.fill[c as usize] += 1;
         }
 
-        p.permute(&order);
-        self.cell_start = cell_start;
+        // Keep the old lists (by old index) for the history carry-over.
+        std::mem::swap(&mut self.start, &mut sc.old_start);
+        std::mem::swap(&mut self.partner, &mut sc.old_partner);
+        std::mem::swap(&mut self.shear, &mut sc.old_shear);
+        std::mem::swap(&mut self.wall_pairs, &mut sc.old_wall_pairs);
+        std::mem::swap(&mut self.wall_shear, &mut sc.old_wall_shear);
 
-        // Pair list: for each particle, the partners j > i in its own and the neighbouring cells.
+        if !identity {
+            p.permute_with(&sc.order, &mut sc.permute);
+        }
+
+        // Pair list: for each particle, the partners j > i in its own and the neighbouring cells
+        // with a larger index (cells before c hold only particles j < i: those pairs are listed
+        // from the other side). Cells are visited in increasing index, so each particle's partners
+        // come out sorted.
         self.start.clear();
         self.partner.clear();
         self.start.reserve(n + 1);
         let skin = self.skin;
-        let mut neighbor_cells: Vec<usize> = Vec::with_capacity(27);
+        let periodic = geo.periodic.iter().any(|&b| b);
+        let (nx, ny, nz) = (ncell[0], ncell[1], ncell[2]);
+        let cs = &self.cell_start;
+        let (x, radius) = (&p.x, &p.radius);
+        let partner = &mut self.partner;
         self.start.push(0);
-        for cz in 0..ncell[2] {
-            for cy in 0..ncell[1] {
-                for cx in 0..ncell[0] {
-                    let c = (cz * ncell[1] + cy) * ncell[0] + cx;
-                    let (first, last) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+        macro_rules! scan {
+            ($range:expr, $xi:expr, $ri:expr, $per:literal) => {
+                if mono {
+                    scan::<$per, true>(partner, $range, $xi, $ri, x, radius, skin, geo, &len)
+                } else {
+                    scan::<$per, false>(partner, $range, $xi, $ri, x, radius, skin, geo, &len)
+                }
+            };
+        }
+        for cz in 0..nz {
+            for cy in 0..ny {
+                for cx in 0..nx {
+                    let c = (cz * ny + cy) * nx + cx;
+                    let (first, last) = (cs[c] as usize, cs[c + 1] as usize);
                     if first == last {
                         continue;
                     }
-                    neighbor_cells.clear();
-                    for dz in -1i64..=1 {
-                        for dy in -1i64..=1 {
-                            for dx in -1i64..=1 {
-                                let mut q = [cx as i64 + dx, cy as i64 + dy, cz as i64 + dz];
-                                let mut ok = true;
-                                for a in 0..3 {
-                                    let na = ncell[a] as i64;
-                                    if q[a] < 0 || q[a] >= na {
-                                        if geo.periodic[a] {
-                                            q[a] = q[a].rem_euclid(na);
-                                        } else {
-                                            ok = false;
-                                        }
-                                    }
-                                }
-                                if ok {
-                                    let cc = ((q[2] as usize * ncell[1]) + q[1] as usize) * ncell[0] + q[0] as usize;
-                                    // Cells before c hold only particles j < i: those pairs are
-                                    // listed from the other side.
-                                    if cc >= c {
-                                        neighbor_cells.push(cc);
-                                    }
+                    let interior = cx >= 1 && cx + 1 < nx && cy >= 1 && cy + 1 < ny && cz >= 1 && cz + 1 < nz;
+                    if interior {
+                        // The 13 forward neighbours as 4 runs of 3 consecutive cells, plus the own
+                        // cell and the next one in the row: 5 contiguous particle ranges, in
+                        // increasing order. No wrap-around: the direct displacement is the
+                        // minimum image for every pair within the cut-off (cells >= cut-off wide).
+                        let row = |base: usize| cs[base - 1] as usize..cs[base + 2] as usize;
+                        let (up, layer) = (c + nx, c + nx * ny);
+                        for i in first..last {
+                            let xi = x[i];
+                            let ri = radius[i];
+                            scan!(i + 1..cs[c + 2] as usize, &xi, ri, false);
+                            scan!(row(up), &xi, ri, false);
+                            scan!(row(layer - nx), &xi, ri, false);
+                            scan!(row(layer), &xi, ri, false);
+                            scan!(row(layer + nx), &xi, ri, false);
+                            self.start.push(partner.len() as u32);
+                        }
+                        continue;
+                    }
+                    // Boundary cell: the neighbour cells with wrap-around on periodic axes (and
+                    // duplicates removed when an axis has fewer than 3 cells).
+                    let nb = &mut sc.neighbor_cells;
+                    nb.clear();
+                    let coords = |c: usize, na: usize, per: bool| {
+                        let mut q = [usize::MAX; 3];
+                        for (k, d) in [-1i64, 0, 1].iter().enumerate() {
+                            let v = c as i64 + d;
+                            if v >= 0 && v < na as i64 {
+                                q[k] = v as usize;
+                            } else if per {
+                                q[k] = v.rem_euclid(na as i64) as usize;
+                            }
+                        }
+                        q
+                    };
+                    let qx = coords(cx, nx, geo.periodic[0]);
+                    let qy = coords(cy, ny, geo.periodic[1]);
+                    let qz = coords(cz, nz, geo.periodic[2]);
+                    for &z in qz.iter().filter(|&&v| v != usize::MAX) {
+                        for &y in qy.iter().filter(|&&v| v != usize::MAX) {
+                            for &xx in qx.iter().filter(|&&v| v != usize::MAX) {
+                                let cc = (z * ny + y) * nx + xx;
+                                if cc >= c {
+                                    nb.push(cc);
                                 }
                             }
                         }
                     }
-                    neighbor_cells.sort_unstable();
-                    neighbor_cells.dedup();
+                    nb.sort_unstable();
+                    nb.dedup();
                     for i in first..last {
-                        let xi = p.x[i];
-                        let ri = p.radius[i];
-                        for &cc in &neighbor_cells {
-                            let (f2, l2) = (self.cell_start[cc] as usize, self.cell_start[cc + 1] as usize);
-                            let from = if cc == c { i + 1 } else { f2 };
-                            for j in from..l2 {
-                                let mut d = xi - p.x[j];
-                                geo.min_image(&mut d, &len);
-                                let cut = ri + p.radius[j] + skin;
-                                if d.norm_squared() < cut * cut {
-                                    self.partner.push(j as u32);
-                                }
+                        let xi = x[i];
+                        let ri = radius[i];
+                        for &cc in nb.iter() {
+                            let from = if cc == c { i + 1 } else { cs[cc] as usize };
+                            let to = cs[cc + 1] as usize;
+                            if periodic {
+                                scan!(from..to, &xi, ri, true);
+                            } else {
+                                scan!(from..to, &xi, ri, false);
                             }
                         }
-                        // Partners in several cells: keep each particle's list sorted by index.
-                        let s = *self.start.last().unwrap() as usize;
-                        self.partner[s..].sort_unstable();
-                        self.start.push(self.partner.len() as u32);
+                        self.start.push(partner.len() as u32);
                     }
                 }
             }
         }
         debug_assert_eq!(self.start.len(), n + 1);
+        debug_assert!((0..n).all(|i| self.partner[self.start[i] as usize..self.start[i + 1] as usize].windows(2).all(|w| w[0] < w[1])));
         self.shear.clear();
         self.shear.resize(self.partner.len(), Vec3::zeros());
 
         // Wall candidates.
         self.wall_pairs.clear();
-        for i in 0..n {
-            for (w, wall) in walls.iter().enumerate() {
-                if wall.distance(&p.x[i]) < p.radius[i] + skin {
-                    self.wall_pairs.push((i as u32, w as u32));
+        if !walls.is_empty() {
+            for i in 0..n {
+                for (w, wall) in walls.iter().enumerate() {
+                    if wall.distance(&p.x[i]) < p.radius[i] + skin {
+                        self.wall_pairs.push((i as u32, w as u32));
+                    }
                 }
             }
         }
         self.wall_shear.clear();
         self.wall_shear.resize(self.wall_pairs.len(), Vec3::zeros());
 
-        // Carry the histories over.
-        if !old_pairs.is_empty() || !old_walls.is_empty() {
-            let mut index_of = vec![0u32; n];
-            for (k, &id) in p.id.iter().enumerate() {
-                index_of[id as usize] = k as u32;
-            }
-            for (ida, idb, s) in old_pairs {
-                let (a, b) = (index_of[ida as usize], index_of[idb as usize]);
-                let (i, j, s) = if a < b { (a, b, s) } else { (b, a, -s) };
+        // Carry the histories over: old pair (a, b) is new pair (new_index[a], new_index[b]).
+        let ni = &sc.new_index;
+        for a in 0..sc.old_start.len().saturating_sub(1) {
+            for k in sc.old_start[a] as usize..sc.old_start[a + 1] as usize {
+                let s = sc.old_shear[k];
+                if s == Vec3::zeros() {
+                    continue;
+                }
+                let (na, nb) = (ni[a], ni[sc.old_partner[k] as usize]);
+                let (i, j, s) = if na < nb { (na, nb, s) } else { (nb, na, -s) };
                 let range = self.start[i as usize] as usize..self.start[i as usize + 1] as usize;
                 if let Ok(pos) = self.partner[range.clone()].binary_search(&j) {
                     self.shear[range.start + pos] = s;
                 }
             }
-            for (id, w, s) in old_walls {
-                let i = index_of[id as usize];
-                if let Ok(pos) = self.wall_pairs.binary_search(&(i, w)) {
+        }
+        for (k, &(a, w)) in sc.old_wall_pairs.iter().enumerate() {
+            let s = sc.old_wall_shear[k];
+            if s != Vec3::zeros() {
+                if let Ok(pos) = self.wall_pairs.binary_search(&(ni[a as usize], w)) {
                     self.wall_shear[pos] = s;
                 }
             }
@@ -282,7 +382,8 @@ impl NeighborList {
 
         self.x_build.clear();
         self.x_build.extend_from_slice(&p.x);
-        self.wall_offset_build = walls.iter().map(|w| w.offset).collect();
+        self.wall_offset_build.clear();
+        self.wall_offset_build.extend(walls.iter().map(|w| w.offset));
         self.builds += 1;
     }
 

@@ -48,6 +48,26 @@ impl Particles {
         self.id.push(id);
     }
 
+    /// Reorder as `permute`, through reused buffers (no allocation once warm). Forces and torques
+    /// are not carried: every reordering (a neighbour build) is followed by a force pass that
+    /// overwrites them.
+    pub fn permute_with(&mut self, order: &[u32], b: &mut PermuteBuffers) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32], buf: &mut Vec<T>) {
+            buf.clear();
+            buf.extend(order.iter().map(|&o| v[o as usize]));
+            std::mem::swap(v, buf);
+        }
+        apply(&mut self.x, order, &mut b.v3);
+        apply(&mut self.v, order, &mut b.v3);
+        apply(&mut self.omega, order, &mut b.v3);
+        apply(&mut self.radius, order, &mut b.f64);
+        apply(&mut self.mass, order, &mut b.f64);
+        apply(&mut self.inv_mass, order, &mut b.f64);
+        apply(&mut self.inv_inertia, order, &mut b.f64);
+        apply(&mut self.material, order, &mut b.u32);
+        apply(&mut self.id, order, &mut b.u32);
+    }
+
     /// Reorder: new index k holds the particle that was at `order[k]`.
     pub fn permute(&mut self, order: &[u32]) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
@@ -66,4 +86,12 @@ impl Particles {
         apply(&mut self.material, order);
         apply(&mut self.id, order);
     }
+}
+
+/// Spare arrays for `Particles::permute_with`.
+#[derive(Clone, Debug, Default)]
+pub struct PermuteBuffers {
+    v3: Vec<Vec3>,
+    f64: Vec<f64>,
+    u32: Vec<u32>,
 }

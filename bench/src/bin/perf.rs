@@ -35,6 +35,18 @@ enum Cmd {
         #[arg(long, default_value_t = 1.0)]
         steps_scale: f64,
     },
+    /// Run one scene in this project only (for profiling: perf record, valgrind --tool=callgrind).
+    Run {
+        #[arg(long, default_value = "bed")]
+        scene: String,
+        #[arg(long, default_value_t = 1.0)]
+        steps_scale: f64,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Force the general kernel (every feature on).
+        #[arg(long)]
+        general: bool,
+    },
 }
 
 fn main() {
@@ -47,6 +59,30 @@ fn main() {
                 rows.push(compare::compare(name, scene, *steps, runs));
             }
             print_compare(&rows, runs);
+        }
+        Cmd::Run { scene, steps_scale, threads, general } => {
+            let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
+            let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
+            w.set_threads(threads);
+            if general {
+                w.use_general_kernel();
+            }
+            let t0 = std::time::Instant::now();
+            let mut t = 0.0;
+            for _ in 0..steps {
+                w.step(scenes::DT, t).unwrap();
+                t += scenes::DT;
+            }
+            let secs = t0.elapsed().as_secs_f64();
+            let c = common::Contacts::of(&w);
+            println!(
+                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}",
+                w.n_particles(),
+                secs / (w.n_particles() as f64 * steps as f64) * 1e9,
+                c.coordination(w.n_particles()),
+                2.0 * c.neighbor_pairs as f64 / w.n_particles() as f64,
+                w.neighbor.builds
+            );
         }
     }
 }

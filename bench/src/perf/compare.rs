@@ -98,7 +98,7 @@ pub fn compare(name: &str, scene: &Scene, steps: u64, runs: usize) -> Row {
         assert_eq!(lt.procs, 1, "LIGGGHTS must run on one process");
         assert_eq!(lt.atoms as usize, n, "{name}: LIGGGHTS lost atoms");
         row.lig_ns.push(lt.seconds / per * 1e9);
-        row.lig_z = out.last_thermo().get(steps, "c_cns") / n as f64;
+        row.lig_z = out.last_thermo().get(steps, "cns") / n as f64;
         row.lig_builds = out.neighbor_builds.first().copied().unwrap_or(0);
         eprintln!(
             "  {name} run {}/{runs}: this project {:.1} ns, LIGGGHTS {:.1} ns per particle-step",

@@ -153,14 +153,14 @@ seed = 8
 /// Width of the scaling tile: 80 mm / sqrt(10), so 10 tiles have the bed's cross-section.
 pub const TILE_WIDTH: f64 = 0.025_298_221_281_347_036;
 
-/// Gas: 4,000 spheres r = 2 mm at random in a periodic 100 mm cube (solid fraction 0.13, about 1.5
+/// Gas: 4,000 spheres r = 2 mm at random in a periodic 85 mm cube (solid fraction 0.22, about 1.5
 /// neighbours within 2 r + skin each), Gaussian velocities with sigma = 1 m/s per component, no
 /// gravity, e = 0.9; `friction`: mu = 0.5 with tangential history, else frictionless (no history).
 pub fn gas(friction: bool) -> Scene {
     let (mu, tangential) = if friction { (0.5, "history") } else { (0.0, "none") };
     let text = format!(
         "gravity = [0.0, 0.0, 0.0]
-domain = {{ lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1], periodic = [true, true, true] }}
+domain = {{ lo = [0.0, 0.0, 0.0], hi = [0.085, 0.085, 0.085], periodic = [true, true, true] }}
 contact = {{ normal = \"hertz\", tangential = \"{tangential}\" }}
 {MATERIAL}
 [pair]
@@ -171,7 +171,7 @@ friction = [[{mu:?}]]
 count = 4000
 radius = 0.002
 material = 1
-region = {{ lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }}
+region = {{ lo = [0.0, 0.0, 0.0], hi = [0.085, 0.085, 0.085] }}
 velocity = {{ mean = [0.0, 0.0, 0.0], sigma = 1.0 }}
 seed = 9
 "
