@@ -14,7 +14,8 @@
 //! on the particles only, not on the number of threads: results are bit-identical whether one thread
 //! or several run them.
 
-use crate::dem::contact::{self, Kinematics, NormalLaw};
+use crate::dem::contact::fast::{self, Kin, LawConsts, V};
+use crate::dem::contact::NormalLaw;
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::{Geometry, NeighborList};
 use crate::dem::particles::Particles;
@@ -314,8 +315,10 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         let tasks: Vec<usize> = (colour..nslab).step_by(3).collect();
         let results = exec.run(&tasks, &|s| {
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-            let mut st = pairs::<T, P, M, D>(&ctx, a, b);
-            let w = wall_contacts::<T, M>(&ctx, a, b);
+            let (mut st, w) = match law {
+                NormalLaw::Hertz => (pairs::<T, P, M, D, true>(&ctx, a, b), wall_contacts::<T, M, true>(&ctx, a, b)),
+                NormalLaw::Hooke { .. } => (pairs::<T, P, M, D, false>(&ctx, a, b), wall_contacts::<T, M, false>(&ctx, a, b)),
+            };
             st.n_contacts += w.n_contacts;
             st.worst.merge(&w.worst);
             st.wall_force = w.wall_force;
@@ -330,29 +333,71 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
     total
 }
 
+#[inline(always)]
+fn get<T: Copy>(s: &[T], i: usize) -> T {
+    debug_assert!(i < s.len());
+    // SAFETY: every index the kernel reads is a particle index (< n) from the neighbour list.
+    unsafe { *s.get_unchecked(i) }
+}
+
+#[inline(always)]
+fn v(a: &Vec3) -> V {
+    [a.x, a.y, a.z]
+}
+
+#[inline(always)]
+fn add_to(p: *mut Vec3, a: V) {
+    // SAFETY: the caller owns element p for this colour (module docs).
+    unsafe {
+        let q = &mut *p;
+        q.x += a[0];
+        q.y += a[1];
+        q.z += a[2];
+    }
+}
+
+#[inline(always)]
+fn sub_from(p: *mut Vec3, a: V) {
+    // SAFETY: as add_to.
+    unsafe {
+        let q = &mut *p;
+        q.x -= a[0];
+        q.y -= a[1];
+        q.z -= a[2];
+    }
+}
+
 /// Particle-particle contacts of particles a..b.
 #[inline(always)]
-fn pairs<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
+fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut n_contacts = 0usize;
     let mut worst = Worst::default();
+    // Monodisperse: the worst ratio deltan / r is found as the largest deltan (division by a
+    // positive constant is monotonic), divided once at the end.
+    let mut worst_deltan = 0.0f64;
     let props0 = c.mats.pair(0, 0);
+    let consts0 = LawConsts::new(props0);
+    let (x, vel, omega, radius, mass) = (c.x, c.v, c.omega, c.radius, c.mass);
     for i in a..b {
-        let xi = c.x[i];
-        let vi = c.v[i];
-        let oi = c.omega[i];
-        let ri = c.radius[i];
-        let mi = c.mass[i];
-        let mat_i = c.material[i];
-        let mut fi = Vec3::zeros();
-        let mut ti = Vec3::zeros();
-        for k in c.start[i] as usize..c.start[i + 1] as usize {
-            let j = c.partner[k] as usize;
-            let mut d = xi - c.x[j];
+        let xi = v(&get(x, i));
+        let vi = v(&get(vel, i));
+        let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
+        let ri = get(radius, i);
+        let mi = if D { get(mass, i) } else { 0.0 };
+        let mat_i = if M { get(c.material, i) } else { 0 };
+        let mut fi = [0.0; 3];
+        let mut ti = [0.0; 3];
+        let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
+        for k in k0..k1 {
+            let j = get(c.partner, k) as usize;
+            let mut d = fast::sub(xi, v(&get(x, j)));
             if P {
-                c.geo.min_image(&mut d, &c.len);
+                let mut dv = Vec3::new(d[0], d[1], d[2]);
+                c.geo.min_image(&mut dv, &c.len);
+                d = v(&dv);
             }
-            let rsq = d.norm_squared();
-            let rj = if D { c.radius[j] } else { ri };
+            let rsq = fast::dot(d, d);
+            let rj = if D { get(radius, j) } else { ri };
             let radsum = ri + rj;
             // SAFETY (all raw writes below): pair k belongs to particle i of this slab; j lies in
             // this slab or one no other task of the colour writes (module docs).
@@ -365,60 +410,71 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a:
             let r = rsq.sqrt();
             let deltan = radsum - r;
             let (r_eff, m_eff) = if D {
-                let mj = c.mass[j];
+                let mj = get(mass, j);
                 (ri * rj / radsum, mi * mj / (mi + mj))
             } else {
                 (c.r_eff0, c.m_eff0)
             };
-            let kin = Kinematics {
-                en: d * (1.0 / r),
+            let cri = ri - 0.5 * deltan;
+            let crj = if D { rj - 0.5 * deltan } else { cri };
+            let kin = Kin {
+                en: fast::scale(d, 1.0 / r),
                 deltan,
-                vr: vi - c.v[j],
+                vr: fast::sub(vi, v(&get(vel, j))),
                 omega_i: oi,
-                omega_j: if T { c.omega[j] } else { Vec3::zeros() },
-                cri: ri - 0.5 * deltan,
-                crj: rj - 0.5 * deltan,
+                omega_j: if T { v(&get(omega, j)) } else { [0.0; 3] },
+                cri,
+                crj,
                 r_eff,
                 m_eff,
             };
-            let props = if M { c.mats.pair(mat_i, c.material[j]) } else { props0 };
-            let shear = unsafe { &mut *c.shear.0.add(k) };
-            let cf = contact::resolve::<T>(c.law, c.limit, &kin, props, shear, c.dt);
-            fi += cf.force;
-            unsafe {
-                *c.f.0.add(j) -= cf.force;
-                if T {
-                    *c.torque.0.add(j) += cf.torque_j;
-                }
-            }
+            let (props, consts) = if M {
+                let pp = c.mats.pair(mat_i, get(c.material, j));
+                (pp, LawConsts::new(pp))
+            } else {
+                (props0, consts0)
+            };
+            let shear = unsafe { &mut *(c.shear.0.add(k) as *mut V) };
+            let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+            fi = fast::add(fi, cf.force);
+            sub_from(unsafe { c.f.0.add(j) }, cf.force);
             if T {
-                ti += cf.torque_i;
+                let tor_j = fast::scale(cf.tor, -crj);
+                add_to(unsafe { c.torque.0.add(j) }, tor_j);
+                ti = fast::add(ti, fast::scale(cf.tor, -cri));
             }
             n_contacts += 1;
-            let ratio = deltan / ri.min(rj);
-            if ratio > worst.ratio {
-                worst = Worst { ratio, i: i as u32, j: j as u32, deltan };
+            if D {
+                let ratio = deltan / ri.min(rj);
+                if ratio > worst.ratio {
+                    worst = Worst { ratio, i: i as u32, j: j as u32, deltan };
+                }
+            } else if deltan > worst_deltan {
+                worst_deltan = deltan;
+                worst = Worst { ratio: 0.0, i: i as u32, j: j as u32, deltan };
             }
         }
-        unsafe {
-            *c.f.0.add(i) += fi;
-            if T {
-                *c.torque.0.add(i) += ti;
-            }
+        add_to(unsafe { c.f.0.add(i) }, fi);
+        if T {
+            add_to(unsafe { c.torque.0.add(i) }, ti);
         }
+    }
+    if !D && worst_deltan > 0.0 {
+        worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
     PassStats { n_contacts, worst, wall_force: 0.0 }
 }
 
 /// Particle-wall contacts of particles a..b (the wall list is sorted by particle).
 #[inline(always)]
-fn wall_contacts<const T: bool, const M: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
+fn wall_contacts<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut st = PassStats::default();
     if c.wall_pairs.is_empty() {
         return st;
     }
     let from = c.wall_pairs.partition_point(|&(i, _)| (i as usize) < a);
     let props0 = c.mats.pair(0, 0);
+    let consts0 = LawConsts::new(props0);
     for k in from..c.wall_pairs.len() {
         let (i, w) = c.wall_pairs[k];
         let (i, w) = (i as usize, w as usize);
@@ -435,25 +491,29 @@ fn wall_contacts<const T: bool, const M: bool>(c: &Ctx, a: usize, b: usize) -> P
             }
             continue;
         }
-        let kin = Kinematics {
-            en: wall.normal,
+        let cri = ri - 0.5 * deltan;
+        let kin = Kin {
+            en: v(&wall.normal),
             deltan,
-            vr: c.v[i] - wall.velocity_vector(),
-            omega_i: c.omega[i],
-            omega_j: Vec3::zeros(),
-            cri: ri - 0.5 * deltan,
+            vr: v(&(c.v[i] - wall.velocity_vector())),
+            omega_i: v(&c.omega[i]),
+            omega_j: [0.0; 3],
+            cri,
             crj: 0.0,
             r_eff: ri,
             m_eff: c.mass[i],
         };
-        let props = if M { c.mats.pair(c.material[i], wall.material) } else { props0 };
-        let shear = unsafe { &mut *c.wall_shear.0.add(k) };
-        let cf = contact::resolve::<T>(c.law, c.limit, &kin, props, shear, c.dt);
-        unsafe {
-            *c.f.0.add(i) += cf.force;
-            if T {
-                *c.torque.0.add(i) += cf.torque_i;
-            }
+        let (props, consts) = if M {
+            let pp = c.mats.pair(c.material[i], wall.material);
+            (pp, LawConsts::new(pp))
+        } else {
+            (props0, consts0)
+        };
+        let shear = unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) };
+        let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+        add_to(unsafe { c.f.0.add(i) }, cf.force);
+        if T {
+            add_to(unsafe { c.torque.0.add(i) }, fast::scale(cf.tor, -cri));
         }
         if wall.driven {
             st.wall_force += cf.fn_;

@@ -1,6 +1,7 @@
 //! Contact force laws, one small file each, over plain data. `resolve` combines them for one contact:
 //! the same code serves particle-particle and particle-wall contacts.
 
+pub mod fast;
 pub mod hertz;
 pub mod hooke;
 pub mod tangential;
