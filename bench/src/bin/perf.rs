@@ -90,19 +90,20 @@ fn main() {
 fn print_compare(rows: &[compare::Row], runs: usize) {
     use common::median;
     println!("machine: {}", common::machine());
-    println!("median of {runs} runs; time per particle-step (ns); Z = particle-particle contacts per particle (coordination number) at the last step");
-    println!("| scene | particles | steps | this project (ns) | LIGGGHTS 3.8 serial (ns) | speed-up | Z this project | Z LIGGGHTS | wall contacts/particle | neighbour builds (ours / LIGGGHTS) |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("median of {runs} runs; CPU time per particle-step (ns), one core; Z = particle-particle contacts per particle (coordination number) at the last step");
+    println!("| scene | particles | steps | this project (ns) | LIGGGHTS 3.8 serial (ns) | speed-up | speed-up (wall clock) | Z this project | Z LIGGGHTS | wall contacts/particle | neighbour builds (ours / LIGGGHTS) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut csv = Vec::new();
     for r in rows {
         println!(
-            "| {} | {} | {} | {:.1} | {:.1} | {:.1}x | {:.3} | {:.3} | {:.3} | {} / {} |",
+            "| {} | {} | {} | {:.1} | {:.1} | {:.1}x | {:.1}x | {:.3} | {:.3} | {:.3} | {} / {} |",
             r.scene,
             r.particles,
             r.steps,
             median(&r.ours_ns),
             median(&r.lig_ns),
             r.ratio(),
+            r.wall_ratio(),
             r.ours_z,
             r.lig_z,
             r.ours_wall_contacts,
@@ -110,13 +111,14 @@ fn print_compare(rows: &[compare::Row], runs: usize) {
             r.lig_builds
         );
         csv.push(format!(
-            "{},{},{},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{}",
+            "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{}",
             r.scene,
             r.particles,
             r.steps,
             median(&r.ours_ns),
             median(&r.lig_ns),
             r.ratio(),
+            r.wall_ratio(),
             r.ours_z,
             r.lig_z,
             r.ours_wall_contacts,
@@ -126,7 +128,7 @@ fn print_compare(rows: &[compare::Row], runs: usize) {
     }
     common::write_csv(
         &scenes::out_dir().join("compare.csv"),
-        "scene,particles,steps,ours_ns,liggghts_ns,speedup,z_ours,z_liggghts,wall_contacts_per_particle,builds_ours,builds_liggghts",
+        "scene,particles,steps,ours_cpu_ns,liggghts_cpu_ns,speedup_cpu,speedup_wall,z_ours,z_liggghts,wall_contacts_per_particle,builds_ours,builds_liggghts",
         &csv,
     );
 }

@@ -6,6 +6,12 @@
 //! likewise covers the run loop and not the set-up) run the same number of steps with the same
 //! dt, skin and neighbour trigger. Reported: medians over the runs of the time per particle-step,
 //! the ratio, and the contacts per particle of both at the last step.
+//!
+//! Two clocks: wall-clock loop times (ours: a monotonic clock around the step loop; LIGGGHTS:
+//! its `Loop time`), and CPU times, which a shared, loaded machine disturbs much less (ours: the
+//! thread's CPU time around the step loop; LIGGGHTS: the CPU time of the process running
+//! `steps` steps minus that of the same script running 0 steps, i.e. without read-in and set-up).
+//! The table quotes the CPU times; the wall-clock ratio is printed beside them.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -13,7 +19,7 @@ use std::time::Instant;
 use dem_step_monitor::dem::scene::Scene;
 use dem_step_monitor::dem::world::World;
 
-use crate::common::{median, Contacts};
+use crate::common::{children_cpu_seconds, median, thread_cpu_seconds, Contacts};
 use crate::liggghts::{self, Setup};
 use crate::scenes::{self, DT, SKIN};
 
@@ -22,8 +28,12 @@ pub struct Row {
     pub scene: String,
     pub particles: usize,
     pub steps: u64,
+    /// CPU time per particle-step.
     pub ours_ns: Vec<f64>,
     pub lig_ns: Vec<f64>,
+    /// Wall-clock loop time per particle-step.
+    pub ours_wall_ns: Vec<f64>,
+    pub lig_wall_ns: Vec<f64>,
     /// Coordination numbers (2 x particle-particle contacts / N) at the last step.
     pub ours_z: f64,
     pub lig_z: f64,
@@ -37,19 +47,34 @@ impl Row {
     pub fn ratio(&self) -> f64 {
         median(&self.lig_ns) / median(&self.ours_ns)
     }
+
+    pub fn wall_ratio(&self) -> f64 {
+        median(&self.lig_wall_ns) / median(&self.ours_wall_ns)
+    }
 }
 
 /// Run this project once: seconds of the step loop, and the final world.
-pub fn run_ours(scene: &Scene, steps: u64, threads: usize) -> (f64, World) {
+/// Run this project once: (wall seconds, thread CPU seconds) of the step loop, and the final world.
+pub fn run_ours(scene: &Scene, steps: u64, threads: usize) -> (f64, f64, World) {
     let mut w = World::new(scene, SKIN).unwrap_or_else(|e| panic!("{}: {e}", scene.source));
     w.set_threads(threads);
+    let c0 = thread_cpu_seconds();
     let t0 = Instant::now();
     let mut t = 0.0;
     for _ in 0..steps {
         w.step(DT, t).unwrap_or_else(|e| panic!("{}: {e}", scene.source));
         t += DT;
     }
-    (t0.elapsed().as_secs_f64(), w)
+    (t0.elapsed().as_secs_f64(), thread_cpu_seconds() - c0, w)
+}
+
+/// Run LIGGGHTS in `dir`: (its Loop time, the process's CPU seconds, output).
+pub fn run_liggghts(dir: &std::path::Path) -> (f64, f64, liggghts::Output) {
+    let c0 = children_cpu_seconds();
+    let out = liggghts::run_in(dir);
+    let cpu = children_cpu_seconds() - c0;
+    let lt = out.loop_times.first().map(|l| l.seconds).unwrap_or(f64::NAN);
+    (lt, cpu, out)
 }
 
 /// The LIGGGHTS work directory for `name`, with the script and data file written.
@@ -71,13 +96,17 @@ pub fn prepare_liggghts(name: &str, scene: &Scene, steps: u64) -> PathBuf {
 pub fn compare(name: &str, scene: &Scene, steps: u64, runs: usize) -> Row {
     let n = scene.particles.len();
     let dir = prepare_liggghts(name, scene, steps);
+    let dir0 = prepare_liggghts(&format!("{name}-0steps"), scene, 0);
     let per = (n as f64) * steps as f64;
+    let mut setup_cpu = Vec::new();
     let mut row = Row {
         scene: name.to_string(),
         particles: n,
         steps,
         ours_ns: vec![],
         lig_ns: vec![],
+        ours_wall_ns: vec![],
+        lig_wall_ns: vec![],
         ours_z: 0.0,
         lig_z: 0.0,
         ours_wall_contacts: 0.0,
@@ -86,25 +115,30 @@ pub fn compare(name: &str, scene: &Scene, steps: u64, runs: usize) -> Row {
         ours_neighbors: 0.0,
     };
     for r in 0..runs {
-        let (secs, w) = run_ours(scene, steps, 1);
-        row.ours_ns.push(secs / per * 1e9);
+        let (wall, cpu, w) = run_ours(scene, steps, 1);
+        row.ours_ns.push(cpu / per * 1e9);
+        row.ours_wall_ns.push(wall / per * 1e9);
         let c = Contacts::of(&w);
         row.ours_z = c.coordination(n);
         row.ours_wall_contacts = c.walls as f64 / n as f64;
         row.ours_builds = w.neighbor.builds - 1;
         row.ours_neighbors = 2.0 * c.neighbor_pairs as f64 / n as f64;
-        let out = liggghts::run_in(&dir);
+        setup_cpu.push(run_liggghts(&dir0).1);
+        let (loop_time, cpu, out) = run_liggghts(&dir);
         let lt = out.loop_times.first().unwrap_or_else(|| panic!("{name}: LIGGGHTS printed no Loop time"));
         assert_eq!(lt.procs, 1, "LIGGGHTS must run on one process");
         assert_eq!(lt.atoms as usize, n, "{name}: LIGGGHTS lost atoms");
-        row.lig_ns.push(lt.seconds / per * 1e9);
+        row.lig_wall_ns.push(loop_time / per * 1e9);
+        row.lig_ns.push((cpu - median(&setup_cpu)) / per * 1e9);
         row.lig_z = out.last_thermo().get(steps, "cns") / n as f64;
         row.lig_builds = out.neighbor_builds.first().copied().unwrap_or(0);
         eprintln!(
-            "  {name} run {}/{runs}: this project {:.1} ns, LIGGGHTS {:.1} ns per particle-step",
+            "  {name} run {}/{runs}: CPU time per particle-step: this project {:.1} ns, LIGGGHTS {:.1} ns (wall: {:.1} / {:.1} ns)",
             r + 1,
             row.ours_ns.last().unwrap(),
-            row.lig_ns.last().unwrap()
+            row.lig_ns.last().unwrap(),
+            row.ours_wall_ns.last().unwrap(),
+            row.lig_wall_ns.last().unwrap()
         );
     }
     row
