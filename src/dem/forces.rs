@@ -316,7 +316,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         let results = exec.run(&tasks, &|s| {
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
             let (mut st, w) = match law {
-                NormalLaw::Hertz => (pairs::<T, P, M, D, true>(&ctx, a, b), wall_contacts::<T, M, true>(&ctx, a, b)),
+                NormalLaw::Hertz => slab_hertz::<T, P, M, D>(&ctx, a, b),
                 NormalLaw::Hooke { .. } => (pairs::<T, P, M, D, false>(&ctx, a, b), wall_contacts::<T, M, false>(&ctx, a, b)),
             };
             st.n_contacts += w.n_contacts;
@@ -364,6 +364,286 @@ fn sub_from(p: *mut Vec3, a: V) {
         q.x -= a[0];
         q.y -= a[1];
         q.z -= a[2];
+    }
+}
+
+/// One slab's Hertz contacts: with AVX2 where the processor has it (the same operations, so the
+/// same bits: no fused multiply-add is enabled), else the baseline instruction set.
+#[inline(always)]
+fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked above).
+            return unsafe { slab_hertz_avx2::<T, P, M, D>(c, a, b) };
+        }
+    }
+    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
+    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
+}
+
+/// Contacts gathered per batch (structure of arrays, so the contact loop vectorises).
+const BATCH: usize = 128;
+
+/// One batch of touching pairs, structure of arrays.
+struct Batch {
+    n: usize,
+    k: [u32; BATCH],
+    j: [u32; BATCH],
+    d: [[f64; BATCH]; 3],
+    rsq: [f64; BATCH],
+    vr: [[f64; BATCH]; 3],
+    oi: [[f64; BATCH]; 3],
+    oj: [[f64; BATCH]; 3],
+    ri: [f64; BATCH],
+    rj: [f64; BATCH],
+    mi: [f64; BATCH],
+    mj: [f64; BATCH],
+    kn: [f64; BATCH],
+    kt: [f64; BATCH],
+    gn: [f64; BATCH],
+    gt: [f64; BATCH],
+    mu: [f64; BATCH],
+    shear: [[f64; BATCH]; 3],
+    // Results.
+    force: [[f64; BATCH]; 3],
+    tor: [[f64; BATCH]; 3],
+    deltan: [f64; BATCH],
+    cri: [f64; BATCH],
+    crj: [f64; BATCH],
+}
+
+/// Hertz contacts of particles a..b in three passes over batches of touching pairs: gather
+/// (distance test, in pair order), evaluate (lane by lane: the loop vectorises; branches of the
+/// tangential law as selects), scatter (forces and torques added in exactly the order of the
+/// one-contact-at-a-time kernel `pairs`, so the sums and their bits are the same).
+#[inline(always)]
+fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
+    let mut n_contacts = 0usize;
+    let mut worst = Worst::default();
+    let mut worst_deltan = 0.0f64;
+    let props0 = c.mats.pair(0, 0);
+    let consts0 = LawConsts::new(props0);
+    let (x, vel, omega, radius, mass) = (c.x, c.v, c.omega, c.radius, c.mass);
+    let mut bt: Box<Batch> = BATCH_BUF.with(|cell| cell.take()).unwrap_or_else(|| {
+        // SAFETY: Batch is plain numbers; all-zero is a valid value.
+        unsafe { Box::new(std::mem::zeroed()) }
+    });
+    let (r_eff0, m_eff0) = (c.r_eff0, c.m_eff0);
+    let mut i = a;
+    while i < b {
+        // Gather whole particles while their candidate pairs fit.
+        let i0 = i;
+        bt.n = 0;
+        while i < b {
+            let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
+            if bt.n + (k1 - k0) > BATCH && i > i0 {
+                break;
+            }
+            if k1 - k0 > BATCH {
+                // More candidates than a batch holds (extreme polydispersity): one at a time.
+                let st = pairs::<T, P, M, D, true>(c, i, i + 1);
+                n_contacts += st.n_contacts;
+                if D {
+                    worst.merge(&st.worst);
+                } else if st.worst.deltan > worst_deltan {
+                    worst_deltan = st.worst.deltan;
+                    worst = Worst { ratio: 0.0, ..st.worst };
+                }
+                i += 1;
+                break;
+            }
+            let xi = v(&get(x, i));
+            let ri = get(radius, i);
+            for k in k0..k1 {
+                let j = get(c.partner, k) as usize;
+                let mut d = fast::sub(xi, v(&get(x, j)));
+                if P {
+                    let mut dv = Vec3::new(d[0], d[1], d[2]);
+                    c.geo.min_image(&mut dv, &c.len);
+                    d = v(&dv);
+                }
+                let rsq = fast::dot(d, d);
+                let rj = if D { get(radius, j) } else { ri };
+                let radsum = ri + rj;
+                if rsq >= radsum * radsum {
+                    if T {
+                        // SAFETY: pair k belongs to particle i of this slab.
+                        unsafe { *c.shear.0.add(k) = Vec3::zeros() };
+                    }
+                    continue;
+                }
+                let l = bt.n;
+                bt.n += 1;
+                bt.k[l] = k as u32;
+                bt.j[l] = j as u32;
+                for q in 0..3 {
+                    bt.d[q][l] = d[q];
+                }
+                bt.rsq[l] = rsq;
+                bt.ri[l] = ri;
+                bt.rj[l] = rj;
+                let vr = fast::sub(v(&get(vel, i)), v(&get(vel, j)));
+                for q in 0..3 {
+                    bt.vr[q][l] = vr[q];
+                }
+                if T {
+                    let (oi, oj) = (v(&get(omega, i)), v(&get(omega, j)));
+                    // SAFETY: as above.
+                    let sh = unsafe { v(&*c.shear.0.add(k)) };
+                    for q in 0..3 {
+                        bt.oi[q][l] = oi[q];
+                        bt.oj[q][l] = oj[q];
+                        bt.shear[q][l] = sh[q];
+                    }
+                }
+                if D {
+                    bt.mi[l] = get(mass, i);
+                    bt.mj[l] = get(mass, j);
+                }
+                if M {
+                    let cs = LawConsts::new(c.mats.pair(get(c.material, i), get(c.material, j)));
+                    bt.kn[l] = cs.kn_coef;
+                    bt.kt[l] = cs.kt_coef;
+                    bt.gn[l] = cs.gn_coef;
+                    bt.gt[l] = cs.gt_coef;
+                    bt.mu[l] = cs.mu;
+                }
+            }
+            i += 1;
+        }
+        let i1 = i;
+        evaluate::<T, M, D>(&mut bt, &consts0, r_eff0, m_eff0, c.limit, c.dt);
+        // Scatter in pair order.
+        let mut l = 0;
+        for p in i0..i1 {
+            let (k0, k1) = (get(c.start, p) as usize, get(c.start, p + 1) as usize);
+            if k1 - k0 > BATCH {
+                continue; // done one at a time above
+            }
+            let mut fi = [0.0; 3];
+            let mut ti = [0.0; 3];
+            while l < bt.n && (bt.k[l] as usize) < k1 {
+                let j = bt.j[l] as usize;
+                let k = bt.k[l] as usize;
+                let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
+                fi = fast::add(fi, force);
+                sub_from(unsafe { c.f.0.add(j) }, force);
+                if T {
+                    let tor = [bt.tor[0][l], bt.tor[1][l], bt.tor[2][l]];
+                    add_to(unsafe { c.torque.0.add(j) }, fast::scale(tor, -bt.crj[l]));
+                    ti = fast::add(ti, fast::scale(tor, -bt.cri[l]));
+                    // SAFETY: pair k belongs to particle p of this slab.
+                    unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
+                }
+                let deltan = bt.deltan[l];
+                if D {
+                    let ratio = deltan / bt.ri[l].min(bt.rj[l]);
+                    if ratio > worst.ratio {
+                        worst = Worst { ratio, i: p as u32, j: j as u32, deltan };
+                    }
+                } else if deltan > worst_deltan {
+                    worst_deltan = deltan;
+                    worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
+                }
+                l += 1;
+            }
+            add_to(unsafe { c.f.0.add(p) }, fi);
+            if T {
+                add_to(unsafe { c.torque.0.add(p) }, ti);
+            }
+        }
+        n_contacts += bt.n;
+    }
+    BATCH_BUF.with(|cell| cell.set(Some(bt)));
+    if !D && worst_deltan > 0.0 {
+        worst.ratio = worst_deltan / c.radius[worst.i as usize];
+    }
+    PassStats { n_contacts, worst, wall_force: 0.0 }
+}
+
+thread_local! {
+    /// One batch buffer per thread, reused from step to step (no allocation once warm).
+    static BATCH_BUF: std::cell::Cell<Option<Box<Batch>>> = const { std::cell::Cell::new(None) };
+}
+
+/// The Hertz contact (`fast::contact::<T, true>`) for every lane of the batch: the same operations
+/// in the same order, the branches as selects.
+#[inline(always)]
+fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+    let n = bt.n;
+    for l in 0..n {
+        let rsq = bt.rsq[l];
+        let (ri, rj) = (bt.ri[l], bt.rj[l]);
+        let radsum = ri + rj;
+        let r = rsq.sqrt();
+        let deltan = radsum - r;
+        let (r_eff, m_eff) = if D {
+            let (mi, mj) = (bt.mi[l], bt.mj[l]);
+            (ri * rj / radsum, mi * mj / (mi + mj))
+        } else {
+            (r_eff0, m_eff0)
+        };
+        let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M { (bt.kn[l], bt.kt[l], bt.gn[l], bt.gt[l], bt.mu[l]) } else { (c0.kn_coef, c0.kt_coef, c0.gn_coef, c0.gt_coef, c0.mu) };
+        let inv_r = 1.0 / r;
+        let en = [bt.d[0][l] * inv_r, bt.d[1][l] * inv_r, bt.d[2][l] * inv_r];
+        let vr = [bt.vr[0][l], bt.vr[1][l], bt.vr[2][l]];
+        let vn = fast::dot(vr, en);
+        let sqrtval = (r_eff * deltan).sqrt();
+        let kn = kn_coef * sqrtval;
+        let kt = kt_coef * sqrtval;
+        let root = (m_eff * sqrtval).sqrt();
+        let gamman = gn_coef * root;
+        let gammat = gt_coef * root;
+        let fn_raw = kn * deltan - gamman * vn;
+        let fn_ = if limit && fn_raw < 0.0 { 0.0 } else { fn_raw };
+        let mut force = fast::scale(en, fn_);
+        let cri = ri - 0.5 * deltan;
+        let crj = if D { rj - 0.5 * deltan } else { cri };
+        if T {
+            let oi = [bt.oi[0][l], bt.oi[1][l], bt.oi[2][l]];
+            let oj = [bt.oj[0][l], bt.oj[1][l], bt.oj[2][l]];
+            let vt = fast::sub(vr, fast::scale(en, vn));
+            let wr = fast::add(fast::scale(oi, cri), fast::scale(oj, crj));
+            let vtr = fast::add(vt, fast::cross(en, wr));
+            let sh = [bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]];
+            let mut s = fast::add(sh, fast::scale(vtr, dt));
+            let rsht = fast::dot(s, en);
+            s = fast::sub(s, fast::scale(en, rsht));
+            let shrmag = fast::dot(s, s).sqrt();
+            let ft0 = fast::scale(s, -kt);
+            let ft_shear = kt * shrmag;
+            let ft_friction = mu * fn_.abs();
+            let slide = ft_shear > ft_friction;
+            let nonzero = shrmag != 0.0;
+            // Sliding: ft scaled to the Coulomb limit (zero if there is no shear), the shear
+            // rescaled to match; sticking: the damping term.
+            let ft_slide = fast::scale(ft0, ft_friction / ft_shear);
+            let s_slide = fast::scale(ft_slide, -1.0 / kt);
+            let ft_stick = fast::sub(ft0, fast::scale(vtr, gammat));
+            let mut ft = [0.0; 3];
+            for q in 0..3 {
+                ft[q] = if slide { if nonzero { ft_slide[q] } else { 0.0 } } else { ft_stick[q] };
+                let sq = if slide && nonzero { s_slide[q] } else { s[q] };
+                bt.shear[q][l] = sq;
+            }
+            force = fast::add(force, ft);
+            let tor = fast::cross(en, ft);
+            for q in 0..3 {
+                bt.tor[q][l] = tor[q];
+            }
+        }
+        for q in 0..3 {
+            bt.force[q][l] = force[q];
+        }
+        bt.deltan[l] = deltan;
+        bt.cri[l] = cri;
+        bt.crj[l] = crj;
     }
 }
 
