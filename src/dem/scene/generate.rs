@@ -30,9 +30,15 @@ pub struct Placer {
     n: [usize; 3],
     inv: Vec3,
     head: Vec<u32>,
-    next: Vec<u32>,
-    pub x: Vec<Vec3>,
-    pub r: Vec<f64>,
+    /// Placed particles, each with the next one of its cell (one cache line per visit).
+    entries: Vec<Entry>,
+}
+
+#[derive(Clone, Copy)]
+struct Entry {
+    x: Vec3,
+    r: f64,
+    next: u32,
 }
 
 const NONE: u32 = u32::MAX;
@@ -58,9 +64,7 @@ impl Placer {
             n,
             inv,
             head: vec![NONE; n[0] * n[1] * n[2]],
-            next: Vec::with_capacity(n_expected),
-            x: Vec::with_capacity(n_expected),
-            r: Vec::with_capacity(n_expected),
+            entries: Vec::with_capacity(n_expected),
         }
     }
 
@@ -96,30 +100,34 @@ impl Placer {
     }
 
     pub fn len(&self) -> usize {
-        self.x.len()
+        self.entries.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
+        self.entries.is_empty()
+    }
+
+    /// The particles placed so far: (wrapped position, radius).
+    pub fn iter(&self) -> impl Iterator<Item = (&Vec3, f64)> + '_ {
+        self.entries.iter().map(|e| (&e.x, e.r))
     }
 
     /// Add a particle (its position wrapped along periodic axes).
     pub fn insert(&mut self, x: Vec3, r: f64) {
         let x = self.wrap(x);
         let c = self.cell(&x);
-        let k = self.x.len() as u32;
-        self.x.push(x);
-        self.r.push(r);
-        self.next.push(self.head[c]);
+        let k = self.entries.len() as u32;
+        self.entries.push(Entry { x, r, next: self.head[c] });
         self.head[c] = k;
     }
 
-    /// The neighbouring cell indices along axis a (deduplicated, wrapped on periodic axes).
+    /// The neighbouring cell indices along axis a, the own cell first (deduplicated, wrapped on
+    /// periodic axes).
     fn axis_cells(&self, c: usize, a: usize) -> ([usize; 3], usize) {
         let n = self.n[a];
         let mut out = [0usize; 3];
         let mut m = 0;
-        for d in [-1i64, 0, 1] {
+        for d in [0i64, -1, 1] {
             let mut q = c as i64 + d;
             if self.periodic[a] {
                 q = q.rem_euclid(n as i64);
@@ -160,13 +168,14 @@ impl Placer {
                 for &xc in &cx[..nx] {
                     let mut k = self.head[(z * self.n[1] + y) * self.n[0] + xc];
                     while k != NONE {
-                        let mut d = x - self.x[k as usize];
+                        let e = &self.entries[k as usize];
+                        let mut d = x - e.x;
                         self.min_image(&mut d);
-                        let s = r + self.r[k as usize];
+                        let s = r + e.r;
                         if d.norm_squared() < s * s {
                             return true;
                         }
-                        k = self.next[k as usize];
+                        k = e.next;
                     }
                 }
             }
@@ -263,9 +272,7 @@ pub fn generate(
     let asked = |placer: &Placer, remaining: usize| -> f64 {
         let vol = (g.region_hi - g.region_lo).iter().product::<f64>();
         let inside: f64 = placer
-            .x
             .iter()
-            .zip(&placer.r)
             .filter(|(x, _)| (0..3).all(|a| x[a] >= g.region_lo[a] && x[a] <= g.region_hi[a]))
             .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
             .sum();
