@@ -279,11 +279,11 @@ pub fn generate(
         (inside + remaining as f64 * g.mean_volume()) / vol
     };
     let fail = |k: usize, attempts: u64, phi: f64| {
+        let after = if attempts > 0 { format!(" after {attempts} attempts") } else { String::new() };
         format!(
-            "could not place particle {} of {} without overlap after {} attempts: region too small; the packing fraction asked is {:.3}, random placement reaches about {}",
+            "could not place particle {} of {} without overlap{after}: region too small; the packing fraction asked is {:.3}, random placement reaches about {}",
             k + 1,
             g.count,
-            attempts,
             phi,
             RSA_LIMIT
         )
@@ -334,7 +334,7 @@ pub fn generate(
             Some(x) => x,
             None if wall_rejections == MAX_ATTEMPTS => {
                 return Err(format!(
-                    "could not place particle {} of {} after {} attempts: every candidate centre was behind wall {} or closer to it than the radius {} m; the region must lie on the particles' side of every wall",
+                    "could not place particle {} of {} after {} attempts: every candidate centre was behind wall {} or closer to it than the radius {:.4e} m; the region must lie on the particles' side of every wall",
                     k + 1,
                     g.count,
                     MAX_ATTEMPTS,

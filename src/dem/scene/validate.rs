@@ -66,6 +66,7 @@ fn material_index(o: &Origin, key: &str, m: Option<i64>, n: usize) -> Result<usi
     Ok((m - 1) as usize)
 }
 
+#[allow(clippy::needless_range_loop)] // (i, j) and (j, i) are both read
 fn matrix(o: &Origin, name: &str, m: &Option<Vec<Vec<f64>>>, n: usize) -> Result<Vec<Vec<f64>>, SceneError> {
     let key = format!("[pair] {name}");
     let m = match m {
@@ -117,7 +118,7 @@ fn gaussian(o: &Origin, key: &str, g: &Option<GaussianFile>) -> Result<(Vec3, f6
 }
 
 fn radius_one(o: &Origin, key: &str, r: f64) -> Result<f64, SceneError> {
-    if !(r > 0.0) || !r.is_finite() {
+    if r <= 0.0 || !r.is_finite() {
         return Err(o.err(key, format!("radius {r} must be > 0 and finite")));
     }
     Ok(r)
@@ -150,6 +151,7 @@ enum Block {
     Generated(Generated),
 }
 
+#[allow(clippy::needless_range_loop)]
 fn in_domain_check(o: &Origin, key: &str, x: &Vec3, domain: &Domain) -> Result<(), SceneError> {
     for a in 0..3 {
         if !domain.periodic[a] && (x[a] < domain.lo[a] || x[a] > domain.hi[a]) {
@@ -273,7 +275,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 return Err(o.err("contact.characteristic_velocity", "missing: normal = \"hooke\" needs characteristic_velocity (m/s), as LIGGGHTS' characteristicVelocity"));
             }
             (NormalFile::Hooke, Some(v)) => {
-                if !(v > 0.0) || !v.is_finite() {
+                if v <= 0.0 || !v.is_finite() {
                     return Err(o.err("contact.characteristic_velocity", format!("{v} must be > 0 and finite")));
                 }
                 NormalModel::Hooke { characteristic_velocity: v }
@@ -323,7 +325,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         let point = finite3(o, &format!("{key} point"), &w.point)?;
         let normal = finite3(o, &format!("{key} normal"), &w.normal)?;
         let len = normal.norm();
-        if !(len > 0.0) || !len.is_finite() {
+        if len <= 0.0 || !len.is_finite() {
             return Err(o.err(&format!("{key} normal"), format!("{} has no direction (zero length)", fmt3(&normal))));
         }
         let normal = normal / len;
