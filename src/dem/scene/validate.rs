@@ -180,6 +180,7 @@ fn behind_wall_check(o: &Origin, key: &str, x: &Vec3, walls: &[WallSpec]) -> Res
     Ok(())
 }
 
+#[allow(clippy::needless_range_loop)]
 fn read_data_block(
     o: &Origin,
     key: &str,
