@@ -183,6 +183,8 @@ fn material_index_out_of_range() {
 fn domain_lo_not_below_hi() {
     let e = error_of("domain", &BASE.replace("hi = [0.05, 0.05, 0.1], periodic", "hi = [0.05, 0.0, 0.1], periodic"));
     has(&e, &["domain: along y: lo = 0 is not below hi = 0"]);
+    let e = error_of("domain_inf", &BASE.replace("lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1], periodic", "lo = [-1e308, 0.0, 0.0], hi = [1e308, 0.05, 0.1], periodic"));
+    has(&e, &["domain: along x: the length hi - lo is not finite"]);
     let e = error_of("no_domain", &BASE.replace("domain = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1], periodic = [false, false, false] }\n", ""));
     has(&e, &["domain: missing"]);
 }
@@ -230,6 +232,11 @@ fn particles_cannot_be_placed() {
     // Hopeless: far beyond any packing.
     let e = error_of("hopeless", &BASE.replace("count = 20\n", "count = 20000\n"));
     has(&e, &["[[particles]] 1: could not place particle 1 of 20000 without overlap: region too small; the packing fraction asked is", "random placement reaches about 0.3"]);
+    // Huge counts fail at once, without allocating for them.
+    let e = error_of("huge", &BASE.replace("count = 20\n", "count = 99999999\n"));
+    has(&e, &["[[particles]] 1: could not place particle 1 of 99999999 without overlap: region too small"]);
+    let e = error_of("too_many", &BASE.replace("count = 20\n", "count = 1000000000000\n"));
+    has(&e, &["[[particles]] 1 count: 1000000000000 particles is more than the 100000000 a scene may have"]);
     // Dense but not hopeless: placement runs until a particle fails its attempts.
     let dense = BASE.replace("count = 20\n", "count = 110\n").replace("hi = [0.05, 0.05, 0.1] }\nvelocity", "hi = [0.02, 0.02, 0.02] }\nvelocity");
     let e = error_of("dense", &dense);
@@ -322,4 +329,28 @@ fn defaults() {
     assert_eq!(s.contact.normal, NormalModel::Hooke { characteristic_velocity: 2.0 });
     assert_eq!(s.contact.tangential, TangentialModel::None);
     assert!(s.contact.limit_force);
+}
+
+/// A scene error reaches the model layer as an error (fmi2ExitInitializationMode then returns
+/// fmi2Error with this message), nothing panics, and the model stays uninitialized.
+#[test]
+fn model_initialization_reports_scene_errors() {
+    use dem_step_monitor::model::Model;
+    let dir = TempDir::new("model");
+    let path = dir.0.join("bad.toml");
+    std::fs::write(&path, BASE.replace("poisson_ratio = 0.45", "poisson_ratio = 0.7")).unwrap();
+    for (scene, want) in [
+        (path.to_str().unwrap().to_string(), "[[material]] 1 poisson_ratio: 0.7 is outside (-1, 0.5)".to_string()),
+        ("".to_string(), "scene: the parameter is empty".to_string()),
+        (dir.0.join("missing.toml").to_str().unwrap().to_string(), "cannot read".to_string()),
+    ] {
+        let mut m = Model::default();
+        m.params.scene = scene;
+        m.params.dt = 1e-5;
+        m.params.skin = 5e-4;
+        m.params.nevery = 1;
+        let e = m.initialize(None).unwrap_err();
+        assert!(e.message.contains(&want), "{}", e.message);
+        assert!(!m.is_initialized());
+    }
 }

@@ -64,7 +64,7 @@ impl Placer {
             n,
             inv,
             head: vec![NONE; n[0] * n[1] * n[2]],
-            entries: Vec::with_capacity(n_expected),
+            entries: Vec::with_capacity(n_expected.min(1 << 20)),
         }
     }
 
@@ -233,6 +233,48 @@ fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
     r
 }
 
+fn fail_message(g: &Generated, k: usize, attempts: u64, phi: f64) -> String {
+    let after = if attempts > 0 { format!(" after {attempts} attempts") } else { String::new() };
+    format!(
+        "could not place particle {} of {} without overlap{after}: region too small; the packing fraction asked is {:.3}, random placement reaches about {}",
+        k + 1,
+        g.count,
+        phi,
+        RSA_LIMIT
+    )
+}
+
+/// Along each axis: does the region span a periodic axis entirely (centres anywhere), or must the
+/// sphere stay inside it?
+fn full_axes(g: &Generated, domain: &Domain) -> [bool; 3] {
+    [0, 1, 2].map(|a| domain.periodic[a] && g.region_lo[a] == domain.lo[a] && g.region_hi[a] == domain.hi[a])
+}
+
+/// Checks before any placement: the region is wide enough for the largest particle, and the block
+/// alone does not ask for more than `HOPELESS_FRACTION` of its region.
+pub fn check(g: &Generated, domain: &Domain) -> Result<(), String> {
+    if g.count == 0 {
+        return Ok(());
+    }
+    let full = full_axes(g, domain);
+    for a in 0..3 {
+        let width = g.region_hi[a] - g.region_lo[a];
+        if !full[a] && width < 2.0 * g.r_max {
+            return Err(format!(
+                "region: it is {width} m wide along {}, less than the largest particle diameter {} m",
+                AXES[a],
+                2.0 * g.r_max
+            ));
+        }
+    }
+    let vol = (g.region_hi - g.region_lo).iter().product::<f64>();
+    let phi = g.count as f64 * g.mean_volume() / vol;
+    if phi > HOPELESS_FRACTION {
+        return Err(fail_message(g, 0, 0, phi));
+    }
+    Ok(())
+}
+
 /// Velocity and angular velocity of a single particle given by position (block `block`), drawn from
 /// the same streams a generated block uses.
 pub fn draw_velocities(g: &Generated, block: usize) -> (Vec3, Vec3) {
@@ -255,20 +297,8 @@ pub fn generate(
     if g.count == 0 {
         return Ok(());
     }
-    // Along each axis: does the region span a periodic axis entirely (centres anywhere), or must the
-    // sphere stay inside it?
-    let mut full = [false; 3];
-    for a in 0..3 {
-        full[a] = domain.periodic[a] && g.region_lo[a] == domain.lo[a] && g.region_hi[a] == domain.hi[a];
-        let width = g.region_hi[a] - g.region_lo[a];
-        if !full[a] && width < 2.0 * g.r_max {
-            return Err(format!(
-                "region: it is {width} m wide along {}, less than the largest particle diameter {} m",
-                AXES[a],
-                2.0 * g.r_max
-            ));
-        }
-    }
+    check(g, domain)?;
+    let full = full_axes(g, domain);
     let asked = |placer: &Placer, remaining: usize| -> f64 {
         let vol = (g.region_hi - g.region_lo).iter().product::<f64>();
         let inside: f64 = placer
@@ -278,16 +308,7 @@ pub fn generate(
             .sum();
         (inside + remaining as f64 * g.mean_volume()) / vol
     };
-    let fail = |k: usize, attempts: u64, phi: f64| {
-        let after = if attempts > 0 { format!(" after {attempts} attempts") } else { String::new() };
-        format!(
-            "could not place particle {} of {} without overlap{after}: region too small; the packing fraction asked is {:.3}, random placement reaches about {}",
-            k + 1,
-            g.count,
-            phi,
-            RSA_LIMIT
-        )
-    };
+    let fail = |k: usize, attempts: u64, phi: f64| fail_message(g, k, attempts, phi);
     let phi0 = asked(placer, g.count);
     if phi0 > HOPELESS_FRACTION {
         return Err(fail(0, 0, phi0));

@@ -259,6 +259,9 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         if lo[a] >= hi[a] {
             return Err(o.err("domain", format!("along {}: lo = {} is not below hi = {}", AXES[a], lo[a], hi[a])));
         }
+        if !(hi[a] - lo[a]).is_finite() {
+            return Err(o.err("domain", format!("along {}: the length hi - lo is not finite", AXES[a])));
+        }
     }
     let domain = Domain { lo, hi, periodic: d.periodic.unwrap_or([false; 3]) };
 
@@ -476,7 +479,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
             };
             let (vm, vs) = gaussian(o, &format!("{key} velocity"), &p.velocity)?;
             let (wm, ws) = gaussian(o, &format!("{key} omega"), &p.omega)?;
-            Block::Generated(Generated {
+            let g = Generated {
                 count: count as usize,
                 r_min,
                 r_max,
@@ -488,7 +491,10 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 omega_mean: wm,
                 omega_sigma: ws,
                 seed: p.seed.unwrap_or(1),
-            })
+            };
+            // Hopeless packing fractions fail here, before anything is allocated for them.
+            generate::check(&g, &scene.domain).map_err(|e| o.err(&key, e))?;
+            Block::Generated(g)
         };
         total += match &block {
             Block::Fixed(v) => v.len() as u64,
@@ -516,6 +522,8 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         })
         .fold(0.0, f64::max);
     let mut placer = Placer::new(&scene.domain, r_max, total as usize);
+    // Grown as needed beyond this (allocation follows the particles actually placed).
+    let reserve = (total as usize).min(1 << 20);
     for b in &blocks {
         if let Block::Fixed(v) = b {
             for p in v {
@@ -523,7 +531,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
             }
         }
     }
-    let mut particles = Vec::with_capacity(total as usize);
+    let mut particles = Vec::with_capacity(reserve);
     for (k, b) in blocks.into_iter().enumerate() {
         match b {
             Block::Fixed(v) => particles.extend(v),
