@@ -209,3 +209,16 @@ fn million_particles() {
     println!("1000000 particles placed in {secs:.2} s (packing fraction {phi:.3})");
     assert_disjoint_grid(&s);
 }
+
+/// The placement is part of the interface: a scene file gives the same particles in every version
+/// (a change of the algorithm, or of rand/rand_chacha behaviour, must be deliberate and documented).
+#[test]
+fn bed_placement_is_pinned() {
+    let s = scene::resolve("bed", None).unwrap();
+    let bits = |k: usize| -> ([u64; 3], u64) {
+        let p = &s.particles[k];
+        ([p.position[0].to_bits(), p.position[1].to_bits(), p.position[2].to_bits()], p.radius.to_bits())
+    };
+    assert_eq!(bits(0), ([4573200095693115780, 4584144318957849477, 4582299263236607801], 4566713137994592531));
+    assert_eq!(bits(1999), ([4575397553945230146, 4587063120275549615, 4590316758821729109], 4566433665975499955));
+}

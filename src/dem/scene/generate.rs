@@ -5,7 +5,8 @@
 //! (the centre at least r on the particles' side of every wall plane), and lies with its whole sphere
 //! inside the region (except along a periodic axis the region spans entirely). Randomness is
 //! ChaCha8 seeded from the block's `seed`, with separate streams for placement, velocities and angular
-//! velocities, so the result is bit-identical on every run and platform.
+//! velocities, so the result is bit-identical on every run (radii and positions across platforms too:
+//! they use only IEEE + and *; Gaussian velocities go through the platform's ln and cos).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
