@@ -165,3 +165,147 @@ fn sphere_wall_oblique_hertz_history() {
 fn sphere_wall_oblique_hooke_history() {
     sphere_wall("impact_sphere_wall_hooke", NormalModel::Hooke { characteristic_velocity: 1.0 });
 }
+
+/// Largest differences between our state and a LIGGGHTS dump frame: velocity and spin relative to
+/// the largest speed in the frame (spin scaled by r), position relative to the radius (periodic
+/// wrapping is not undone: use it only for non-periodic axes or short runs).
+fn frame_difference(world: &World, frame: &liggghts::Frame) -> (f64, f64, f64) {
+    let atoms = frame.atoms();
+    let vscale = atoms.iter().map(|a| a.v.norm()).fold(0.0, f64::max);
+    let (mut dv, mut dw, mut dx) = (0.0f64, 0.0f64, 0.0f64);
+    for a in &atoms {
+        let k = world.particles.id.iter().position(|&id| id as u64 + 1 == a.id).expect("particle id");
+        let p = &world.particles;
+        dv = dv.max((p.v[k] - a.v).norm() / vscale);
+        dw = dw.max((p.omega[k] - a.omega).norm() * a.radius / vscale);
+        dx = dx.max((p.x[k] - a.x).norm() / a.radius);
+    }
+    (dv, dw, dx)
+}
+
+fn pile_scene() -> Scene {
+    use rand::{Rng, SeedableRng};
+    let m = vec![mat(5e6, 0.45, 2500.0), mat(1e7, 0.3, 2500.0)];
+    let mut s = scene("settling pile", m, vec![vec![0.5, 0.6], vec![0.6, 0.7]], vec![vec![0.5, 0.4], vec![0.4, 0.3]], NormalModel::Hertz);
+    s.gravity = v3(0.0, 0.0, -9.81);
+    s.domain = Domain { lo: v3(0.0, 0.0, 0.0), hi: v3(0.02, 0.02, 0.04), periodic: [true, true, false] };
+    s.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 1, driven: false, drive: None });
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    while s.particles.len() < 60 {
+        let r: f64 = rng.gen_range(0.0009..0.0011);
+        let x = v3(rng.gen_range(0.0..0.02), rng.gen_range(0.0..0.02), rng.gen_range(0.002..0.03));
+        let clear = s.particles.iter().all(|p| {
+            let mut d = p.position - x;
+            for a in 0..2 {
+                d[a] -= 0.02 * (d[a] / 0.02).round();
+            }
+            d.norm() > p.radius + r + 1e-5
+        });
+        if clear {
+            let v = v3(rng.gen_range(-0.2..0.2), rng.gen_range(-0.2..0.2), 0.0);
+            let w = v3(rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0));
+            s.particles.push(sphere(r, s.particles.len() % 2, x, v, w));
+        }
+    }
+    s
+}
+
+/// Many bodies: 60 spheres of two materials fall onto the floor of a box periodic in x and y
+/// (collisions with each other and the wall, contacts that last, neighbour rebuilds with the
+/// contact histories carried over, periodic images). The two codes agree to rounding, which the
+/// collisions then amplify (granular flow is chaotic: ours against ours with one velocity changed
+/// by 2e-16 diverges at the same rate). Compared where that amplification is still far below the
+/// tolerance: every 1000 steps up to 6000 (60 ms, measured 1e-12 there), to 1e-6 relative to the
+/// largest speed; and the neighbour lists are rebuilt on exactly the same steps (same count).
+#[test]
+fn settling_pile_agrees_until_chaos_amplifies_rounding() {
+    let s = pile_scene();
+    let (dt, skin, steps) = (1e-5, 2e-4, 6000u64);
+    let mut setup = Setup::new(dt, skin, steps);
+    setup.dump_every = 1000;
+    setup.thermo_every = 1000;
+    let out = liggghts::run("pile", &s, &setup);
+    let mut world = World::new(&s, skin).expect("world");
+    let mut t = 0.0;
+    let mut worst: f64 = 0.0;
+    let mut contacts = 0;
+    for step in 1..=steps {
+        world.step(dt, t).expect("step");
+        t += dt;
+        contacts = contacts.max(world.stats.n_contacts);
+        if step % 1000 == 0 {
+            let (dv, dw, dx) = frame_difference(&world, out.frame(step));
+            eprintln!("pile step {step}: {} contacts; max difference: v {dv:.2e}, omega r {dw:.2e} (of the largest speed), x {dx:.2e} (of r)", world.stats.n_contacts);
+            worst = worst.max(dv).max(dw);
+            assert!(dv <= TOL && dw <= TOL, "pile step {step}: states differ by {:.3e}", dv.max(dw));
+        }
+    }
+    assert!(contacts >= 5, "the pile should have formed contacts");
+    assert_eq!(out.neighbor_builds, vec![world.neighbor.builds - 1], "neighbour list builds differ");
+    eprintln!("pile: max relative difference {worst:.3e}; {} neighbour builds in both", world.neighbor.builds - 1);
+}
+
+/// A sphere drops obliquely, with spin, onto another resting on the floor; e = 0.3, so it bounces
+/// and lands again about 12 ms later.
+fn double_bounce_scene() -> Scene {
+    let m = vec![mat(5e6, 0.45, 2500.0), mat(1e7, 0.3, 2500.0)];
+    let mut s = scene("double bounce", m, vec![vec![0.3, 0.3], vec![0.3, 0.3]], vec![vec![0.5, 0.5], vec![0.5, 0.5]], NormalModel::Hertz);
+    s.gravity = v3(0.0, 0.0, -9.81);
+    s.domain = Domain { lo: v3(0.0, 0.0, 0.0), hi: v3(0.02, 0.02, 0.04), periodic: [true, true, false] };
+    s.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 1, driven: false, drive: None });
+    let r = 0.001;
+    s.particles.push(sphere(r, 0, v3(0.01, 0.01, r), Vec3::zeros(), Vec3::zeros()));
+    s.particles.push(sphere(r, 0, v3(0.0103, 0.01, 3.0 * r + 2e-5), v3(0.05, 0.0, -0.1), v3(0.0, 50.0, 0.0)));
+    s
+}
+
+/// The one difference in the physics (docs/liggghts-reference.md, "contact history"): LIGGGHTS 3.8
+/// keeps a particle pair's tangential history after the pair separates, until the next neighbour
+/// list build; if the pair touches again before that, the old shear displacement acts at once.
+/// Ours drops it when the contact ends (issue 3, point 3). Measured with the double bounce:
+/// - skin 1 mm: a rebuild falls between the two contacts; the codes agree to rounding throughout;
+/// - skin 4 mm: no rebuild between them; the codes agree to rounding until the second contact
+///   starts and differ by far more than 1e-6 after it.
+#[test]
+fn recontact_before_a_rebuild_reuses_the_old_history_in_liggghts() {
+    let s = double_bounce_scene();
+    let (dt, steps) = (5e-6, 3000u64);
+    for (skin, rebuild_between) in [(1e-3, true), (4e-3, false)] {
+        let name = format!("recontact_skin_{skin:e}");
+        let mut setup = Setup::new(dt, skin, steps);
+        setup.dump_every = 1;
+        let out = liggghts::run(&name, &s, &setup);
+        let mut world = World::new(&s, skin).expect("world");
+        let mut t = 0.0;
+        let mut touching = false;
+        let mut events: Vec<(u64, bool, u64)> = vec![]; // (step, touching, builds so far)
+        let mut before_second: f64 = 0.0;
+        let mut after_second: f64 = 0.0;
+        for step in 1..=steps {
+            world.step(dt, t).expect("step");
+            t += dt;
+            let p = &world.particles;
+            let now = (p.x[0] - p.x[1]).norm() < p.radius[0] + p.radius[1];
+            if now != touching {
+                events.push((step, now, world.neighbor.builds));
+                touching = now;
+            }
+            let (dv, dw, _) = frame_difference(&world, out.frame(step));
+            if events.len() < 3 {
+                before_second = before_second.max(dv).max(dw);
+            } else {
+                after_second = after_second.max(dv).max(dw);
+            }
+        }
+        eprintln!("{name}: pair contact events (step, touching, builds) {events:?}; max difference before the second contact {before_second:.2e}, after {after_second:.2e}");
+        assert!(events.len() >= 4 && events[2].1 && !events[3].1, "{name}: expected two complete pair contacts, got {events:?}");
+        assert_eq!(out.neighbor_builds, vec![world.neighbor.builds - 1], "{name}: neighbour list builds differ");
+        assert_eq!(events[2].2 > events[1].2, rebuild_between, "{name}: rebuild between the contacts");
+        assert!(before_second <= 1e-12, "{name}: differ by {before_second:.3e} before the second contact");
+        if rebuild_between {
+            assert!(after_second <= TOL, "{name}: differ by {after_second:.3e} after the second contact");
+        } else {
+            assert!(after_second > 1e-4, "{name}: LIGGGHTS' stale history should show ({after_second:.3e})");
+        }
+    }
+}
