@@ -309,3 +309,63 @@ fn recontact_before_a_rebuild_reuses_the_old_history_in_liggghts() {
         }
     }
 }
+
+/// A moving wall hits a spinning sphere: our driven wall against a LIGGGHTS `mesh/surface` plane
+/// (two triangles; the sphere is far from their shared edge) moved by `move/mesh linear` at the
+/// same speed. Checks the wall velocity in the contact's relative velocity, and the mesh contact
+/// geometry (plane distance, R* = r, m* = m) against our plane.
+#[test]
+fn moving_mesh_wall_hits_sphere() {
+    let m = vec![mat(1e7, 0.3, 2500.0), mat(7e7, 0.2, 2700.0)];
+    let mut s = scene("moving wall impact", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.8]], vec![vec![0.6, 0.3], vec![0.3, 0.1]], NormalModel::Hertz);
+    s.gravity = v3(0.0, 0.0, -9.81);
+    s.domain = Domain { lo: v3(0.0, 0.0, 0.0), hi: v3(0.02, 0.02, 0.02), periodic: [false; 3] };
+    s.walls.push(WallSpec { point: v3(0.0, 0.0, 0.001), normal: v3(0.0, 0.0, 1.0), material: 1, driven: true, drive: None });
+    let r = 0.002;
+    let gap = 2e-5;
+    let wall_speed = 0.6;
+    s.particles.push(sphere(r, 0, v3(0.015, 0.005, 0.001 + r + gap), v3(-0.3, 0.2, 0.0), v3(20.0, -35.0, 10.0)));
+    let p = dem_step_monitor::dem::material::PairProps::new(&m[0], &m[1], 0.5, 0.3);
+    let tc = hertz::contact_time(mass(r, m[0].density), r, p.y_eff, wall_speed);
+    let dt = tc / 200.0;
+    let steps = ((gap / wall_speed + 1.5 * tc) / dt).ceil() as u64;
+
+    let mut setup = Setup::new(dt, 0.2 * r, steps);
+    setup.wall_velocity = wall_speed;
+    setup.dump_every = steps;
+    setup.thermo = liggghts::mesh_force(0).to_vec();
+    setup.thermo_every = 1;
+    let out = liggghts::run("impact_moving_mesh", &s, &setup);
+    let th = out.last_thermo();
+
+    // Ours; the wall force (ours: the normal force on the wall, = -F_mesh . n) at every step.
+    let mut world = World::new(&s, 0.2 * r).expect("world");
+    world.set_wall_velocity(wall_speed);
+    let mut t = 0.0;
+    let mut touched = false;
+    let (mut df, mut f_peak) = (0.0f64, 0.0f64);
+    for step in 1..=steps {
+        world.step(dt, t).expect("step");
+        t += dt;
+        touched |= world.stats.n_contacts > 0;
+        let theirs = -th.get(step, "f_wall1m[3]");
+        f_peak = f_peak.max(theirs.abs());
+        df = df.max((world.stats.wall_force - theirs).abs());
+        assert_eq!(th.get(step, "f_wall1m[1]") == 0.0, world.stats.n_contacts == 0, "step {step}: contact in one code only");
+    }
+    assert!(touched && world.stats.n_contacts == 0, "the contact must have happened and ended");
+    eprintln!("moving mesh: wall force max difference {:.2e} of the peak {f_peak:.4e} N", df / f_peak);
+    assert!(df <= TOL * f_peak, "wall force differs from LIGGGHTS' mesh force by {:.3e} of the peak", df / f_peak);
+    let lig = &out.frame(steps).atoms()[0];
+    let dv = rel_vec(&world.particles.v[0], &lig.v, 0.0);
+    let dw = rel_vec(&world.particles.omega[0], &lig.omega, lig.v.norm() / r);
+    eprintln!(
+        "moving mesh: v ours {:?} LIGGGHTS {:?}; omega ours {:?} LIGGGHTS {:?}; rel {dv:.2e} {dw:.2e}",
+        world.particles.v[0].as_slice(),
+        lig.v.as_slice(),
+        world.particles.omega[0].as_slice(),
+        lig.omega.as_slice()
+    );
+    assert!(lig.v.z > wall_speed, "the sphere should rebound faster than the wall");
+    assert!(dv <= TOL && dw <= TOL, "moving wall impact differs from LIGGGHTS: v {dv:.3e}, omega {dw:.3e}");
+}

@@ -137,7 +137,7 @@ fn compare(case: &Case) {
     let out = liggghts::run(case.name, &scene, &setup);
     let th = out.last_thermo();
     assert_eq!(th.rows.len() as u64, STEPS + 1, "{}: expected a thermo row per step", case.name);
-    for c in ["ts[1]", "ts[2]", "ts[3]"] {
+    for c in ["f_ts[1]", "f_ts[2]", "f_ts[3]"] {
         assert_eq!(th.get(0, c), 0.0, "{}: LIGGGHTS evaluates check/timestep/gran only at end_of_step; step 0 should print 0", case.name);
     }
     let written = liggghts::read_data(&out.dir.join("written.data"));
@@ -161,7 +161,7 @@ fn compare(case: &Case) {
             t += DT;
             contacts_seen = contacts_seen.max(world.stats.n_contacts);
             let c = monitor.check(&world, DT, &settings);
-            let lig = [th.get(step, "ts[1]"), th.get(step, "ts[2]"), th.get(step, "ts[3]")];
+            let lig = [th.get(step, "f_ts[1]"), th.get(step, "f_ts[2]"), th.get(step, "f_ts[3]")];
             let hertz_factor = if compatible { 1.0 } else { 2f64.powf(0.4) };
             let ours = [c.fraction_rayleigh, c.fraction_hertz / hertz_factor, 1.0 / c.skin_ratio];
             for q in 0..3 {
@@ -233,15 +233,15 @@ fn nothing_moves_placeholder() {
     setup.thermo_every = 1;
     let out = liggghts::run("monitor_resting", &scene, &setup);
     let th = out.last_thermo();
-    assert_eq!(th.get(2, "ts[2]"), DT / 1e6, "LIGGGHTS' Hertz time placeholder when nothing moves");
-    assert_eq!(th.get(2, "ts[3]"), 0.0);
+    assert_eq!(th.get(2, "f_ts[2]"), DT / 1e6, "LIGGGHTS' Hertz time placeholder when nothing moves");
+    assert_eq!(th.get(2, "f_ts[3]"), 0.0);
 
     let mut world = World::new(&scene, SKIN).unwrap();
     let monitor = Monitor::new(&world, true);
     world.step(DT, 0.0).unwrap();
     world.step(DT, DT).unwrap();
     let c = monitor.check(&world, DT, &MonitorSettings { fraction_r: FRACTION_R, fraction_h: FRACTION_H, vmax: 0.0, skin: SKIN, liggghts_compatible: true });
-    assert!(rel(c.fraction_rayleigh, th.get(2, "ts[1]")) <= TOL);
+    assert!(rel(c.fraction_rayleigh, th.get(2, "f_ts[1]")) <= TOL);
     assert_eq!(c.fraction_hertz, 0.0);
     assert_eq!(c.skin_ratio, f64::MAX);
 }

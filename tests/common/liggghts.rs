@@ -333,8 +333,9 @@ fn plane_stl(wall: &WallSpec, lo: &Vec3, hi: &Vec3, name: &str) -> Result<String
 /// `pair gran model hertz|hooke tangential history` (`tangential none` becomes `no_history` with
 /// zero friction: no tangential force, no torque), `limitForce on` if the scene clamps the normal
 /// force; non-driven axis-aligned walls are `wall/gran ... primitive type T xplane|yplane|zplane c`;
-/// the driven wall is a `mesh/surface` plane covering the domain's cross-section, moved by
-/// `move/mesh linear` at `setup.wall_velocity` along its normal; gravity is `fix gravity`.
+/// the driven wall is a `mesh/surface/stress` plane covering the domain's cross-section, moved by
+/// `move/mesh linear` at `setup.wall_velocity` along its normal (the total force the particles
+/// exert on it is the thermo quantity [`mesh_force`]); gravity is `fix gravity`.
 /// Unsupported: walls that are not axis-aligned, a scene drive (sinusoidal wall motion).
 pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     let n = scene.materials.len();
@@ -400,7 +401,8 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
         let wall_type = wall.material + 1;
         if wall.driven {
             files.push((format!("{name}.stl"), plane_stl(wall, &d.lo, &d.hi, &name)?));
-            w(&mut s, &format!("fix {name}m all mesh/surface file {name}.stl type {wall_type}"));
+            // The stress module sums the force the particles exert on the mesh: f_wallKm[1..3].
+            w(&mut s, &format!("fix {name}m all mesh/surface/stress file {name}.stl type {wall_type}"));
             meshes.push((name, wall.normal));
         } else {
             let plane = ["xplane", "yplane", "zplane"][a];
@@ -419,9 +421,7 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     for c in &setup.commands {
         w(&mut s, c);
     }
-    let mut thermo = vec!["step".to_string(), "atoms".into(), "ke".into()];
-    thermo.extend(setup.thermo.iter().cloned());
-    w(&mut s, &format!("thermo_style custom {}", thermo.join(" ")));
+    w(&mut s, &format!("thermo_style custom {}", thermo_keywords(setup).join(" ")));
     // norm no: extensive values (e.g. fix check/timestep/gran's vector) are not divided by N.
     w(&mut s, "thermo_modify format float %.17g norm no");
     if setup.thermo_every > 0 {
@@ -437,6 +437,12 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
         w(&mut s, c);
     }
     Ok(Script { text: s, files })
+}
+
+/// Thermo quantities of the total force (x, y, z) the particles exert on the mesh of wall `k`
+/// (0-based scene index; the wall must be driven). Our `wall_force` is minus its normal component.
+pub fn mesh_force(k: usize) -> [String; 3] {
+    [1, 2, 3].map(|c| format!("f_wall{}m[{c}]", k + 1))
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -458,7 +464,11 @@ pub fn work_dir(name: &str) -> PathBuf {
 /// One thermo table (one `run`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Thermo {
-    /// Column names as LIGGGHTS prints them (`Step`, `Atoms`, `KinEng`, `ts[1]`, ...).
+    /// The header as LIGGGHTS prints it (`Step`, `Atoms`, `KinEng`, `ts[1]`, ...; long names are
+    /// cut to 8 characters, so do not look columns up by it).
+    pub header: Vec<String>,
+    /// The column names to look up: the `thermo_style custom` keywords when the script came from
+    /// [`script`] (`step`, `atoms`, `ke`, then `Setup::thermo`, e.g. `f_ts[1]`), else the header.
     pub columns: Vec<String>,
     pub rows: Vec<Vec<f64>>,
 }
@@ -468,10 +478,9 @@ impl Thermo {
         self.columns.iter().position(|c| c == name).unwrap_or_else(|| panic!("no thermo column '{name}' in {:?}", self.columns))
     }
 
-    /// The row printed at `step`.
+    /// The row printed at `step` (the step is the first column).
     pub fn at_step(&self, step: u64) -> &[f64] {
-        let c = self.col("Step");
-        self.rows.iter().find(|r| r[c] == step as f64).unwrap_or_else(|| panic!("no thermo row for step {step}"))
+        self.rows.iter().find(|r| r[0] == step as f64).unwrap_or_else(|| panic!("no thermo row for step {step}"))
     }
 
     /// Column `name` at `step`.
@@ -577,7 +586,8 @@ pub fn parse_thermo(log: &str) -> Vec<Thermo> {
             if let Some(t) = current.take() {
                 tables.push(t);
             }
-            current = Some(Thermo { columns: toks.iter().map(|t| t.to_string()).collect(), rows: vec![] });
+            let header: Vec<String> = toks.iter().map(|t| t.to_string()).collect();
+            current = Some(Thermo { columns: header.clone(), header, rows: vec![] });
             continue;
         }
         if line.starts_with("Loop time") {
@@ -682,10 +692,24 @@ pub fn run_files(dir: &Path, script: &Script) -> Output {
     run_in(dir)
 }
 
-/// Set up `scene` in LIGGGHTS with `setup` and run it in the work directory `name`.
+/// The `thermo_style custom` keywords that [`script`] writes for `setup`.
+pub fn thermo_keywords(setup: &Setup) -> Vec<String> {
+    let mut k = vec!["step".to_string(), "atoms".into(), "ke".into()];
+    k.extend(setup.thermo.iter().cloned());
+    k
+}
+
+/// Set up `scene` in LIGGGHTS with `setup` and run it in the work directory `name`. The thermo
+/// columns are named by their keywords (`step`, `atoms`, `ke`, then `setup.thermo`).
 pub fn run(name: &str, scene: &Scene, setup: &Setup) -> Output {
     let script = script(scene, setup).unwrap_or_else(|e| panic!("scene '{}' cannot be written for LIGGGHTS: {e}", scene.source));
-    run_files(&work_dir(name), &script)
+    let mut out = run_files(&work_dir(name), &script);
+    let keywords = thermo_keywords(setup);
+    for t in &mut out.thermo {
+        assert_eq!(t.header.len(), keywords.len(), "thermo header {:?} does not match the keywords {keywords:?}", t.header);
+        t.columns = keywords.clone();
+    }
+    out
 }
 
 // ------------------------------------------------------------------------------------------------
