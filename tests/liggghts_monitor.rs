@@ -1,8 +1,9 @@
 //! Issue 4, point 11: LIGGGHTS 3.8's `fix check/timestep/gran` and our monitor on the same particles.
 //!
 //! A two-material polydisperse gas (random radii, velocities and spins, under gravity) is written
-//! as a LIGGGHTS data file (`write_data` format); our scene is built by reading that file back, and
-//! LIGGGHTS reads the same file (`read_data`). Three cases: the gas alone; the gas above a plane
+//! as a LIGGGHTS data file (`write_data` format) plus a scene file whose particles come from it
+//! (`data = "gas.data"`); our scene is loaded from that scene file by the crate's scene loader, and
+//! LIGGGHTS reads the same data file (`read_data`). Three cases: the gas alone; the gas above a plane
 //! wall moving at 3 m/s, faster than any particle, so that v_rel = v_p + v_wall is the branch taken
 //! (here our driven wall; in LIGGGHTS a `mesh/surface` plane, an STL file written by the test, moved
 //! by `move/mesh ... linear`); and the gas with `vmax` set above every particle speed.
@@ -99,19 +100,25 @@ fn with_moving_wall(mut s: Scene) -> Scene {
     s
 }
 
-/// Write the scene's particles as a data file, and build the scene we simulate from that file.
+/// Write the scene's particles as a data file (`write_data` format) and the rest of the scene as a
+/// scene file whose `[[particles]]` read that data file; load the scene with the crate's own loader
+/// (`scene::load_file`, as the FMU does). Returns the loaded scene and the data file, which
+/// LIGGGHTS then reads too (`Setup::data_file`).
 fn through_data_file(name: &str, s: &Scene) -> (Scene, std::path::PathBuf) {
     let dir = liggghts::work_dir(&format!("{name}_source"));
-    let path = dir.join("gas.data");
-    std::fs::write(&path, liggghts::data_file(s)).unwrap();
-    let data = liggghts::read_data(&path);
-    assert_eq!(data.atom_types, s.materials.len());
-    let mut ours = s.clone();
-    ours.particles = liggghts::particles_from_data(&data, &s.materials, 0.0);
-    assert_eq!(ours.particles, s.particles, "the data file does not round-trip exactly");
-    // LIGGGHTS will read exactly this file: the script's data.lmp is written from `ours`.
-    assert_eq!(liggghts::data_file(&ours), std::fs::read_to_string(&path).unwrap());
-    (ours, path)
+    let data = dir.join("gas.data");
+    std::fs::write(&data, liggghts::data_file(s)).unwrap();
+    let toml = dir.join("gas.toml");
+    std::fs::write(&toml, liggghts::scene_toml(s, "gas.data")).unwrap();
+    let loaded = dem_step_monitor::dem::scene::load_file(&toml).unwrap_or_else(|e| panic!("{name}: {e}"));
+    assert_eq!(loaded.particles, s.particles, "the data file does not round-trip exactly through the scene loader");
+    let mut same = loaded.clone();
+    same.source = s.source.clone();
+    assert_eq!(&same, s, "the scene file does not round-trip");
+    // The harness's own reader agrees with the loader.
+    let parsed = liggghts::read_data(&data);
+    assert_eq!(liggghts::particles_from_data(&parsed, &s.materials, 0.0), s.particles);
+    (loaded, data)
 }
 
 struct Case {
@@ -123,11 +130,12 @@ struct Case {
 
 /// Run LIGGGHTS with the fix, and ours with both settings of liggghts_compatible; compare.
 fn compare(case: &Case) {
-    let (scene, _) = through_data_file(case.name, &case.scene);
+    let (scene, data) = through_data_file(case.name, &case.scene);
 
     // LIGGGHTS: the fix at every step, its vector at full precision; write_data at step 0, so our
     // reader is also checked against LIGGGHTS' own writer.
     let mut setup = Setup::new(DT, SKIN, STEPS);
+    setup.data_file = Some(data);
     setup.wall_velocity = case.wall_velocity;
     let vmax = if case.vmax > 0.0 { format!(" vmax {}", liggghts::num(case.vmax)) } else { String::new() };
     setup.commands.push(format!("fix ts all check/timestep/gran 1 {FRACTION_R} {FRACTION_H} warn no{vmax}"));
@@ -226,8 +234,9 @@ fn nothing_moves_placeholder() {
     for k in 0..4 {
         s.particles.push(ParticleSpec { radius: 0.001, material: k % 2, position: v3(0.005 + 0.005 * k as f64, 0.01, 0.02), velocity: Vec3::zeros(), omega: Vec3::zeros() });
     }
-    let (scene, _) = through_data_file("monitor_resting", &s);
+    let (scene, data) = through_data_file("monitor_resting", &s);
     let mut setup = Setup::new(DT, SKIN, 2);
+    setup.data_file = Some(data);
     setup.commands.push(format!("fix ts all check/timestep/gran 1 {FRACTION_R} {FRACTION_H} warn no"));
     setup.thermo = vec!["f_ts[1]".into(), "f_ts[2]".into(), "f_ts[3]".into()];
     setup.thermo_every = 1;

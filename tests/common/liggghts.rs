@@ -5,6 +5,8 @@
 //!   file in the `write_data` format of atom_style granular (`id type diameter density x y z`, then
 //!   `Velocities`: `id vx vy vz wx wy wz`), numbers written so that they read back bit-identically,
 //!   and the reverse (image flags after the coordinates, as `write_data` appends them, are accepted).
+//!   [`scene_toml`] writes the rest of the scene as a scene file whose particles come from such a
+//!   data file, so that the crate's own loader imports the very file LIGGGHTS reads.
 //! - [`script`]: the LIGGGHTS input script (plus data file and STL meshes) that sets up the same
 //!   scene: materials, `pair gran`, walls (`wall/gran` primitive planes; the driven wall as a
 //!   `mesh/surface` plane moved by `move/mesh linear`), gravity, `nve/sphere`, neighbour settings
@@ -242,6 +244,38 @@ pub fn particles_from_data(data: &DataFile, scene_materials: &[dem_step_monitor:
         .collect()
 }
 
+/// A scene file (TOML, docs/scenes.md) describing `scene` with its particles read from the data
+/// file `data` (a path as the scene file should hold it: relative paths are relative to the scene
+/// file). With [`data_file`] written to that path, loading this scene file gives back `scene`
+/// (except `source`).
+pub fn scene_toml(scene: &Scene, data: &str) -> String {
+    let v = |x: &Vec3| format!("[{}, {}, {}]", num(x.x), num(x.y), num(x.z));
+    let m = |rows: &Vec<Vec<f64>>| format!("[{}]", rows.iter().map(|r| format!("[{}]", r.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))).collect::<Vec<_>>().join(", "));
+    let mut s = String::new();
+    writeln!(s, "# {}", scene.source).unwrap();
+    writeln!(s, "gravity = {}", v(&scene.gravity)).unwrap();
+    let p = scene.domain.periodic;
+    writeln!(s, "domain = {{ lo = {}, hi = {}, periodic = [{}, {}, {}] }}", v(&scene.domain.lo), v(&scene.domain.hi), p[0], p[1], p[2]).unwrap();
+    let normal = match scene.contact.normal {
+        NormalModel::Hertz => "normal = \"hertz\"".to_string(),
+        NormalModel::Hooke { characteristic_velocity } => format!("normal = \"hooke\", characteristic_velocity = {}", num(characteristic_velocity)),
+    };
+    let tangential = if scene.contact.tangential == TangentialModel::History { "history" } else { "none" };
+    writeln!(s, "contact = {{ {normal}, tangential = \"{tangential}\", limit_force = {} }}", scene.contact.limit_force).unwrap();
+    for mat in &scene.materials {
+        writeln!(s, "\n[[material]]\nyoungs_modulus = {}\npoisson_ratio = {}\ndensity = {}", num(mat.youngs_modulus), num(mat.poisson_ratio), num(mat.density)).unwrap();
+    }
+    writeln!(s, "\n[pair]\nrestitution = {}\nfriction = {}", m(&scene.restitution), m(&scene.friction)).unwrap();
+    for w in &scene.walls {
+        writeln!(s, "\n[[wall]]\npoint = {}\nnormal = {}\nmaterial = {}\ndriven = {}", v(&w.point), v(&w.normal), w.material + 1, w.driven).unwrap();
+        if let Some(d) = w.drive {
+            writeln!(s, "drive = {{ amplitude = {}, frequency = {} }}", num(d.amplitude), num(d.frequency)).unwrap();
+        }
+    }
+    writeln!(s, "\n[[particles]]\ndata = \"{data}\"").unwrap();
+    s
+}
+
 // ------------------------------------------------------------------------------------------------
 // Scripts
 
@@ -265,11 +299,14 @@ pub struct Setup {
     pub dump_every: u64,
     /// Commands after the run (e.g. `write_data out.data`).
     pub after: Vec<String>,
+    /// Read the particles from this existing data file instead of writing `data.lmp` from the
+    /// scene (its particles must be the scene's).
+    pub data_file: Option<PathBuf>,
 }
 
 impl Setup {
     pub fn new(dt: f64, skin: f64, steps: u64) -> Setup {
-        Setup { dt, skin, steps, wall_velocity: 0.0, commands: vec![], thermo: vec![], thermo_every: 0, dump_every: 0, after: vec![] }
+        Setup { dt, skin, steps, wall_velocity: 0.0, commands: vec![], thermo: vec![], thermo_every: 0, dump_every: 0, after: vec![], data_file: None }
     }
 }
 
@@ -281,7 +318,8 @@ pub const DUMP_COLUMNS: &[&str] = &["id", "type", "x", "y", "z", "vx", "vy", "vz
 pub struct Script {
     /// The input script (`in.script`).
     pub text: String,
-    /// (file name, contents): the data file `data.lmp` and any STL meshes.
+    /// (file name, contents): the data file `data.lmp` (unless `Setup::data_file`) and any STL
+    /// meshes.
     pub files: Vec<(String, String)>,
 }
 
@@ -341,7 +379,21 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     let n = scene.materials.len();
     let d = &scene.domain;
     let mut s = String::new();
-    let mut files = vec![("data.lmp".to_string(), data_file(scene))];
+    let mut files = vec![];
+    let data_path = match &setup.data_file {
+        Some(p) => {
+            let p = std::path::absolute(p).map_err(|e| format!("data file {}: {e}", p.display()))?;
+            let text = p.to_str().ok_or("data file path is not UTF-8")?.to_string();
+            if text.contains(char::is_whitespace) {
+                return Err(format!("data file path {text} contains white space"));
+            }
+            text
+        }
+        None => {
+            files.push(("data.lmp".to_string(), data_file(scene)));
+            "data.lmp".to_string()
+        }
+    };
     let w = |s: &mut String, line: &str| {
         s.push_str(line);
         s.push('\n');
@@ -357,7 +409,7 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     w(&mut s, "units si");
     w(&mut s, "soft_particles yes");
     w(&mut s, "hard_particles yes");
-    w(&mut s, "read_data data.lmp");
+    w(&mut s, &format!("read_data {data_path}"));
     w(&mut s, &format!("neighbor {} bin", num(setup.skin)));
     w(&mut s, "neigh_modify delay 0 every 1 check yes");
 
