@@ -26,6 +26,9 @@ use common::liggghts::{self, rel, Setup};
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
+fn v3a(a: [f64; 3]) -> Vec3 {
+    v3(a[0], a[1], a[2])
+}
 use dem_step_monitor::monitor::{Monitor, MonitorSettings};
 use rand::{Rng, SeedableRng};
 
@@ -147,6 +150,13 @@ fn compare(case: &Case) {
     assert_eq!(th.rows.len() as u64, STEPS + 1, "{}: expected a thermo row per step", case.name);
     for c in ["f_ts[1]", "f_ts[2]", "f_ts[3]"] {
         assert_eq!(th.get(0, c), 0.0, "{}: LIGGGHTS evaluates check/timestep/gran only at end_of_step; step 0 should print 0", case.name);
+    }
+    // The crate's reader (the scene loader's) reads LIGGGHTS' write_data output too.
+    let crate_read = dem_step_monitor::dem::scene::data_file::read(&out.dir.join("written.data")).unwrap_or_else(|e| panic!("{}: written.data: {e}", case.name));
+    assert_eq!(crate_read.atoms.len(), scene.particles.len());
+    for (a, p) in crate_read.atoms.iter().zip(&scene.particles) {
+        assert_eq!((0.5 * a.diameter, a.atom_type - 1, v3a(a.x), v3a(a.v), v3a(a.omega)), (p.radius, p.material, p.position, p.velocity, p.omega));
+        assert_eq!(a.image, Some([0, 0, 0]));
     }
     let written = liggghts::read_data(&out.dir.join("written.data"));
     let back = liggghts::particles_from_data(&written, &scene.materials, 1e-15);
