@@ -505,9 +505,11 @@ pub fn binary() -> PathBuf {
     std::env::var_os("LIGGGHTS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("liggghts"))
 }
 
-/// A fresh (emptied) work directory `CARGO_TARGET_TMPDIR/liggghts/NAME`, kept after the run.
+/// A fresh (emptied) work directory `CARGO_TARGET_TMPDIR/liggghts/NAME` (cargo sets that for
+/// integration tests and benchmarks; elsewhere the system's temporary directory), kept after the run.
 pub fn work_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("liggghts").join(name);
+    let base = option_env!("CARGO_TARGET_TMPDIR").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
+    let dir = base.join("liggghts").join(name);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
     dir
