@@ -369,3 +369,25 @@ fn moving_mesh_wall_hits_sphere() {
     assert!(lig.v.z > wall_speed, "the sphere should rebound faster than the wall");
     assert!(dv <= TOL && dw <= TOL, "moving wall impact differs from LIGGGHTS: v {dv:.3e}, omega {dw:.3e}");
 }
+
+/// The other contact options: `tangential = "none"` (LIGGGHTS: `no_history` with zero friction) and
+/// `limit_force` (`limitForce on`), on an oblique sphere-sphere impact with spins (which then stay).
+#[test]
+fn sphere_sphere_frictionless_limit_force() {
+    let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
+    let mut s = scene("frictionless, limitForce", m.clone(), vec![vec![0.9, 0.4], vec![0.4, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], NormalModel::Hertz);
+    s.contact.tangential = TangentialModel::None;
+    s.contact.limit_force = true;
+    let (r1, r2) = (0.002, 0.0015);
+    let n = v3(0.3, -1.0, 0.5).normalize();
+    let gap = 2e-5;
+    let (m1, m2) = (mass(r1, m[0].density), mass(r2, m[1].density));
+    let vrel = n * 0.8 + v3(0.4, 0.1, -0.04);
+    s.particles.push(sphere(r1, 0, -n * (r1 + 0.5 * gap), vrel * (m2 / (m1 + m2)), v3(10.0, 0.0, 0.0)));
+    s.particles.push(sphere(r2, 1, n * (r2 + 0.5 * gap), -vrel * (m1 / (m1 + m2)), v3(0.0, -20.0, 5.0)));
+    let p = dem_step_monitor::dem::material::PairProps::new(&m[0], &m[1], 0.4, 0.3);
+    let tc = hertz::contact_time(m1 * m2 / (m1 + m2), r1 * r2 / (r1 + r2), p.y_eff, vrel.dot(&n));
+    let dt = tc / 200.0;
+    let steps = ((gap / vrel.dot(&n) + 2.0 * tc) / dt).ceil() as u64;
+    side_by_side("impact_frictionless_limitforce", &s, dt, steps, 0.2 * r2);
+}
