@@ -165,3 +165,229 @@ fn sphere_wall_oblique_hertz_history() {
 fn sphere_wall_oblique_hooke_history() {
     sphere_wall("impact_sphere_wall_hooke", NormalModel::Hooke { characteristic_velocity: 1.0 });
 }
+
+/// Largest differences between our state and a LIGGGHTS dump frame: velocity and spin relative to
+/// the largest speed in the frame (spin scaled by r), position relative to the radius (periodic
+/// wrapping is not undone: use it only for non-periodic axes or short runs).
+fn frame_difference(world: &World, frame: &liggghts::Frame) -> (f64, f64, f64) {
+    let atoms = frame.atoms();
+    let vscale = atoms.iter().map(|a| a.v.norm()).fold(0.0, f64::max);
+    let (mut dv, mut dw, mut dx) = (0.0f64, 0.0f64, 0.0f64);
+    for a in &atoms {
+        let k = world.particles.id.iter().position(|&id| id as u64 + 1 == a.id).expect("particle id");
+        let p = &world.particles;
+        dv = dv.max((p.v[k] - a.v).norm() / vscale);
+        dw = dw.max((p.omega[k] - a.omega).norm() * a.radius / vscale);
+        dx = dx.max((p.x[k] - a.x).norm() / a.radius);
+    }
+    (dv, dw, dx)
+}
+
+fn pile_scene() -> Scene {
+    use rand::{Rng, SeedableRng};
+    let m = vec![mat(5e6, 0.45, 2500.0), mat(1e7, 0.3, 2500.0)];
+    let mut s = scene("settling pile", m, vec![vec![0.5, 0.6], vec![0.6, 0.7]], vec![vec![0.5, 0.4], vec![0.4, 0.3]], NormalModel::Hertz);
+    s.gravity = v3(0.0, 0.0, -9.81);
+    s.domain = Domain { lo: v3(0.0, 0.0, 0.0), hi: v3(0.02, 0.02, 0.04), periodic: [true, true, false] };
+    s.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 1, driven: false, drive: None });
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    while s.particles.len() < 60 {
+        let r: f64 = rng.gen_range(0.0009..0.0011);
+        let x = v3(rng.gen_range(0.0..0.02), rng.gen_range(0.0..0.02), rng.gen_range(0.002..0.03));
+        let clear = s.particles.iter().all(|p| {
+            let mut d = p.position - x;
+            for a in 0..2 {
+                d[a] -= 0.02 * (d[a] / 0.02).round();
+            }
+            d.norm() > p.radius + r + 1e-5
+        });
+        if clear {
+            let v = v3(rng.gen_range(-0.2..0.2), rng.gen_range(-0.2..0.2), 0.0);
+            let w = v3(rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0));
+            s.particles.push(sphere(r, s.particles.len() % 2, x, v, w));
+        }
+    }
+    s
+}
+
+/// Many bodies: 60 spheres of two materials fall onto the floor of a box periodic in x and y
+/// (collisions with each other and the wall, contacts that last, neighbour rebuilds with the
+/// contact histories carried over, periodic images). The two codes agree to rounding, which the
+/// collisions then amplify (granular flow is chaotic: ours against ours with one velocity changed
+/// by 2e-16 diverges at the same rate). Compared where that amplification is still far below the
+/// tolerance: every 1000 steps up to 6000 (60 ms, measured 1e-12 there), to 1e-6 relative to the
+/// largest speed; and the neighbour lists are rebuilt on exactly the same steps (same count).
+#[test]
+fn settling_pile_agrees_until_chaos_amplifies_rounding() {
+    let s = pile_scene();
+    let (dt, skin, steps) = (1e-5, 2e-4, 6000u64);
+    let mut setup = Setup::new(dt, skin, steps);
+    setup.dump_every = 1000;
+    setup.thermo_every = 1000;
+    let out = liggghts::run("pile", &s, &setup);
+    let mut world = World::new(&s, skin).expect("world");
+    let mut t = 0.0;
+    let mut worst: f64 = 0.0;
+    let mut contacts = 0;
+    for step in 1..=steps {
+        world.step(dt, t).expect("step");
+        t += dt;
+        contacts = contacts.max(world.stats.n_contacts);
+        if step % 1000 == 0 {
+            let (dv, dw, dx) = frame_difference(&world, out.frame(step));
+            eprintln!("pile step {step}: {} contacts; max difference: v {dv:.2e}, omega r {dw:.2e} (of the largest speed), x {dx:.2e} (of r)", world.stats.n_contacts);
+            worst = worst.max(dv).max(dw);
+            assert!(dv <= TOL && dw <= TOL, "pile step {step}: states differ by {:.3e}", dv.max(dw));
+        }
+    }
+    assert!(contacts >= 5, "the pile should have formed contacts");
+    assert_eq!(out.neighbor_builds, vec![world.neighbor.builds - 1], "neighbour list builds differ");
+    eprintln!("pile: max relative difference {worst:.3e}; {} neighbour builds in both", world.neighbor.builds - 1);
+}
+
+/// A sphere drops obliquely, with spin, onto another resting on the floor; e = 0.3, so it bounces
+/// and lands again about 12 ms later.
+fn double_bounce_scene() -> Scene {
+    let m = vec![mat(5e6, 0.45, 2500.0), mat(1e7, 0.3, 2500.0)];
+    let mut s = scene("double bounce", m, vec![vec![0.3, 0.3], vec![0.3, 0.3]], vec![vec![0.5, 0.5], vec![0.5, 0.5]], NormalModel::Hertz);
+    s.gravity = v3(0.0, 0.0, -9.81);
+    s.domain = Domain { lo: v3(0.0, 0.0, 0.0), hi: v3(0.02, 0.02, 0.04), periodic: [true, true, false] };
+    s.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 1, driven: false, drive: None });
+    let r = 0.001;
+    s.particles.push(sphere(r, 0, v3(0.01, 0.01, r), Vec3::zeros(), Vec3::zeros()));
+    s.particles.push(sphere(r, 0, v3(0.0103, 0.01, 3.0 * r + 2e-5), v3(0.05, 0.0, -0.1), v3(0.0, 50.0, 0.0)));
+    s
+}
+
+/// The one difference in the physics (docs/liggghts-reference.md, "contact history"): LIGGGHTS 3.8
+/// keeps a particle pair's tangential history after the pair separates, until the next neighbour
+/// list build; if the pair touches again before that, the old shear displacement acts at once.
+/// Ours drops it when the contact ends (issue 3, point 3). Measured with the double bounce:
+/// - skin 1 mm: a rebuild falls between the two contacts; the codes agree to rounding throughout;
+/// - skin 4 mm: no rebuild between them; the codes agree to rounding until the second contact
+///   starts and differ by far more than 1e-6 after it.
+#[test]
+fn recontact_before_a_rebuild_reuses_the_old_history_in_liggghts() {
+    let s = double_bounce_scene();
+    let (dt, steps) = (5e-6, 3000u64);
+    for (skin, rebuild_between) in [(1e-3, true), (4e-3, false)] {
+        let name = format!("recontact_skin_{skin:e}");
+        let mut setup = Setup::new(dt, skin, steps);
+        setup.dump_every = 1;
+        let out = liggghts::run(&name, &s, &setup);
+        let mut world = World::new(&s, skin).expect("world");
+        let mut t = 0.0;
+        let mut touching = false;
+        let mut events: Vec<(u64, bool, u64)> = vec![]; // (step, touching, builds so far)
+        let mut before_second: f64 = 0.0;
+        let mut after_second: f64 = 0.0;
+        for step in 1..=steps {
+            world.step(dt, t).expect("step");
+            t += dt;
+            let p = &world.particles;
+            let now = (p.x[0] - p.x[1]).norm() < p.radius[0] + p.radius[1];
+            if now != touching {
+                events.push((step, now, world.neighbor.builds));
+                touching = now;
+            }
+            let (dv, dw, _) = frame_difference(&world, out.frame(step));
+            if events.len() < 3 {
+                before_second = before_second.max(dv).max(dw);
+            } else {
+                after_second = after_second.max(dv).max(dw);
+            }
+        }
+        eprintln!("{name}: pair contact events (step, touching, builds) {events:?}; max difference before the second contact {before_second:.2e}, after {after_second:.2e}");
+        assert!(events.len() >= 4 && events[2].1 && !events[3].1, "{name}: expected two complete pair contacts, got {events:?}");
+        assert_eq!(out.neighbor_builds, vec![world.neighbor.builds - 1], "{name}: neighbour list builds differ");
+        assert_eq!(events[2].2 > events[1].2, rebuild_between, "{name}: rebuild between the contacts");
+        assert!(before_second <= 1e-12, "{name}: differ by {before_second:.3e} before the second contact");
+        if rebuild_between {
+            assert!(after_second <= TOL, "{name}: differ by {after_second:.3e} after the second contact");
+        } else {
+            assert!(after_second > 1e-4, "{name}: LIGGGHTS' stale history should show ({after_second:.3e})");
+        }
+    }
+}
+
+/// A moving wall hits a spinning sphere: our driven wall against a LIGGGHTS `mesh/surface` plane
+/// (two triangles; the sphere is far from their shared edge) moved by `move/mesh linear` at the
+/// same speed. Checks the wall velocity in the contact's relative velocity, and the mesh contact
+/// geometry (plane distance, R* = r, m* = m) against our plane.
+#[test]
+fn moving_mesh_wall_hits_sphere() {
+    let m = vec![mat(1e7, 0.3, 2500.0), mat(7e7, 0.2, 2700.0)];
+    let mut s = scene("moving wall impact", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.8]], vec![vec![0.6, 0.3], vec![0.3, 0.1]], NormalModel::Hertz);
+    s.gravity = v3(0.0, 0.0, -9.81);
+    s.domain = Domain { lo: v3(0.0, 0.0, 0.0), hi: v3(0.02, 0.02, 0.02), periodic: [false; 3] };
+    s.walls.push(WallSpec { point: v3(0.0, 0.0, 0.001), normal: v3(0.0, 0.0, 1.0), material: 1, driven: true, drive: None });
+    let r = 0.002;
+    let gap = 2e-5;
+    let wall_speed = 0.6;
+    s.particles.push(sphere(r, 0, v3(0.015, 0.005, 0.001 + r + gap), v3(-0.3, 0.2, 0.0), v3(20.0, -35.0, 10.0)));
+    let p = dem_step_monitor::dem::material::PairProps::new(&m[0], &m[1], 0.5, 0.3);
+    let tc = hertz::contact_time(mass(r, m[0].density), r, p.y_eff, wall_speed);
+    let dt = tc / 200.0;
+    let steps = ((gap / wall_speed + 1.5 * tc) / dt).ceil() as u64;
+
+    let mut setup = Setup::new(dt, 0.2 * r, steps);
+    setup.wall_velocity = wall_speed;
+    setup.dump_every = steps;
+    setup.thermo = liggghts::mesh_force(0).to_vec();
+    setup.thermo_every = 1;
+    let out = liggghts::run("impact_moving_mesh", &s, &setup);
+    let th = out.last_thermo();
+
+    // Ours; the wall force (ours: the normal force on the wall, = -F_mesh . n) at every step.
+    let mut world = World::new(&s, 0.2 * r).expect("world");
+    world.set_wall_velocity(wall_speed);
+    let mut t = 0.0;
+    let mut touched = false;
+    let (mut df, mut f_peak) = (0.0f64, 0.0f64);
+    for step in 1..=steps {
+        world.step(dt, t).expect("step");
+        t += dt;
+        touched |= world.stats.n_contacts > 0;
+        let theirs = -th.get(step, "f_wall1m[3]");
+        f_peak = f_peak.max(theirs.abs());
+        df = df.max((world.stats.wall_force - theirs).abs());
+        assert_eq!(th.get(step, "f_wall1m[1]") == 0.0, world.stats.n_contacts == 0, "step {step}: contact in one code only");
+    }
+    assert!(touched && world.stats.n_contacts == 0, "the contact must have happened and ended");
+    eprintln!("moving mesh: wall force max difference {:.2e} of the peak {f_peak:.4e} N", df / f_peak);
+    assert!(df <= TOL * f_peak, "wall force differs from LIGGGHTS' mesh force by {:.3e} of the peak", df / f_peak);
+    let lig = &out.frame(steps).atoms()[0];
+    let dv = rel_vec(&world.particles.v[0], &lig.v, 0.0);
+    let dw = rel_vec(&world.particles.omega[0], &lig.omega, lig.v.norm() / r);
+    eprintln!(
+        "moving mesh: v ours {:?} LIGGGHTS {:?}; omega ours {:?} LIGGGHTS {:?}; rel {dv:.2e} {dw:.2e}",
+        world.particles.v[0].as_slice(),
+        lig.v.as_slice(),
+        world.particles.omega[0].as_slice(),
+        lig.omega.as_slice()
+    );
+    assert!(lig.v.z > wall_speed, "the sphere should rebound faster than the wall");
+    assert!(dv <= TOL && dw <= TOL, "moving wall impact differs from LIGGGHTS: v {dv:.3e}, omega {dw:.3e}");
+}
+
+/// The other contact options: `tangential = "none"` (LIGGGHTS: `no_history` with zero friction) and
+/// `limit_force` (`limitForce on`), on an oblique sphere-sphere impact with spins (which then stay).
+#[test]
+fn sphere_sphere_frictionless_limit_force() {
+    let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
+    let mut s = scene("frictionless, limitForce", m.clone(), vec![vec![0.9, 0.4], vec![0.4, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], NormalModel::Hertz);
+    s.contact.tangential = TangentialModel::None;
+    s.contact.limit_force = true;
+    let (r1, r2) = (0.002, 0.0015);
+    let n = v3(0.3, -1.0, 0.5).normalize();
+    let gap = 2e-5;
+    let (m1, m2) = (mass(r1, m[0].density), mass(r2, m[1].density));
+    let vrel = n * 0.8 + v3(0.4, 0.1, -0.04);
+    s.particles.push(sphere(r1, 0, -n * (r1 + 0.5 * gap), vrel * (m2 / (m1 + m2)), v3(10.0, 0.0, 0.0)));
+    s.particles.push(sphere(r2, 1, n * (r2 + 0.5 * gap), -vrel * (m1 / (m1 + m2)), v3(0.0, -20.0, 5.0)));
+    let p = dem_step_monitor::dem::material::PairProps::new(&m[0], &m[1], 0.4, 0.3);
+    let tc = hertz::contact_time(m1 * m2 / (m1 + m2), r1 * r2 / (r1 + r2), p.y_eff, vrel.dot(&n));
+    let dt = tc / 200.0;
+    let steps = ((gap / vrel.dot(&n) + 2.0 * tc) / dt).ceil() as u64;
+    side_by_side("impact_frictionless_limitforce", &s, dt, steps, 0.2 * r2);
+}
