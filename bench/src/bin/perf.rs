@@ -8,6 +8,10 @@ mod liggghts;
 mod common;
 #[path = "../perf/compare.rs"]
 mod compare;
+#[path = "../perf/overheads.rs"]
+mod overheads;
+#[path = "../perf/scaling.rs"]
+mod scaling;
 #[path = "../perf/scenes.rs"]
 mod scenes;
 
@@ -35,6 +39,44 @@ enum Cmd {
         #[arg(long, default_value_t = 1.0)]
         steps_scale: f64,
     },
+    /// The settled bed at 10^3 .. 10^6 particles: time per particle-step and memory per particle
+    /// (one child process per size and run).
+    Scaling {
+        #[arg(long, default_value = "1000,10000,100000,1000000", value_delimiter = ',')]
+        sizes: Vec<usize>,
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+    },
+    /// Monitor at nevery = 1 vs none (bed), and the per-call cost of a DoStep.
+    Overheads {
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// DEM steps of the bed per DoStep.
+        #[arg(long, default_value_t = 500)]
+        bed_steps: u64,
+        /// DoStep calls (one DEM step each) against one call of as many steps.
+        #[arg(long, default_value_t = 100000)]
+        calls: u64,
+    },
+    /// Specialised vs general kernel (frictionless periodic gas), and one vs two threads.
+    Kernel {
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        #[arg(long, default_value = "2000,5000,10000,30000,100000", value_delimiter = ',')]
+        thread_sizes: Vec<usize>,
+    },
+    /// One scaling run (started by `scaling`).
+    #[command(hide = true)]
+    ScalingChild {
+        #[arg(long)]
+        n: usize,
+        #[arg(long)]
+        steps: u64,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+    },
     /// Run one scene in this project only (for profiling: perf record, valgrind --tool=callgrind).
     Run {
         #[arg(long, default_value = "bed")]
@@ -60,6 +102,26 @@ fn main() {
             }
             print_compare(&rows, runs);
         }
+        Cmd::Scaling { sizes, runs, threads } => {
+            let pts = scaling::run(&sizes, runs, threads);
+            println!("machine: {}", common::machine());
+            let csv = scaling::print(&pts);
+            common::write_csv(
+                &scenes::out_dir().join("scaling.csv"),
+                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle",
+                &csv,
+            );
+        }
+        Cmd::Overheads { runs, bed_steps, calls } => {
+            let o = overheads::overheads(runs, bed_steps, calls);
+            print_overheads(&o);
+        }
+        Cmd::Kernel { runs, thread_sizes } => {
+            let s = overheads::specialisation(runs, 2000);
+            let t = overheads::threads(&thread_sizes, runs);
+            print_kernel(&s, &t);
+        }
+        Cmd::ScalingChild { n, steps, threads } => scaling::child(n, steps, threads),
         Cmd::Run { scene, steps_scale, threads, general } => {
             let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
             let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
@@ -130,5 +192,51 @@ fn print_compare(rows: &[compare::Row], runs: usize) {
         &scenes::out_dir().join("compare.csv"),
         "scene,particles,steps,ours_cpu_ns,liggghts_cpu_ns,speedup_cpu,speedup_wall,z_ours,z_liggghts,wall_contacts_per_particle,builds_ours,builds_liggghts",
         &csv,
+    );
+}
+
+fn print_overheads(o: &overheads::Overheads) {
+    use common::median;
+    println!("machine: {}", common::machine());
+    println!("monitor (bed, {} particles, one DoStep of {} steps, CPU time, median of {}):", o.bed_particles, o.bed_steps, o.monitor_ratio.len());
+    println!("| monitor | ns per particle-step |");
+    println!("|---|---:|");
+    println!("| nevery = 1 | {:.2} |", median(&o.monitor_on_ns));
+    println!("| none (nevery = 2^31 - 1) | {:.2} |", median(&o.monitor_off_ns));
+    println!("monitor overhead: {:+.2}% (median of the pairwise ratios)", (median(&o.monitor_ratio) - 1.0) * 100.0);
+    println!(
+        "DoStep per-call overhead: {:.3} us (median; {} calls of one DEM step vs one call of {} steps, scene 'impact', {:.3} us per step)",
+        median(&o.per_call_us),
+        o.calls,
+        o.calls,
+        o.step_us
+    );
+    common::write_csv(
+        &scenes::out_dir().join("overheads.csv"),
+        "monitor_on_ns,monitor_off_ns,monitor_overhead_percent,dostep_per_call_us",
+        &[format!("{:.3},{:.3},{:.3},{:.4}", median(&o.monitor_on_ns), median(&o.monitor_off_ns), (median(&o.monitor_ratio) - 1.0) * 100.0, median(&o.per_call_us))],
+    );
+}
+
+fn print_kernel(s: &overheads::Special, t: &[overheads::ThreadPoint]) {
+    use common::median;
+    println!("machine: {}", common::machine());
+    println!("specialisation: frictionless single-material periodic gas (4000 particles, 2000 steps), CPU time, median of {}", s.specialised_ns.len());
+    println!("  specialised kernel ({}): {:.1} ns per particle-step", s.features, median(&s.specialised_ns));
+    println!("  general kernel (every feature on): {:.1} ns per particle-step", median(&s.general_ns));
+    println!("  speed-up {:.2}x; positions, velocities, spins bit-identical: {}", median(&s.general_ns) / median(&s.specialised_ns), s.identical);
+    println!("threads: settled bed, wall-clock time per particle-step, median");
+    println!("| particles | slabs | 1 thread (ns) | 2 threads (ns) | speed-up | bit-identical |");
+    println!("|---:|---:|---:|---:|---:|---|");
+    let mut csv = Vec::new();
+    for p in t {
+        println!("| {} | {} | {:.1} | {:.1} | {:.2}x | {} |", p.n, p.slabs, median(&p.one), median(&p.two), median(&p.one) / median(&p.two), p.identical);
+        csv.push(format!("{},{},{:.3},{:.3},{:.3},{}", p.n, p.slabs, median(&p.one), median(&p.two), median(&p.one) / median(&p.two), p.identical));
+    }
+    common::write_csv(&scenes::out_dir().join("threads.csv"), "particles,slabs,one_thread_ns,two_threads_ns,speedup,identical", &csv);
+    common::write_csv(
+        &scenes::out_dir().join("specialisation.csv"),
+        "specialised_ns,general_ns,speedup,identical",
+        &[format!("{:.3},{:.3},{:.3},{}", median(&s.specialised_ns), median(&s.general_ns), median(&s.general_ns) / median(&s.specialised_ns), s.identical)],
     );
 }
