@@ -93,3 +93,17 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
     let bed = lattice_scene(10, 10, true, true, false, 0.5, true);
     assert_eq!(run(&bed, 1, false, 200).features, dem_step_monitor::dem::forces::Features { periodic: false, ..dem_step_monitor::dem::forces::Features::GENERAL });
 }
+
+#[test]
+fn automatic_thread_count_follows_the_measured_threshold() {
+    use dem_step_monitor::dem::world::{auto_threads, AUTO_THREADS_MIN_PARTICLES};
+    assert_eq!(auto_threads(0), 1);
+    assert_eq!(auto_threads(AUTO_THREADS_MIN_PARTICLES - 1), 1);
+    let cores = std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1);
+    assert_eq!(auto_threads(AUTO_THREADS_MIN_PARTICLES), cores.min(2));
+    // A small world asked for "automatic" stays serial.
+    let scene = lattice_scene(4, 4, false, false, false, 0.5, true);
+    let mut w = World::new(&scene, 0.0005).unwrap();
+    w.set_threads(0);
+    assert_eq!(w.exec.threads(), 1);
+}

@@ -19,6 +19,21 @@ use crate::dem::scene::{NormalModel, Scene, TangentialModel};
 use crate::dem::walls::Wall;
 use crate::math::{self, Vec3};
 
+/// From this many particles on, `set_threads(0)` (automatic) runs on two threads: measured with
+/// `perf kernel` (docs/performance.md), two threads lose at 10,000 particles of the settled bed
+/// (0.8x: three slabs, one per colour, so only the integrator runs in parallel) and win from
+/// about 30,000 on (1.3x at 30,000, 1.6x at 100,000).
+pub const AUTO_THREADS_MIN_PARTICLES: usize = 20_000;
+
+/// The thread count `set_threads(0)` chooses for `n` particles: 1 below
+/// `AUTO_THREADS_MIN_PARTICLES`, else 2 (or 1 on a single-core machine).
+pub fn auto_threads(n: usize) -> usize {
+    if n < AUTO_THREADS_MIN_PARTICLES {
+        return 1;
+    }
+    std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1).min(2)
+}
+
 /// Measurements of the latest step (or of the initial state).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepStats {
@@ -402,8 +417,10 @@ impl World {
         self.frozen_rotational_energy = 0.0;
     }
 
-    /// Run on `threads` threads (1: serial). Results are bit-identical for any thread count.
+    /// Run on `threads` threads (1: serial; 0: automatic, see `auto_threads`). Results are
+    /// bit-identical for any thread count.
     pub fn set_threads(&mut self, threads: usize) {
+        let threads = if threads == 0 { auto_threads(self.n_particles()) } else { threads };
         if threads != self.exec.threads() {
             self.exec = Exec::with_threads(threads);
         }
