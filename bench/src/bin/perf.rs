@@ -67,6 +67,12 @@ enum Cmd {
         #[arg(long, default_value = "2000,5000,10000,30000,100000", value_delimiter = ',')]
         thread_sizes: Vec<usize>,
     },
+    /// Everything: compare, scaling, overheads, kernel; then draws docs/perf_scaling.png (python3 +
+    /// matplotlib).
+    All {
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+    },
     /// One scaling run (started by `scaling`).
     #[command(hide = true)]
     ScalingChild {
@@ -120,6 +126,33 @@ fn main() {
             let s = overheads::specialisation(runs, 2000);
             let t = overheads::threads(&thread_sizes, runs);
             print_kernel(&s, &t);
+        }
+        Cmd::All { runs } => {
+            let list = compare::scenes(&["bed".into(), "poly".into(), "gas".into(), "gas-frictionless".into()], 1.0);
+            let rows: Vec<_> = list.iter().map(|(name, scene, steps)| compare::compare(name, scene, *steps, runs)).collect();
+            let pts = scaling::run(&[1000, 10_000, 100_000, 1_000_000], 3, 1);
+            let o = overheads::overheads(runs, 500, 100_000);
+            let s = overheads::specialisation(runs, 2000);
+            let t = overheads::threads(&[2000, 5000, 10_000, 30_000, 100_000], runs.min(3));
+            print_compare(&rows, runs);
+            println!("machine: {}", common::machine());
+            let csv = scaling::print(&pts);
+            common::write_csv(
+                &scenes::out_dir().join("scaling.csv"),
+                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle",
+                &csv,
+            );
+            print_overheads(&o);
+            print_kernel(&s, &t);
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+            let status = std::process::Command::new("python3")
+                .arg(root.join("bench/scripts/plot_scaling.py"))
+                .arg(scenes::out_dir().join("scaling.csv"))
+                .arg(root.join("docs/perf_scaling.png"))
+                .status();
+            if !matches!(status, Ok(s) if s.success()) {
+                eprintln!("  could not draw docs/perf_scaling.png (python3 with matplotlib needed): {status:?}");
+            }
         }
         Cmd::ScalingChild { n, steps, threads } => scaling::child(n, steps, threads),
         Cmd::Run { scene, steps_scale, threads, general } => {
