@@ -1,3 +1,264 @@
+//! Generates `$OUT_DIR/variables.rs` from modelDescription.xml, the single source of truth for the
+//! FMI variables: GUID, model identifier, capability flags, log categories, `enum Var` (one variant
+//! per ScalarVariable), value-reference constants, the variable table with start values and
+//! min/max, and the (base type, value reference) -> Var lookup. `src/variables.rs` includes it and
+//! maps every `Var` onto the model's fields with exhaustive matches, so a variable added to or
+//! removed from the XML without the matching code change fails the build.
+
+#[path = "xtask/src/model_description.rs"]
+#[allow(dead_code)]
+mod model_description;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use model_description::{camel_case, BaseType, ScalarVariable};
+
 fn main() {
     println!("cargo:rerun-if-changed=modelDescription.xml");
+    println!("cargo:rerun-if-changed=xtask/src/model_description.rs");
+    println!("cargo:rerun-if-changed=build.rs");
+
+    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
+    let xml = std::fs::read_to_string(manifest.join("modelDescription.xml")).expect("cannot read modelDescription.xml");
+    let md = model_description::parse(&xml).unwrap_or_else(|e| panic!("{e}"));
+    let code = generate(&md).unwrap_or_else(|e| panic!("modelDescription.xml: {e}"));
+    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("variables.rs");
+    std::fs::write(out, code).expect("cannot write variables.rs");
+}
+
+fn rust_str(s: &str) -> String {
+    format!("{s:?}")
+}
+
+fn opt_str(s: Option<&str>) -> String {
+    match s {
+        Some(s) => format!("Some({})", rust_str(s)),
+        None => "None".into(),
+    }
+}
+
+fn f64_lit(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:?}_f64")
+    } else if v.is_nan() {
+        "f64::NAN".into()
+    } else if v > 0.0 {
+        "f64::INFINITY".into()
+    } else {
+        "f64::NEG_INFINITY".into()
+    }
+}
+
+fn opt_f64(v: Option<f64>) -> String {
+    v.map(|v| format!("Some({})", f64_lit(v))).unwrap_or_else(|| "None".into())
+}
+
+fn causality(v: &ScalarVariable) -> Result<&'static str, String> {
+    Ok(match v.causality() {
+        "parameter" => "Parameter",
+        "calculatedParameter" => "CalculatedParameter",
+        "input" => "Input",
+        "output" => "Output",
+        "local" => "Local",
+        "independent" => "Independent",
+        other => return Err(format!("variable '{}': unknown causality '{other}'", v.name)),
+    })
+}
+
+fn variability(v: &ScalarVariable) -> Result<&'static str, String> {
+    Ok(match v.variability() {
+        "constant" => "Constant",
+        "fixed" => "Fixed",
+        "tunable" => "Tunable",
+        "discrete" => "Discrete",
+        "continuous" => "Continuous",
+        other => return Err(format!("variable '{}': unknown variability '{other}'", v.name)),
+    })
+}
+
+fn initial(v: &ScalarVariable) -> Result<&'static str, String> {
+    Ok(match v.initial.as_deref() {
+        None => "None",
+        Some("exact") => "Some(Initial::Exact)",
+        Some("approx") => "Some(Initial::Approx)",
+        Some("calculated") => "Some(Initial::Calculated)",
+        Some(other) => return Err(format!("variable '{}': unknown initial '{other}'", v.name)),
+    })
+}
+
+fn generate(md: &model_description::ModelDescription) -> Result<String, String> {
+    if md.fmi_version != "2.0" {
+        return Err(format!("fmiVersion is '{}', expected 2.0", md.fmi_version));
+    }
+    let vars = &md.model_variables.variables;
+    if vars.is_empty() {
+        return Err("no ScalarVariable".into());
+    }
+    let mut names = BTreeSet::new();
+    let mut idents = BTreeSet::new();
+    let mut refs: BTreeMap<(&'static str, u32), &str> = BTreeMap::new();
+    for v in vars {
+        let t = v.base_type()?;
+        if !names.insert(v.name.clone()) {
+            return Err(format!("duplicate variable name '{}'", v.name));
+        }
+        if !idents.insert(camel_case(&v.name)) {
+            return Err(format!("variable '{}' gives a duplicate Rust identifier {}", v.name, camel_case(&v.name)));
+        }
+        // This FMU has no aliases: a value reference is unique within its base type.
+        if let Some(other) = refs.insert((t.name(), v.value_reference), &v.name) {
+            return Err(format!(
+                "{} value reference {} is used by both '{}' and '{}'",
+                t.name(),
+                v.value_reference,
+                other,
+                v.name
+            ));
+        }
+        let c = v.causality();
+        if (c == "parameter" || c == "input") && v.start_text().is_none() {
+            return Err(format!("{c} '{}' needs a start value", v.name));
+        }
+        causality(v)?;
+        variability(v)?;
+        initial(v)?;
+    }
+
+    let mut s = String::new();
+    let w = &mut s;
+    writeln!(w, "// Generated by build.rs from modelDescription.xml. Do not edit.").unwrap();
+    writeln!(w, "/// The GUID of modelDescription.xml, checked by fmi2Instantiate.").unwrap();
+    writeln!(w, "pub const GUID: &str = {};", rust_str(&md.guid)).unwrap();
+    writeln!(w, "pub const MODEL_NAME: &str = {};", rust_str(&md.model_name)).unwrap();
+    writeln!(w, "pub const MODEL_IDENTIFIER: &str = {};", rust_str(&md.co_simulation.model_identifier)).unwrap();
+    let cs = &md.co_simulation;
+    let flag = |name: &str, v: Option<bool>| format!("pub const {name}: bool = {};", v.unwrap_or(false));
+    writeln!(w, "{}", flag("CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE", cs.can_handle_variable_communication_step_size)).unwrap();
+    writeln!(w, "{}", flag("CAN_GET_AND_SET_FMU_STATE", cs.can_get_and_set_fmu_state)).unwrap();
+    writeln!(w, "{}", flag("CAN_SERIALIZE_FMU_STATE", cs.can_serialize_fmu_state)).unwrap();
+    writeln!(w, "{}", flag("PROVIDES_DIRECTIONAL_DERIVATIVE", cs.provides_directional_derivative)).unwrap();
+    writeln!(w, "{}", flag("CAN_INTERPOLATE_INPUTS", cs.can_interpolate_inputs)).unwrap();
+    writeln!(w, "{}", flag("CAN_RUN_ASYNCHRONUOUSLY", cs.can_run_asynchronuously)).unwrap();
+    writeln!(w, "pub const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = {};", cs.max_output_derivative_order.unwrap_or(0)).unwrap();
+
+    // Log categories.
+    let cats: Vec<_> = md.log_categories.as_ref().map(|l| l.categories.iter().collect()).unwrap_or_default();
+    if cats.len() > 32 {
+        return Err("more than 32 log categories".into());
+    }
+    writeln!(w, "/// The log categories of modelDescription.xml, in XML order.").unwrap();
+    writeln!(w, "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]").unwrap();
+    writeln!(w, "pub enum LogCategory {{").unwrap();
+    for c in &cats {
+        writeln!(w, "    {},", camel_case(&c.name)).unwrap();
+    }
+    writeln!(w, "}}").unwrap();
+    writeln!(w, "/// (category, name, description) for each log category.").unwrap();
+    writeln!(w, "pub const LOG_CATEGORIES: &[(LogCategory, &str, &str)] = &[").unwrap();
+    for c in &cats {
+        writeln!(
+            w,
+            "    (LogCategory::{}, {}, {}),",
+            camel_case(&c.name),
+            rust_str(&c.name),
+            rust_str(c.description.as_deref().unwrap_or(""))
+        )
+        .unwrap();
+    }
+    writeln!(w, "];").unwrap();
+
+    // Var enum.
+    writeln!(w, "/// One variant per ScalarVariable of modelDescription.xml, in XML order.").unwrap();
+    writeln!(w, "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]").unwrap();
+    writeln!(w, "pub enum Var {{").unwrap();
+    for v in vars {
+        writeln!(w, "    /// `{}` (vr {}): {}", v.name, v.value_reference, v.description.as_deref().unwrap_or("")).unwrap();
+        writeln!(w, "    {},", camel_case(&v.name)).unwrap();
+    }
+    writeln!(w, "}}").unwrap();
+
+    // Value references.
+    writeln!(w, "/// Value-reference constants, one per variable (upper-case name).").unwrap();
+    writeln!(w, "pub mod vr {{").unwrap();
+    for v in vars {
+        writeln!(w, "    pub const {}: u32 = {};", v.name.to_ascii_uppercase(), v.value_reference).unwrap();
+    }
+    writeln!(w, "}}").unwrap();
+
+    // Variable table.
+    writeln!(w, "/// The variable table, in XML order (index = `Var as usize`).").unwrap();
+    writeln!(w, "pub static VARIABLES: [VarInfo; {}] = [", vars.len()).unwrap();
+    for v in vars {
+        let t = v.base_type()?;
+        let (start, min, max, unit) = match t {
+            BaseType::Real => {
+                let r = v.real.as_ref().unwrap();
+                (
+                    r.start.map(|x| format!("Start::Real({})", f64_lit(x))).unwrap_or_else(|| "Start::None".into()),
+                    opt_f64(r.min),
+                    opt_f64(r.max),
+                    opt_str(r.unit.as_deref()),
+                )
+            }
+            BaseType::Integer => {
+                let i = v.integer.as_ref().unwrap();
+                (
+                    i.start.map(|x| format!("Start::Integer({x})")).unwrap_or_else(|| "Start::None".into()),
+                    opt_f64(i.min.map(f64::from)),
+                    opt_f64(i.max.map(f64::from)),
+                    "None".into(),
+                )
+            }
+            BaseType::Boolean => {
+                let b = v.boolean.as_ref().unwrap();
+                (
+                    b.start.map(|x| format!("Start::Boolean({x})")).unwrap_or_else(|| "Start::None".into()),
+                    "None".into(),
+                    "None".into(),
+                    "None".into(),
+                )
+            }
+            BaseType::String => {
+                let st = v.string.as_ref().unwrap();
+                (
+                    st.start.as_ref().map(|x| format!("Start::String({})", rust_str(x))).unwrap_or_else(|| "Start::None".into()),
+                    "None".into(),
+                    "None".into(),
+                    "None".into(),
+                )
+            }
+        };
+        writeln!(
+            w,
+            "    VarInfo {{ var: Var::{}, name: {}, vr: {}, base_type: BaseType::{}, causality: Causality::{}, variability: Variability::{}, initial: {}, start: {}, min: {}, max: {}, unit: {}, description: {} }},",
+            camel_case(&v.name),
+            rust_str(&v.name),
+            v.value_reference,
+            t.name(),
+            causality(v)?,
+            variability(v)?,
+            initial(v)?,
+            start,
+            min,
+            max,
+            unit,
+            rust_str(v.description.as_deref().unwrap_or("")),
+        )
+        .unwrap();
+    }
+    writeln!(w, "];").unwrap();
+
+    // Lookup.
+    writeln!(w, "/// The variable with this base type and value reference, if any.").unwrap();
+    writeln!(w, "pub fn lookup(base_type: BaseType, vr: u32) -> Option<Var> {{").unwrap();
+    writeln!(w, "    match (base_type, vr) {{").unwrap();
+    for v in vars {
+        writeln!(w, "        (BaseType::{}, {}) => Some(Var::{}),", v.base_type()?.name(), v.value_reference, camel_case(&v.name)).unwrap();
+    }
+    writeln!(w, "        _ => None,").unwrap();
+    writeln!(w, "    }}").unwrap();
+    writeln!(w, "}}").unwrap();
+    Ok(s)
 }

@@ -1,0 +1,781 @@
+//! The exported C functions of FMI 2.0: the 34 common and Co-Simulation functions, plus the 10
+//! Model Exchange functions as stubs that refuse (some masters resolve every FMI 2.0 symbol and
+//! crash on a missing one). Each shim checks the instance pointer, catches any panic (turned into
+//! fmi2Fatal with a logged message, the instance then accepts only fmi2FreeInstance), checks the
+//! calling sequence, converts the C arguments into Rust values and calls a safe method of
+//! `Instance`; a `Failure` is logged as "<function>: <cause>" and its status returned.
+//!
+//! # Safety
+//! All functions are `unsafe extern "C"`: the caller (the master) must pass pointers as the FMI 2.0
+//! standard says: a component from fmi2Instantiate (or NULL, which is refused), and arrays of at
+//! least the given lengths.
+#![allow(non_snake_case, non_upper_case_globals)]
+#![allow(clippy::missing_safety_doc)]
+
+use std::any::Any;
+use std::ffi::{c_char, CStr};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use super::ffi::*;
+use super::instance::{CallResult, Failure, Instance};
+use super::logger::Logger;
+use super::state::{Function, State};
+use crate::variables::{self, BaseType, Value, Var};
+
+// ---------------------------------------------------------------------------------------------
+// Helpers
+// ---------------------------------------------------------------------------------------------
+
+/// The instance behind a component pointer, if it looks like one of ours.
+unsafe fn instance_ptr(c: fmi2Component) -> Option<*mut Instance> {
+    if c.is_null() || (c as usize) % std::mem::align_of::<Instance>() != 0 {
+        return None;
+    }
+    let p = c as *mut Instance;
+    if (*p).magic_ok() {
+        Some(p)
+    } else {
+        None
+    }
+}
+
+pub(crate) fn panic_text(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic payload".to_string()
+    }
+}
+
+/// Run `body` on the instance behind `c` for FMI function `f`: the common frame of every shim.
+/// `args` renders the arguments for logFmiCalls (only evaluated when that category is on).
+pub(crate) unsafe fn call(
+    c: fmi2Component,
+    f: Function,
+    args: impl FnOnce() -> String,
+    body: impl FnOnce(&mut Instance) -> CallResult,
+) -> fmi2Status {
+    let Some(p) = instance_ptr(c) else {
+        // No instance, so no logger to tell: the status is all the master gets.
+        return fmi2Error;
+    };
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: p is one of our instances (checked above); the master calls an instance from
+        // one thread at a time (FMI 2.0 section 2.1.5).
+        let inst = unsafe { &mut *p };
+        f.check(inst.state).map_err(Failure::error)?;
+        body(inst)
+    }));
+    // SAFETY: as above; the borrow inside the closure has ended.
+    let inst = &mut *p;
+    let status = match result {
+        Ok(Ok(status)) => status,
+        Ok(Err(failure)) => {
+            inst.logger.status(failure.status, &format!("{}: {}", f.name(), failure.message));
+            failure.status
+        }
+        Err(payload) => {
+            inst.state = State::Fatal;
+            inst.logger.fatal(&format!(
+                "{}: internal error (panic: {}); this instance can only be freed",
+                f.name(),
+                panic_text(payload.as_ref())
+            ));
+            fmi2Fatal
+        }
+    };
+    inst.logger.call(|| format!("{}({}) = {}", f.name(), args(), status_name(status)));
+    status
+}
+
+unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Failure> {
+    if n == 0 {
+        Ok(&[])
+    } else if p.is_null() {
+        Err(Failure::error(format!("{what} is NULL, but its length is {n}")))
+    } else {
+        Ok(std::slice::from_raw_parts(p, n))
+    }
+}
+
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], Failure> {
+    if n == 0 {
+        Ok(&mut [])
+    } else if p.is_null() {
+        Err(Failure::error(format!("{what} is NULL, but its length is {n}")))
+    } else {
+        Ok(std::slice::from_raw_parts_mut(p, n))
+    }
+}
+
+unsafe fn out_ptr<'a, T>(p: *mut T, what: &str) -> Result<&'a mut T, Failure> {
+    p.as_mut().ok_or_else(|| Failure::error(format!("{what} is NULL")))
+}
+
+/// A C string argument: None for NULL; invalid UTF-8 is replaced (only used for names/URIs).
+unsafe fn opt_str<'a>(s: *const c_char) -> Option<std::borrow::Cow<'a, str>> {
+    if s.is_null() {
+        None
+    } else {
+        Some(CStr::from_ptr(s).to_string_lossy())
+    }
+}
+
+unsafe fn vrs_text(vr: *const fmi2ValueReference, nvr: usize) -> String {
+    match slice(vr, nvr, "vr") {
+        Ok(v) => format!("vr = {v:?}, nvr = {nvr}"),
+        Err(_) => format!("vr = NULL, nvr = {nvr}"),
+    }
+}
+
+fn bool_arg(b: fmi2Boolean) -> bool {
+    b != fmi2False
+}
+
+fn c_bool(b: bool) -> fmi2Boolean {
+    if b {
+        fmi2True
+    } else {
+        fmi2False
+    }
+}
+
+/// The common part of fmi2GetReal/Integer/Boolean: resolve, compute if needed, convert.
+unsafe fn get_values<T>(
+    c: fmi2Component,
+    f: Function,
+    base_type: BaseType,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut T,
+    convert: impl Fn(Value<'_>) -> Option<T>,
+) -> fmi2Status {
+    call(
+        c,
+        f,
+        || vrs_text(vr, nvr),
+        |inst| {
+            let vrs = slice(vr, nvr, "vr[]")?;
+            let out = slice_mut(value, nvr, "value[]")?;
+            let (vars, status) = inst.get_values(f, base_type, vrs)?;
+            for (o, var) in out.iter_mut().zip(&vars) {
+                *o = convert(variables::get(&inst.model, *var))
+                    .ok_or_else(|| Failure::error(format!("{var}: internal type mismatch")))?;
+            }
+            Ok(status)
+        },
+    )
+}
+
+/// The common part of fmi2SetReal/Integer/Boolean/String.
+unsafe fn set_values<T: Copy>(
+    c: fmi2Component,
+    f: Function,
+    base_type: BaseType,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const T,
+    convert: impl for<'a> Fn(&'a T, usize) -> Result<Value<'a>, Failure>,
+    show: impl Fn(&T) -> String,
+) -> fmi2Status {
+    call(
+        c,
+        f,
+        || {
+            let values = match slice(value, nvr, "value") {
+                Ok(v) => v.iter().map(&show).collect::<Vec<_>>().join(", "),
+                Err(_) => "NULL".into(),
+            };
+            format!("{}, value = [{values}]", vrs_text(vr, nvr))
+        },
+        |inst| {
+            let vrs = slice(vr, nvr, "vr[]")?;
+            let values = slice(value, nvr, "value[]")?;
+            let vars = inst.resolve(base_type, vrs)?;
+            let mut items: Vec<(Var, Value<'_>)> = Vec::with_capacity(nvr);
+            for (k, (var, v)) in vars.iter().zip(values).enumerate() {
+                items.push((*var, convert(v, k)?));
+            }
+            inst.set_values(&items)
+        },
+    )
+}
+
+fn not_supported(what: &str) -> CallResult {
+    Err(Failure::error(format!("not supported ({what})")))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Inquire version numbers and setting logging status
+// ---------------------------------------------------------------------------------------------
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    fmi2TypesPlatform.as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetVersion() -> *const c_char {
+    fmi2Version.as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    call(
+        c,
+        Function::SetDebugLogging,
+        || format!("loggingOn = {loggingOn}, nCategories = {nCategories}"),
+        |inst| {
+            let cats = slice(categories, nCategories, "categories[]")?;
+            let mut names = Vec::with_capacity(cats.len());
+            for (k, &p) in cats.iter().enumerate() {
+                if p.is_null() {
+                    return Err(Failure::error(format!("categories[{k}] is NULL")));
+                }
+                let name = CStr::from_ptr(p)
+                    .to_str()
+                    .map_err(|_| Failure::error(format!("categories[{k}] is not valid UTF-8")))?;
+                names.push(name);
+            }
+            inst.set_debug_logging(bool_arg(loggingOn), &names)
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Creation and destruction of instances
+// ---------------------------------------------------------------------------------------------
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instanceName: fmi2String,
+    fmuType: fmi2Type,
+    fmuGUID: fmi2String,
+    fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    let callbacks = functions.as_ref();
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        let name = opt_str(instanceName);
+        let guid = opt_str(fmuGUID);
+        let resources = opt_str(fmuResourceLocation);
+        Instance::new(name.as_deref(), fmuType, guid.as_deref(), resources.as_deref(), callbacks, bool_arg(loggingOn))
+    }));
+    match result {
+        Ok(Some(inst)) => Box::into_raw(inst) as fmi2Component,
+        Ok(None) => std::ptr::null_mut(),
+        Err(payload) => {
+            let name = opt_str(instanceName).map(|s| s.into_owned()).unwrap_or_else(|| "?".into());
+            Logger::new(callbacks, &name, false)
+                .fatal(&format!("fmi2Instantiate: internal error (panic: {})", panic_text(payload.as_ref())));
+            std::ptr::null_mut()
+        }
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    let Some(p) = instance_ptr(c) else { return };
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        let mut inst = Box::from_raw(p);
+        inst.logger.call(|| "fmi2FreeInstance()".to_string());
+        inst.clear_magic();
+        drop(inst);
+    }));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Enter and exit initialization mode, terminate and reset
+// ---------------------------------------------------------------------------------------------
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
+    call(
+        c,
+        Function::SetupExperiment,
+        || {
+            format!(
+                "toleranceDefined = {toleranceDefined}, tolerance = {tolerance:e}, startTime = {startTime:e}, stopTimeDefined = {stopTimeDefined}, stopTime = {stopTime:e}"
+            )
+        },
+        |inst| {
+            let tol = bool_arg(toleranceDefined).then_some(tolerance);
+            let stop = bool_arg(stopTimeDefined).then_some(stopTime);
+            inst.setup_experiment(tol, startTime, stop)
+        },
+    )
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+    call(c, Function::EnterInitializationMode, String::new, |inst| inst.enter_initialization_mode())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+    call(c, Function::ExitInitializationMode, String::new, |inst| inst.exit_initialization_mode())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+    call(c, Function::Terminate, String::new, |inst| inst.terminate())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+    call(c, Function::Reset, String::new, |inst| inst.reset())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Getting and setting variable values
+// ---------------------------------------------------------------------------------------------
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    get_values(c, Function::GetReal, BaseType::Real, vr, nvr, value, |v| match v {
+        Value::Real(x) => Some(x),
+        _ => None,
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    get_values(c, Function::GetInteger, BaseType::Integer, vr, nvr, value, |v| match v {
+        Value::Integer(x) => Some(x),
+        _ => None,
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    get_values(c, Function::GetBoolean, BaseType::Boolean, vr, nvr, value, |v| match v {
+        Value::Boolean(x) => Some(c_bool(x)),
+        _ => None,
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    call(
+        c,
+        Function::GetString,
+        || vrs_text(vr, nvr),
+        |inst| {
+            let vrs = slice(vr, nvr, "vr[]")?;
+            let out = slice_mut(value, nvr, "value[]")?;
+            let (vars, status) = inst.get_values(Function::GetString, BaseType::String, vrs)?;
+            for (o, s) in out.iter_mut().zip(inst.get_strings(&vars)) {
+                *o = s.as_ptr();
+            }
+            Ok(status)
+        },
+    )
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    set_values(c, Function::SetReal, BaseType::Real, vr, nvr, value, |v, _| Ok(Value::Real(*v)), |v| format!("{v:e}"))
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
+    set_values(c, Function::SetInteger, BaseType::Integer, vr, nvr, value, |v, _| Ok(Value::Integer(*v)), |v| v.to_string())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
+    set_values(
+        c,
+        Function::SetBoolean,
+        BaseType::Boolean,
+        vr,
+        nvr,
+        value,
+        |v, _| Ok(Value::Boolean(bool_arg(*v))),
+        |v| v.to_string(),
+    )
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    set_values(
+        c,
+        Function::SetString,
+        BaseType::String,
+        vr,
+        nvr,
+        value,
+        |p, k| {
+            if p.is_null() {
+                return Err(Failure::error(format!("value[{k}] is NULL")));
+            }
+            // SAFETY: the master passes NUL-terminated strings.
+            let s = unsafe { CStr::from_ptr(*p) }
+                .to_str()
+                .map_err(|_| Failure::error(format!("value[{k}] is not valid UTF-8")))?;
+            Ok(Value::String(s))
+        },
+        |p| match unsafe { opt_str(*p) } {
+            Some(s) => format!("{s:?}"),
+            None => "NULL".into(),
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// FMU state, directional derivatives: not supported (capability flags false in the XML)
+// ---------------------------------------------------------------------------------------------
+
+fn fmu_state_not_supported() -> CallResult {
+    not_supported(&format!(
+        "canGetAndSetFMUstate={}, canSerializeFMUstate={}",
+        variables::CAN_GET_AND_SET_FMU_STATE,
+        variables::CAN_SERIALIZE_FMU_STATE
+    ))
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    if let Some(s) = FMUstate.as_mut() {
+        *s = std::ptr::null_mut();
+    }
+    call(c, Function::GetFMUstate, String::new, |_| fmu_state_not_supported())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, _FMUstate: fmi2FMUstate) -> fmi2Status {
+    call(c, Function::SetFMUstate, String::new, |_| fmu_state_not_supported())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+    call(c, Function::FreeFMUstate, String::new, |_| {
+        // Freeing "no state" is a no-op by the standard; this FMU never hands out a state.
+        if FMUstate.is_null() || (*FMUstate).is_null() {
+            Ok(fmi2OK)
+        } else {
+            fmu_state_not_supported()
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, _FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+    if let Some(s) = size.as_mut() {
+        *s = 0;
+    }
+    call(c, Function::SerializedFMUstateSize, String::new, |_| fmu_state_not_supported())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    _FMUstate: fmi2FMUstate,
+    _serializedState: *mut fmi2Byte,
+    _size: usize,
+) -> fmi2Status {
+    call(c, Function::SerializeFMUstate, String::new, |_| fmu_state_not_supported())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    _serializedState: *const fmi2Byte,
+    _size: usize,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    if let Some(s) = FMUstate.as_mut() {
+        *s = std::ptr::null_mut();
+    }
+    call(c, Function::DeSerializeFMUstate, String::new, |_| fmu_state_not_supported())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    _vUnknown_ref: *const fmi2ValueReference,
+    _nUnknown: usize,
+    _vKnown_ref: *const fmi2ValueReference,
+    _nKnown: usize,
+    _dvKnown: *const fmi2Real,
+    _dvUnknown: *mut fmi2Real,
+) -> fmi2Status {
+    call(c, Function::GetDirectionalDerivative, String::new, |_| {
+        not_supported(&format!("providesDirectionalDerivative={}", variables::PROVIDES_DIRECTIONAL_DERIVATIVE))
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Co-Simulation
+// ---------------------------------------------------------------------------------------------
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *const fmi2Real,
+) -> fmi2Status {
+    call(
+        c,
+        Function::SetRealInputDerivatives,
+        || vrs_text(vr, nvr),
+        |_| not_supported(&format!("canInterpolateInputs={}", variables::CAN_INTERPOLATE_INPUTS)),
+    )
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *mut fmi2Real,
+) -> fmi2Status {
+    call(
+        c,
+        Function::GetRealOutputDerivatives,
+        || vrs_text(vr, nvr),
+        |_| not_supported(&format!("maxOutputDerivativeOrder={}", variables::MAX_OUTPUT_DERIVATIVE_ORDER)),
+    )
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
+    call(
+        c,
+        Function::DoStep,
+        || {
+            format!(
+                "currentCommunicationPoint = {currentCommunicationPoint:e}, communicationStepSize = {communicationStepSize:e}, noSetFMUStatePriorToCurrentPoint = {noSetFMUStatePriorToCurrentPoint}"
+            )
+        },
+        |inst| inst.do_step(currentCommunicationPoint, communicationStepSize),
+    )
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+    // Allowed only in StepInProgress, which never happens: the state check refuses it.
+    call(c, Function::CancelStep, String::new, |_| Err(Failure::error("there is no step in progress")))
+}
+
+fn kind_name(s: fmi2StatusKind) -> String {
+    match s {
+        fmi2DoStepStatus => "fmi2DoStepStatus".into(),
+        fmi2PendingStatus => "fmi2PendingStatus".into(),
+        fmi2LastSuccessfulTime => "fmi2LastSuccessfulTime".into(),
+        fmi2Terminated => "fmi2Terminated".into(),
+        other => format!("{other}"),
+    }
+}
+
+/// A status kind this getter cannot answer: Discard for a valid kind (the standard's answer when
+/// the information is not available), Error for a value that is not a fmi2StatusKind.
+fn status_unavailable(s: fmi2StatusKind, why: &str) -> CallResult {
+    if s <= fmi2Terminated {
+        Err(Failure::discard(format!("status kind {} is not available: {why}", kind_name(s))))
+    } else {
+        Err(Failure::error(format!("{s} is not a fmi2StatusKind (0..3)")))
+    }
+}
+
+const NO_ASYNC: &str = "fmi2DoStep never returns fmi2Pending (canRunAsynchronuously=false)";
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+    call(c, Function::GetStatus, || format!("s = {}", kind_name(s)), |_| {
+        out_ptr(value, "value")?;
+        status_unavailable(s, NO_ASYNC)
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+    call(c, Function::GetRealStatus, || format!("s = {}", kind_name(s)), |inst| {
+        let out = out_ptr(value, "value")?;
+        if s == fmi2LastSuccessfulTime {
+            *out = inst.time;
+            Ok(fmi2OK)
+        } else {
+            status_unavailable(s, "fmi2GetRealStatus answers only fmi2LastSuccessfulTime")
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
+    call(c, Function::GetIntegerStatus, || format!("s = {}", kind_name(s)), |_| {
+        out_ptr(value, "value")?;
+        status_unavailable(s, "FMI 2.0 defines no Integer status")
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
+    call(c, Function::GetBooleanStatus, || format!("s = {}", kind_name(s)), |_| {
+        let out = out_ptr(value, "value")?;
+        if s == fmi2Terminated {
+            // This FMU never asks to end the simulation.
+            *out = fmi2False;
+            Ok(fmi2OK)
+        } else {
+            status_unavailable(s, "fmi2GetBooleanStatus answers only fmi2Terminated")
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
+    call(c, Function::GetStringStatus, || format!("s = {}", kind_name(s)), |_| {
+        out_ptr(value, "value")?;
+        status_unavailable(s, NO_ASYNC)
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Model Exchange: exported, always refused (fmi2Instantiate accepts only fmi2CoSimulation)
+// ---------------------------------------------------------------------------------------------
+
+fn me_only() -> CallResult {
+    Err(Failure::error(format!(
+        "not supported: {} implements only Co-Simulation (no <ModelExchange> in modelDescription.xml)",
+        variables::MODEL_IDENTIFIER
+    )))
+}
+
+macro_rules! model_exchange_stub {
+    ($name:ident ( $($arg:ident : $ty:ty),* )) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(c: fmi2Component $(, $arg: $ty)*) -> fmi2Status {
+            $( let _ = $arg; )*
+            call(c, Function::ModelExchange(stringify!($name)), String::new, |_| me_only())
+        }
+    };
+}
+
+model_exchange_stub!(fmi2EnterEventMode());
+model_exchange_stub!(fmi2NewDiscreteStates(_eventInfo: *mut fmi2EventInfo));
+model_exchange_stub!(fmi2EnterContinuousTimeMode());
+model_exchange_stub!(fmi2CompletedIntegratorStep(
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+    _enterEventMode: *mut fmi2Boolean,
+    _terminateSimulation: *mut fmi2Boolean
+));
+model_exchange_stub!(fmi2SetTime(_time: fmi2Real));
+model_exchange_stub!(fmi2SetContinuousStates(_x: *const fmi2Real, _nx: usize));
+model_exchange_stub!(fmi2GetDerivatives(_derivatives: *mut fmi2Real, _nx: usize));
+model_exchange_stub!(fmi2GetEventIndicators(_eventIndicators: *mut fmi2Real, _ni: usize));
+model_exchange_stub!(fmi2GetContinuousStates(_x: *mut fmi2Real, _nx: usize));
+model_exchange_stub!(fmi2GetNominalsOfContinuousStates(_x_nominal: *mut fmi2Real, _nx: usize));
+
+/// The names of all exported FMI 2.0 functions (34 common and Co-Simulation, then 10 Model
+/// Exchange stubs), for the tests that look them up in the built library.
+pub const EXPORTED: [&str; 44] = [
+    "fmi2GetTypesPlatform",
+    "fmi2GetVersion",
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+    "fmi2EnterEventMode",
+    "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep",
+    "fmi2SetTime",
+    "fmi2SetContinuousStates",
+    "fmi2GetDerivatives",
+    "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates",
+    "fmi2GetNominalsOfContinuousStates",
+];

@@ -1,0 +1,443 @@
+//! One FMU instance (the `fmi2Component` behind the C pointer): the model, the calling-sequence
+//! state, the communication time, the logger, the resource folder and the buffers handed out by
+//! fmi2GetString. The methods are safe Rust; `exports.rs` turns C arguments into Rust values,
+//! checks the state, logs a `Failure` and converts results into `fmi2Status`.
+
+use std::ffi::CString;
+use std::path::PathBuf;
+
+use super::ffi::{self, fmi2CallbackFunctions, fmi2Status};
+use super::logger::Logger;
+use super::state::{check_settable, Function, State};
+use super::uri::file_uri_to_path;
+use crate::model::{Model, Outcome};
+use crate::variables::{self, lookup, BaseType, Causality, Value, Var};
+
+/// A refused or failed call: the status to return and the cause to log (the exports prefix the
+/// function name).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Failure {
+    pub status: fmi2Status,
+    pub message: String,
+}
+
+impl Failure {
+    pub fn error(message: impl Into<String>) -> Failure {
+        Failure { status: ffi::fmi2Error, message: message.into() }
+    }
+    pub fn discard(message: impl Into<String>) -> Failure {
+        Failure { status: ffi::fmi2Discard, message: message.into() }
+    }
+}
+
+pub type CallResult<T = fmi2Status> = Result<T, Failure>;
+
+/// Written at the start of every instance and checked on every call: a pointer that is not one of
+/// our instances (another FMU's, or garbage) is refused instead of being used. Best effort only.
+pub const MAGIC: u64 = 0x444d_5354_4d4f_4e32; // "DMSTMON2"
+
+pub struct Instance {
+    magic: u64,
+    pub name: String,
+    pub logger: Logger,
+    pub state: State,
+    pub model: Model,
+    /// Current communication time (start time, then currentCommunicationPoint + h of each step).
+    pub time: f64,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+    /// The resources folder from fmuResourceLocation; None if absent or not a local file URI
+    /// (the scene loader then uses the scenes embedded in the binary).
+    pub resource_dir: Option<PathBuf>,
+    /// Parameters or inputs changed since the model was last initialized (initialization mode).
+    dirty: bool,
+    /// Warning status of the last initialization, returned again by fmi2ExitInitializationMode if
+    /// the model was already initialized by a Get in initialization mode.
+    init_warning: bool,
+    /// The strings of the last fmi2GetString: valid until the next fmi2GetString or Reset/Free.
+    strings: Vec<CString>,
+}
+
+impl Instance {
+    /// fmi2Instantiate after the C arguments were converted. Logs why and returns None on failure.
+    pub fn new(
+        instance_name: Option<&str>,
+        fmu_type: ffi::fmi2Type,
+        guid: Option<&str>,
+        resource_location: Option<&str>,
+        callbacks: Option<&fmi2CallbackFunctions>,
+        logging_on: bool,
+    ) -> Option<Box<Instance>> {
+        let name = instance_name.unwrap_or("?");
+        let logger = Logger::new(callbacks, name, logging_on);
+        let fail = |why: String| {
+            logger.error(&format!("fmi2Instantiate: {why}"));
+            None
+        };
+        logger.call(|| {
+            format!(
+                "fmi2Instantiate(instanceName = {:?}, fmuType = {}, fmuGUID = {:?}, fmuResourceLocation = {:?}, loggingOn = {})",
+                name, fmu_type, guid, resource_location, logging_on
+            )
+        });
+        match instance_name {
+            None => return fail("instanceName is NULL".into()),
+            Some("") => return fail("instanceName is empty".into()),
+            Some(_) => {}
+        }
+        if fmu_type != ffi::fmi2CoSimulation {
+            let kind = if fmu_type == ffi::fmi2ModelExchange { " (fmi2ModelExchange)" } else { "" };
+            return fail(format!(
+                "fmuType = {fmu_type}{kind} is not supported: {} implements only Co-Simulation (fmi2CoSimulation = 1)",
+                variables::MODEL_IDENTIFIER
+            ));
+        }
+        match guid {
+            None => return fail("fmuGUID is NULL".into()),
+            Some(g) if g != variables::GUID => {
+                return fail(format!(
+                    "wrong GUID \"{g}\": this binary of {} has GUID \"{}\" (the modelDescription.xml the master read belongs to another build)",
+                    variables::MODEL_IDENTIFIER,
+                    variables::GUID
+                ))
+            }
+            Some(_) => {}
+        }
+        let resource_dir = match resource_location {
+            None => {
+                logger.event("fmi2Instantiate: fmuResourceLocation is NULL: using the built-in scenes embedded in the binary");
+                None
+            }
+            Some(uri) => match file_uri_to_path(uri) {
+                Ok(p) => {
+                    if !p.is_dir() {
+                        logger.event(&format!(
+                            "fmi2Instantiate: resource folder {} does not exist: using the built-in scenes embedded in the binary",
+                            p.display()
+                        ));
+                    }
+                    Some(p)
+                }
+                Err(why) => {
+                    logger.event(&format!(
+                        "fmi2Instantiate: fmuResourceLocation {why}: using the built-in scenes embedded in the binary"
+                    ));
+                    None
+                }
+            },
+        };
+        let inst = Box::new(Instance {
+            magic: MAGIC,
+            name: name.to_string(),
+            logger,
+            state: State::Instantiated,
+            model: variables::new_model(),
+            time: 0.0,
+            start_time: 0.0,
+            stop_time: None,
+            resource_dir,
+            dirty: false,
+            init_warning: false,
+            strings: Vec::new(),
+        });
+        inst.logger.event(&format!(
+            "fmi2Instantiate: instance \"{}\" of {} {} created (resources: {})",
+            inst.name,
+            variables::MODEL_IDENTIFIER,
+            env!("CARGO_PKG_VERSION"),
+            inst.resource_dir.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "none".into())
+        ));
+        Some(inst)
+    }
+
+    pub fn magic_ok(&self) -> bool {
+        self.magic == MAGIC
+    }
+
+    /// Overwritten before the memory is released, so a second fmi2FreeInstance or a call on a
+    /// freed instance is more likely to be recognised.
+    pub fn clear_magic(&mut self) {
+        self.magic = 0;
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult {
+        self.logger.set_debug_logging(on, categories).map_err(Failure::error)?;
+        Ok(ffi::fmi2OK)
+    }
+
+    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> CallResult {
+        if !start.is_finite() {
+            return Err(Failure::error(format!("startTime = {start} is not finite")));
+        }
+        if let Some(stop) = stop {
+            if stop.is_nan() || stop < start {
+                return Err(Failure::error(format!("stopTime = {stop} is before startTime = {start}")));
+            }
+        }
+        if let Some(tol) = tolerance {
+            self.logger.event(&format!(
+                "fmi2SetupExperiment: tolerance = {tol:e} is ignored (fixed-step DEM; the step is set by the parameter dt)"
+            ));
+        }
+        self.start_time = start;
+        self.time = start;
+        self.stop_time = stop;
+        Ok(ffi::fmi2OK)
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> CallResult {
+        self.state = State::InitializationMode;
+        Ok(ffi::fmi2OK)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> CallResult {
+        let status = if self.model.sim.is_none() || self.dirty {
+            self.initialize_model(Function::ExitInitializationMode)?
+        } else if self.init_warning {
+            ffi::fmi2Warning
+        } else {
+            ffi::fmi2OK
+        };
+        self.state = State::StepComplete;
+        Ok(status)
+    }
+
+    /// Build the DEM world from the parameters. A failure puts the instance into the Error state.
+    fn initialize_model(&mut self, f: Function) -> CallResult {
+        match self.model.initialize(self.resource_dir.as_deref()) {
+            Ok(outcome) => {
+                self.dirty = false;
+                self.init_warning = outcome.warning;
+                Ok(self.report(f, &outcome))
+            }
+            Err(e) => {
+                self.state = State::Error;
+                Err(Failure::error(format!("initialization failed: {}", e.message)))
+            }
+        }
+    }
+
+    /// Log the messages of an outcome; the status it stands for.
+    fn report(&self, f: Function, outcome: &Outcome) -> fmi2Status {
+        for m in &outcome.messages {
+            let text = format!("{}: {}", f.name(), m.text);
+            if m.warning {
+                self.logger.warning(&text);
+            } else {
+                self.logger.event(&text);
+            }
+        }
+        if outcome.warning {
+            ffi::fmi2Warning
+        } else {
+            ffi::fmi2OK
+        }
+    }
+
+    pub fn terminate(&mut self) -> CallResult {
+        self.state = State::Terminated;
+        self.logger.event(&format!("fmi2Terminate: terminated at t = {:e} s", self.time));
+        Ok(ffi::fmi2OK)
+    }
+
+    /// Back to the XML start values and state Instantiated. The logging settings stay.
+    pub fn reset(&mut self) -> CallResult {
+        self.model = variables::new_model();
+        self.state = State::Instantiated;
+        self.time = 0.0;
+        self.start_time = 0.0;
+        self.stop_time = None;
+        self.dirty = false;
+        self.init_warning = false;
+        self.strings.clear();
+        Ok(ffi::fmi2OK)
+    }
+
+    /// Map value references to variables (all or nothing). A vr of another base type is named.
+    pub fn resolve(&self, base_type: BaseType, vrs: &[u32]) -> CallResult<Vec<Var>> {
+        vrs.iter()
+            .map(|&vr| {
+                lookup(base_type, vr).ok_or_else(|| {
+                    let other = [BaseType::Real, BaseType::Integer, BaseType::Boolean, BaseType::String]
+                        .into_iter()
+                        .filter(|t| *t != base_type)
+                        .find_map(|t| lookup(t, vr));
+                    let hint = match other {
+                        Some(v) => format!(" (vr {vr} is the {} variable '{}')", v.info().base_type.name(), v.name()),
+                        None => String::new(),
+                    };
+                    Failure::error(format!("unknown value reference {vr}: no {} variable has it{hint}", base_type.name()))
+                })
+            })
+            .collect()
+    }
+
+    /// Values of variables for a fmi2Get call. In initialization mode, outputs are computed first
+    /// (the model is initialized from the current parameters, as fmi2ExitInitializationMode would).
+    pub fn get_values(&mut self, f: Function, base_type: BaseType, vrs: &[u32]) -> CallResult<(Vec<Var>, fmi2Status)> {
+        let vars = self.resolve(base_type, vrs)?;
+        let mut status = ffi::fmi2OK;
+        if self.state == State::InitializationMode
+            && (self.model.sim.is_none() || self.dirty)
+            && vars.iter().any(|v| v.info().causality == Causality::Output)
+        {
+            status = self.initialize_model(f)?;
+        }
+        Ok((vars, status))
+    }
+
+    /// Keep CStrings for fmi2GetString; their pointers stay valid until the next call.
+    pub fn get_strings(&mut self, vars: &[Var]) -> &[CString] {
+        self.strings = vars
+            .iter()
+            .map(|&v| match variables::get(&self.model, v) {
+                Value::String(s) => CString::new(s.replace('\0', "")).unwrap_or_default(),
+                other => CString::new(other.to_string()).unwrap_or_default(),
+            })
+            .collect();
+        &self.strings
+    }
+
+    /// Set variables: all are checked (state rules, type, range) before any is written.
+    pub fn set_values(&mut self, items: &[(Var, Value<'_>)]) -> CallResult {
+        for (var, value) in items {
+            variables::validate(*var, value).map_err(Failure::error)?;
+            check_settable(var.info(), self.state).map_err(Failure::error)?;
+        }
+        for (var, value) in items {
+            variables::set(&mut self.model, *var, *value).map_err(Failure::error)?;
+        }
+        if matches!(self.state, State::Instantiated | State::InitializationMode) && !items.is_empty() {
+            self.dirty = true;
+        }
+        Ok(ffi::fmi2OK)
+    }
+
+    /// Largest difference between `currentCommunicationPoint` and the FMU's time that counts as
+    /// the same point: a millionth of the step (masters compute t = start + n h, which wobbles in
+    /// the last digits) plus a few ulps of the time itself.
+    pub fn time_tolerance(&self, t: f64, h: f64) -> f64 {
+        1e-6 * h + 8.0 * f64::EPSILON * t.abs().max(self.time.abs())
+    }
+
+    pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
+        if !t.is_finite() {
+            return Err(Failure::error(format!("currentCommunicationPoint = {t} is not finite")));
+        }
+        if !h.is_finite() || h <= 0.0 {
+            return Err(Failure::error(format!("communicationStepSize = {h:e} must be finite and > 0")));
+        }
+        let tol = self.time_tolerance(t, h);
+        if (t - self.time).abs() > tol {
+            return Err(Failure::error(format!(
+                "currentCommunicationPoint = {t:.17e} does not match the time of the FMU, {:.17e} (difference {:.3e}, tolerance {tol:.3e}): steps must follow each other without gaps or overlaps",
+                self.time,
+                t - self.time
+            )));
+        }
+        match self.model.do_step(t, h) {
+            Ok(outcome) => {
+                // Adopt the master's point: no drift between master and FMU.
+                self.time = t + h;
+                Ok(self.report(Function::DoStep, &outcome))
+            }
+            Err(e) => {
+                self.state = State::Error;
+                Err(Failure::error(e.message))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inst() -> Box<Instance> {
+        Instance::new(Some("t"), ffi::fmi2CoSimulation, Some(variables::GUID), None, None, false).unwrap()
+    }
+
+    #[test]
+    fn instantiate_checks_type_guid_and_name() {
+        assert!(Instance::new(Some("t"), ffi::fmi2ModelExchange, Some(variables::GUID), None, None, false).is_none());
+        assert!(Instance::new(Some("t"), ffi::fmi2CoSimulation, Some("{nope}"), None, None, false).is_none());
+        assert!(Instance::new(Some("t"), ffi::fmi2CoSimulation, None, None, None, false).is_none());
+        assert!(Instance::new(None, ffi::fmi2CoSimulation, Some(variables::GUID), None, None, false).is_none());
+        assert!(Instance::new(Some(""), ffi::fmi2CoSimulation, Some(variables::GUID), None, None, false).is_none());
+        let i = Instance::new(Some("t"), ffi::fmi2CoSimulation, Some(variables::GUID), Some("file:///tmp/x%20y/"), None, false).unwrap();
+        assert_eq!(i.resource_dir, Some(PathBuf::from("/tmp/x y")));
+        assert_eq!(i.state, State::Instantiated);
+    }
+
+    #[test]
+    fn resolve_names_unknown_and_other_type_vrs() {
+        let i = inst();
+        assert_eq!(i.resolve(BaseType::Real, &[2, 100, 200]).unwrap(), vec![Var::Dt, Var::WallVelocity, Var::FractionRayleigh]);
+        let e = i.resolve(BaseType::Real, &[2, 999]).unwrap_err();
+        assert!(e.message.contains("unknown value reference 999"), "{}", e.message);
+        let e = i.resolve(BaseType::Real, &[1]).unwrap_err();
+        assert!(e.message.contains("String variable 'scene'"), "{}", e.message);
+    }
+
+    #[test]
+    fn set_is_all_or_nothing_and_fixed_parameters_lock() {
+        let mut i = inst();
+        let e = i.set_values(&[(Var::Dt, Value::Real(2e-6)), (Var::Skin, Value::Real(f64::NAN))]).unwrap_err();
+        assert!(e.message.contains("not finite"));
+        assert_eq!(i.model.params.dt, 1e-5, "nothing written when one value is bad");
+        i.set_values(&[(Var::Dt, Value::Real(2e-6)), (Var::Skin, Value::Real(1e-3))]).unwrap();
+        assert_eq!((i.model.params.dt, i.model.params.skin), (2e-6, 1e-3));
+        i.state = State::StepComplete;
+        assert!(i.set_values(&[(Var::Skin, Value::Real(2e-3))]).unwrap_err().message.contains("fixed"));
+        assert!(i.set_values(&[(Var::Scene, Value::String("gas"))]).is_err());
+        i.set_values(&[(Var::Dt, Value::Real(3e-6)), (Var::WallVelocity, Value::Real(0.5))]).unwrap();
+        assert_eq!(i.model.inputs.wall_velocity, 0.5);
+    }
+
+    #[test]
+    fn do_step_checks_point_and_size_before_the_model() {
+        let mut i = inst();
+        i.state = State::StepComplete;
+        i.time = 0.1;
+        for (t, h, needle) in [
+            (0.1, 0.0, "> 0"),
+            (0.1, -1e-3, "> 0"),
+            (0.1, f64::NAN, "finite"),
+            (0.1, f64::INFINITY, "finite"),
+            (f64::NAN, 1e-3, "not finite"),
+            (0.2, 1e-3, "does not match"),
+            (0.1 - 1e-3, 1e-3, "does not match"),
+        ] {
+            let e = i.do_step(t, h).unwrap_err();
+            assert!(e.message.contains(needle), "t={t} h={h}: {}", e.message);
+            assert_eq!(i.state, State::StepComplete, "a refused step changes nothing");
+            assert_eq!(i.time, 0.1);
+        }
+        // Rounding-level differences are accepted (the model is not initialized here, so the
+        // model reports an error, which is past the point check).
+        let t = 0.1 + 3.0 * f64::EPSILON;
+        let e = i.do_step(t, 1e-3).unwrap_err();
+        assert!(!e.message.contains("does not match"), "{}", e.message);
+    }
+
+    #[test]
+    fn reset_restores_start_values() {
+        let mut i = inst();
+        i.set_values(&[(Var::Dt, Value::Real(2e-6)), (Var::Scene, Value::String("gas"))]).unwrap();
+        i.setup_experiment(None, 1.0, Some(2.0)).unwrap();
+        i.state = State::Terminated;
+        i.reset().unwrap();
+        assert_eq!(i.state, State::Instantiated);
+        assert_eq!(i.model.params, variables::new_model().params);
+        assert_eq!(i.time, 0.0);
+    }
+
+    #[test]
+    fn setup_experiment_validates_times() {
+        let mut i = inst();
+        assert!(i.setup_experiment(None, f64::NAN, None).is_err());
+        assert!(i.setup_experiment(None, 1.0, Some(0.5)).is_err());
+        i.setup_experiment(Some(1e-6), 0.5, Some(1.5)).unwrap();
+        assert_eq!((i.time, i.stop_time), (0.5, Some(1.5)));
+    }
+}
