@@ -779,3 +779,68 @@ pub const EXPORTED: [&str; 44] = [
     "fmi2GetContinuousStates",
     "fmi2GetNominalsOfContinuousStates",
 ];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::ffi::CString;
+
+    fn callbacks(cap: &fmi_test_logger::Capture) -> fmi2CallbackFunctions {
+        fmi2CallbackFunctions {
+            logger: Some(fmi_test_logger::logger()),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: cap.env(),
+        }
+    }
+
+    /// The panic path cannot be reached from the C API on purpose, so it is tested here on the
+    /// frame every shim uses.
+    #[test]
+    fn a_panic_becomes_fatal_with_a_message_and_only_free_remains() {
+        let cap = fmi_test_logger::Capture::new();
+        let cb = callbacks(&cap);
+        let guid = CString::new(variables::GUID).unwrap();
+        let c = unsafe { fmi2Instantiate(c"p".as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
+        assert!(!c.is_null());
+        let s = unsafe { call(c, Function::SetupExperiment, String::new, |_| panic!("boom 100% %s")) };
+        assert_eq!(s, fmi2Fatal);
+        let fatal = cap.matching(fmi2Fatal, &["fmi2SetupExperiment: internal error (panic: boom 100% %s)"]);
+        assert_eq!(fatal.len(), 1, "{}", cap.dump());
+        assert_eq!(fatal[0].category, "logStatusFatal");
+        assert_eq!(unsafe { (*(c as *mut Instance)).state }, State::Fatal);
+        // Everything but fmi2FreeInstance is refused now, with a reason.
+        assert_eq!(unsafe { fmi2Reset(c) }, fmi2Error);
+        assert_eq!(unsafe { fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) }, fmi2Error);
+        assert!(!cap.matching(fmi2Error, &["fmi2Reset: illegal call sequence: not allowed in state Fatal"]).is_empty());
+        unsafe { fmi2FreeInstance(c) };
+    }
+
+    #[test]
+    fn a_null_or_foreign_component_is_refused() {
+        let mut not_an_instance = [0u64; 64];
+        let p = not_an_instance.as_mut_ptr() as fmi2Component;
+        unsafe {
+            assert_eq!(fmi2Reset(std::ptr::null_mut()), fmi2Error);
+            assert_eq!(fmi2Reset(p), fmi2Error);
+            assert_eq!(fmi2DoStep(p, 0.0, 1e-3, 1), fmi2Error);
+            fmi2FreeInstance(p);
+            fmi2FreeInstance(std::ptr::null_mut());
+        }
+        assert!(not_an_instance.iter().all(|&w| w == 0), "nothing was written");
+    }
+
+    #[test]
+    fn capability_flags_match_what_is_implemented() {
+        // The FMU-state, derivative and asynchronous functions answer "not supported": the XML
+        // must not claim them.
+        assert!(!variables::CAN_GET_AND_SET_FMU_STATE);
+        assert!(!variables::CAN_SERIALIZE_FMU_STATE);
+        assert!(!variables::PROVIDES_DIRECTIONAL_DERIVATIVE);
+        assert!(!variables::CAN_INTERPOLATE_INPUTS);
+        assert!(!variables::CAN_RUN_ASYNCHRONUOUSLY);
+        assert_eq!(variables::MAX_OUTPUT_DERIVATIVE_ORDER, 0);
+        assert!(variables::CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE);
+    }
+}

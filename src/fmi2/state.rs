@@ -205,7 +205,8 @@ impl Function {
             | Function::GetIntegerStatus
             | Function::GetBooleanStatus
             | Function::GetStringStatus => STATUS,
-            Function::ModelExchange(_) => States(0),
+            // The call is refused as "not supported" in every state but Fatal.
+            Function::ModelExchange(_) => ANY,
         }
     }
 
@@ -287,7 +288,6 @@ mod tests {
                 assert!(Function::Reset.check(s).is_err());
                 assert!(Function::GetReal.check(s).is_err());
             }
-            assert!(Function::ModelExchange("fmi2SetTime").check(s).is_err());
         }
     }
 
