@@ -5,7 +5,8 @@
 //! (the centre at least r on the particles' side of every wall plane), and lies with its whole sphere
 //! inside the region (except along a periodic axis the region spans entirely). Randomness is
 //! ChaCha8 seeded from the block's `seed`, with separate streams for placement, velocities and angular
-//! velocities, so the result is bit-identical on every run and platform.
+//! velocities, so the result is bit-identical on every run (radii and positions across platforms too:
+//! they use only IEEE + and *; Gaussian velocities go through the platform's ln and cos).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -30,9 +31,15 @@ pub struct Placer {
     n: [usize; 3],
     inv: Vec3,
     head: Vec<u32>,
-    next: Vec<u32>,
-    pub x: Vec<Vec3>,
-    pub r: Vec<f64>,
+    /// Placed particles, each with the next one of its cell (one cache line per visit).
+    entries: Vec<Entry>,
+}
+
+#[derive(Clone, Copy)]
+struct Entry {
+    x: Vec3,
+    r: f64,
+    next: u32,
 }
 
 const NONE: u32 = u32::MAX;
@@ -58,9 +65,7 @@ impl Placer {
             n,
             inv,
             head: vec![NONE; n[0] * n[1] * n[2]],
-            next: Vec::with_capacity(n_expected),
-            x: Vec::with_capacity(n_expected),
-            r: Vec::with_capacity(n_expected),
+            entries: Vec::with_capacity(n_expected.min(1 << 20)),
         }
     }
 
@@ -96,30 +101,34 @@ impl Placer {
     }
 
     pub fn len(&self) -> usize {
-        self.x.len()
+        self.entries.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
+        self.entries.is_empty()
+    }
+
+    /// The particles placed so far: (wrapped position, radius).
+    pub fn iter(&self) -> impl Iterator<Item = (&Vec3, f64)> + '_ {
+        self.entries.iter().map(|e| (&e.x, e.r))
     }
 
     /// Add a particle (its position wrapped along periodic axes).
     pub fn insert(&mut self, x: Vec3, r: f64) {
         let x = self.wrap(x);
         let c = self.cell(&x);
-        let k = self.x.len() as u32;
-        self.x.push(x);
-        self.r.push(r);
-        self.next.push(self.head[c]);
+        let k = self.entries.len() as u32;
+        self.entries.push(Entry { x, r, next: self.head[c] });
         self.head[c] = k;
     }
 
-    /// The neighbouring cell indices along axis a (deduplicated, wrapped on periodic axes).
+    /// The neighbouring cell indices along axis a, the own cell first (deduplicated, wrapped on
+    /// periodic axes).
     fn axis_cells(&self, c: usize, a: usize) -> ([usize; 3], usize) {
         let n = self.n[a];
         let mut out = [0usize; 3];
         let mut m = 0;
-        for d in [-1i64, 0, 1] {
+        for d in [0i64, -1, 1] {
             let mut q = c as i64 + d;
             if self.periodic[a] {
                 q = q.rem_euclid(n as i64);
@@ -160,13 +169,14 @@ impl Placer {
                 for &xc in &cx[..nx] {
                     let mut k = self.head[(z * self.n[1] + y) * self.n[0] + xc];
                     while k != NONE {
-                        let mut d = x - self.x[k as usize];
+                        let e = &self.entries[k as usize];
+                        let mut d = x - e.x;
                         self.min_image(&mut d);
-                        let s = r + self.r[k as usize];
+                        let s = r + e.r;
                         if d.norm_squared() < s * s {
                             return true;
                         }
-                        k = self.next[k as usize];
+                        k = e.next;
                     }
                 }
             }
@@ -224,6 +234,48 @@ fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
     r
 }
 
+fn fail_message(g: &Generated, k: usize, attempts: u64, phi: f64) -> String {
+    let after = if attempts > 0 { format!(" after {attempts} attempts") } else { String::new() };
+    format!(
+        "could not place particle {} of {} without overlap{after}: region too small; the packing fraction asked is {:.3}, random placement reaches about {}",
+        k + 1,
+        g.count,
+        phi,
+        RSA_LIMIT
+    )
+}
+
+/// Along each axis: does the region span a periodic axis entirely (centres anywhere), or must the
+/// sphere stay inside it?
+fn full_axes(g: &Generated, domain: &Domain) -> [bool; 3] {
+    [0, 1, 2].map(|a| domain.periodic[a] && g.region_lo[a] == domain.lo[a] && g.region_hi[a] == domain.hi[a])
+}
+
+/// Checks before any placement: the region is wide enough for the largest particle, and the block
+/// alone does not ask for more than `HOPELESS_FRACTION` of its region.
+pub fn check(g: &Generated, domain: &Domain) -> Result<(), String> {
+    if g.count == 0 {
+        return Ok(());
+    }
+    let full = full_axes(g, domain);
+    for a in 0..3 {
+        let width = g.region_hi[a] - g.region_lo[a];
+        if !full[a] && width < 2.0 * g.r_max {
+            return Err(format!(
+                "region: it is {width} m wide along {}, less than the largest particle diameter {} m",
+                AXES[a],
+                2.0 * g.r_max
+            ));
+        }
+    }
+    let vol = (g.region_hi - g.region_lo).iter().product::<f64>();
+    let phi = g.count as f64 * g.mean_volume() / vol;
+    if phi > HOPELESS_FRACTION {
+        return Err(fail_message(g, 0, 0, phi));
+    }
+    Ok(())
+}
+
 /// Velocity and angular velocity of a single particle given by position (block `block`), drawn from
 /// the same streams a generated block uses.
 pub fn draw_velocities(g: &Generated, block: usize) -> (Vec3, Vec3) {
@@ -246,41 +298,18 @@ pub fn generate(
     if g.count == 0 {
         return Ok(());
     }
-    // Along each axis: does the region span a periodic axis entirely (centres anywhere), or must the
-    // sphere stay inside it?
-    let mut full = [false; 3];
-    for a in 0..3 {
-        full[a] = domain.periodic[a] && g.region_lo[a] == domain.lo[a] && g.region_hi[a] == domain.hi[a];
-        let width = g.region_hi[a] - g.region_lo[a];
-        if !full[a] && width < 2.0 * g.r_max {
-            return Err(format!(
-                "region: it is {width} m wide along {}, less than the largest particle diameter {} m",
-                AXES[a],
-                2.0 * g.r_max
-            ));
-        }
-    }
+    check(g, domain)?;
+    let full = full_axes(g, domain);
     let asked = |placer: &Placer, remaining: usize| -> f64 {
         let vol = (g.region_hi - g.region_lo).iter().product::<f64>();
         let inside: f64 = placer
-            .x
             .iter()
-            .zip(&placer.r)
             .filter(|(x, _)| (0..3).all(|a| x[a] >= g.region_lo[a] && x[a] <= g.region_hi[a]))
             .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
             .sum();
         (inside + remaining as f64 * g.mean_volume()) / vol
     };
-    let fail = |k: usize, attempts: u64, phi: f64| {
-        format!(
-            "could not place particle {} of {} without overlap after {} attempts: region too small; the packing fraction asked is {:.3}, random placement reaches about {}",
-            k + 1,
-            g.count,
-            attempts,
-            phi,
-            RSA_LIMIT
-        )
-    };
+    let fail = |k: usize, attempts: u64, phi: f64| fail_message(g, k, attempts, phi);
     let phi0 = asked(placer, g.count);
     if phi0 > HOPELESS_FRACTION {
         return Err(fail(0, 0, phi0));
@@ -327,7 +356,7 @@ pub fn generate(
             Some(x) => x,
             None if wall_rejections == MAX_ATTEMPTS => {
                 return Err(format!(
-                    "could not place particle {} of {} after {} attempts: every candidate centre was behind wall {} or closer to it than the radius {} m; the region must lie on the particles' side of every wall",
+                    "could not place particle {} of {} after {} attempts: every candidate centre was behind wall {} or closer to it than the radius {:.4e} m; the region must lie on the particles' side of every wall",
                     k + 1,
                     g.count,
                     MAX_ATTEMPTS,

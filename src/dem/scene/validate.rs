@@ -66,6 +66,7 @@ fn material_index(o: &Origin, key: &str, m: Option<i64>, n: usize) -> Result<usi
     Ok((m - 1) as usize)
 }
 
+#[allow(clippy::needless_range_loop)] // (i, j) and (j, i) are both read
 fn matrix(o: &Origin, name: &str, m: &Option<Vec<Vec<f64>>>, n: usize) -> Result<Vec<Vec<f64>>, SceneError> {
     let key = format!("[pair] {name}");
     let m = match m {
@@ -117,7 +118,7 @@ fn gaussian(o: &Origin, key: &str, g: &Option<GaussianFile>) -> Result<(Vec3, f6
 }
 
 fn radius_one(o: &Origin, key: &str, r: f64) -> Result<f64, SceneError> {
-    if !(r > 0.0) || !r.is_finite() {
+    if r <= 0.0 || !r.is_finite() {
         return Err(o.err(key, format!("radius {r} must be > 0 and finite")));
     }
     Ok(r)
@@ -150,6 +151,7 @@ enum Block {
     Generated(Generated),
 }
 
+#[allow(clippy::needless_range_loop)]
 fn in_domain_check(o: &Origin, key: &str, x: &Vec3, domain: &Domain) -> Result<(), SceneError> {
     for a in 0..3 {
         if !domain.periodic[a] && (x[a] < domain.lo[a] || x[a] > domain.hi[a]) {
@@ -178,6 +180,7 @@ fn behind_wall_check(o: &Origin, key: &str, x: &Vec3, walls: &[WallSpec]) -> Res
     Ok(())
 }
 
+#[allow(clippy::needless_range_loop)]
 fn read_data_block(
     o: &Origin,
     key: &str,
@@ -256,6 +259,9 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         if lo[a] >= hi[a] {
             return Err(o.err("domain", format!("along {}: lo = {} is not below hi = {}", AXES[a], lo[a], hi[a])));
         }
+        if !(hi[a] - lo[a]).is_finite() {
+            return Err(o.err("domain", format!("along {}: the length hi - lo is not finite", AXES[a])));
+        }
     }
     let domain = Domain { lo, hi, periodic: d.periodic.unwrap_or([false; 3]) };
 
@@ -273,7 +279,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 return Err(o.err("contact.characteristic_velocity", "missing: normal = \"hooke\" needs characteristic_velocity (m/s), as LIGGGHTS' characteristicVelocity"));
             }
             (NormalFile::Hooke, Some(v)) => {
-                if !(v > 0.0) || !v.is_finite() {
+                if v <= 0.0 || !v.is_finite() {
                     return Err(o.err("contact.characteristic_velocity", format!("{v} must be > 0 and finite")));
                 }
                 NormalModel::Hooke { characteristic_velocity: v }
@@ -323,7 +329,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         let point = finite3(o, &format!("{key} point"), &w.point)?;
         let normal = finite3(o, &format!("{key} normal"), &w.normal)?;
         let len = normal.norm();
-        if !(len > 0.0) || !len.is_finite() {
+        if len <= 0.0 || !len.is_finite() {
             return Err(o.err(&format!("{key} normal"), format!("{} has no direction (zero length)", fmt3(&normal))));
         }
         let normal = normal / len;
@@ -473,7 +479,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
             };
             let (vm, vs) = gaussian(o, &format!("{key} velocity"), &p.velocity)?;
             let (wm, ws) = gaussian(o, &format!("{key} omega"), &p.omega)?;
-            Block::Generated(Generated {
+            let g = Generated {
                 count: count as usize,
                 r_min,
                 r_max,
@@ -485,7 +491,10 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 omega_mean: wm,
                 omega_sigma: ws,
                 seed: p.seed.unwrap_or(1),
-            })
+            };
+            // Hopeless packing fractions fail here, before anything is allocated for them.
+            generate::check(&g, &scene.domain).map_err(|e| o.err(&key, e))?;
+            Block::Generated(g)
         };
         total += match &block {
             Block::Fixed(v) => v.len() as u64,
@@ -513,6 +522,8 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         })
         .fold(0.0, f64::max);
     let mut placer = Placer::new(&scene.domain, r_max, total as usize);
+    // Grown as needed beyond this (allocation follows the particles actually placed).
+    let reserve = (total as usize).min(1 << 20);
     for b in &blocks {
         if let Block::Fixed(v) = b {
             for p in v {
@@ -520,7 +531,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
             }
         }
     }
-    let mut particles = Vec::with_capacity(total as usize);
+    let mut particles = Vec::with_capacity(reserve);
     for (k, b) in blocks.into_iter().enumerate() {
         match b {
             Block::Fixed(v) => particles.extend(v),
