@@ -1,0 +1,346 @@
+"""DemStepMonitor.fmu driven by fmpy, the way users and other masters use it."""
+
+import math
+import os
+import shutil
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Error)
+from fmpy.validation import validate_fmu
+
+from conftest import Log
+
+SMALL = "impact"  # two spheres: fast
+
+
+def simulate(fmu, **kw):
+    """simulate_fmu, always with a logger callback: fmpy's printf proxy keeps one global logger, so
+    a run with fmpy's default logger after a run with a custom one calls a freed callback (a crash
+    in fmpy, whatever the FMU). Every run here passes its own."""
+    kw.setdefault("logger", Log())
+    return simulate_fmu(fmu, **kw)
+
+
+def outputs(md):
+    return [v.name for v in md.modelVariables if v.causality == "output"]
+
+
+def vr(md, name):
+    return next(v.valueReference for v in md.modelVariables if v.name == name)
+
+
+def slave(md, unzipdir, log, name="slave", guid=None):
+    """An FMU2Slave instantiated with a logger callback (through fmpy's printf proxy, as
+    simulate_fmu does)."""
+    import fmpy
+    from ctypes import byref
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(log)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    addLoggerProxy(byref(callbacks))
+    fmu = FMU2Slave(guid=guid or md.guid, unzipDirectory=unzipdir,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    fmu._test_callbacks = callbacks  # keep them alive
+    return fmu, callbacks
+
+
+# ---------------------------------------------------------------------------------------------
+# validate_fmu, simulate_fmu
+# ---------------------------------------------------------------------------------------------
+
+def test_validate_fmu_reports_no_problem(fmu_path):
+    assert validate_fmu(fmu_path) == []
+
+
+def test_the_fmu_has_the_expected_layout(fmu_path):
+    import zipfile
+    with zipfile.ZipFile(fmu_path) as z:
+        names = set(z.namelist())
+    assert {"modelDescription.xml", "binaries/linux64/DemStepMonitor.so", "documentation/index.html"} <= names
+    assert {f"resources/scenes/{s}.toml" for s in ["bed", "gas", "impact", "shaker", "wall_impact"]} <= names
+
+
+def test_default_experiment_returns_every_output(fmu_path, model_description, log):
+    md = model_description
+    res = simulate(fmu_path, output=outputs(md), logger=log)
+    de = md.defaultExperiment
+    start, stop, step = float(de.startTime), float(de.stopTime), float(de.stepSize)
+    assert set(res.dtype.names) == {"time"} | set(outputs(md))
+    assert res["time"][0] == start
+    assert res["time"][-1] == pytest.approx(stop, abs=1e-12)
+    assert len(res) == round((stop - start) / step) + 1
+    for name in outputs(md):
+        col = res[name].astype(float)
+        assert np.all(np.isfinite(col)), name
+    # The default scene and its start values.
+    assert np.all(res["n_particles"] > 100)
+    dt = float(next(v.start for v in md.modelVariables if v.name == "dt"))
+    assert np.all(res["dt_used"][1:] <= dt)
+    assert res["n_steps"][-1] >= round((stop - start) / dt)
+    assert np.all(np.diff(res["n_steps"]) > 0)
+    assert np.all((res["fraction_rayleigh"] > 0) & (res["fraction_rayleigh"] < 1))
+    assert res["kinetic_energy"].max() > 0
+    # violation is latched per step; violation_count counts the violating checks.
+    assert (res["violation_count"][-1] == 0) == (not res["violation"].any())
+    assert not log.matching(3), log.dump()
+
+
+def test_variable_step_sizes_as_other_masters_pick_them(fmu_path):
+    # (stop - start)/500 and a last step that fmpy shortens to reach the stop time exactly.
+    res = simulate(fmu_path, start_values={"scene": SMALL}, stop_time=0.0101, output_interval=0.0101 / 500,
+                       output=["n_steps", "dt_used"])
+    assert res["time"][-1] == pytest.approx(0.0101, abs=1e-15)
+    assert np.all(res["dt_used"][1:] <= 1e-5)
+    res = simulate(fmu_path, start_values={"scene": SMALL}, stop_time=0.0105, output_interval=0.001,
+                       output=["n_steps"])
+    assert res["time"][-1] == pytest.approx(0.0105, abs=1e-15)
+
+
+def test_fmu_copied_to_another_folder_runs_from_there(fmu_path, tmp_path, log):
+    # A folder name with a space and a percent sign: the resource URI is percent-encoded.
+    dest = tmp_path / "copied 100% here"
+    dest.mkdir()
+    copy = str(dest / "DemStepMonitor.fmu")
+    shutil.copy(fmu_path, copy)
+    unzipdir = tmp_path / "unzipped elsewhere"
+    from fmpy import extract
+    extract(copy, unzipdir=str(unzipdir))
+    res = simulate(str(unzipdir), start_values={"scene": "bed"}, stop_time=0.002, debug_logging=True,
+                       logger=log, output=["n_particles", "n_steps"])
+    assert res["n_steps"][-1] >= 200
+    resources = os.path.join(str(unzipdir), "resources")
+    # The FMU found its resources folder in the copy and read the built-in scene from it.
+    assert log.matching(0, "fmi2Instantiate: instance", f"resources: {resources}"), log.dump()
+    assert log.matching(0, os.path.join(resources, "scenes", "bed.toml")), log.dump()
+
+
+# ---------------------------------------------------------------------------------------------
+# Start values: every parameter, and the input
+# ---------------------------------------------------------------------------------------------
+
+def run(fmu_path, stop=0.002, log=None, **start):
+    return simulate(fmu_path, start_values=start, stop_time=stop, output_interval=1e-3, logger=log or Log(),
+                        output=["n_particles", "n_steps", "dt_used", "fraction_rayleigh", "fraction_hertz",
+                                "skin_ratio", "violation", "violation_flags", "violation_count", "v_rel_max",
+                                "hertz_time", "wall_position", "scene", "check_neighbors"])
+
+
+def check_scene(fmu_path, log):
+    assert run(fmu_path, scene="impact")["n_particles"][-1] == 2
+    assert run(fmu_path, scene="gas")["n_particles"][-1] > 2
+
+
+def check_dt(fmu_path, log):
+    res = run(fmu_path, scene=SMALL, dt=2e-6)
+    assert res["dt_used"][-1] == pytest.approx(2e-6)
+    assert res["n_steps"][-1] == 1000
+
+
+def check_skin(fmu_path, log):
+    a = run(fmu_path, scene=SMALL, skin=5e-4)["skin_ratio"][-1]
+    b = run(fmu_path, scene=SMALL, skin=1e-3)["skin_ratio"][-1]
+    assert b == pytest.approx(2 * a, rel=1e-12)
+
+
+def check_nevery(fmu_path, log):
+    # Every check violates (tiny fraction_r): the count is 1 (initialization) + steps / nevery.
+    res = run(fmu_path, scene=SMALL, fraction_r=1e-9, warn=False, nevery=5)
+    assert res["violation_count"][-1] == 1 + res["n_steps"][-1] // 5
+
+
+def check_fraction_r(fmu_path, log):
+    assert not run(fmu_path, scene=SMALL)["violation"].any()
+    res = run(fmu_path, scene=SMALL, fraction_r=1e-9, log=log)
+    assert res["violation"][-1] and res["violation_flags"][-1] & 1
+    assert log.matching(1, "fmi2DoStep:", "Rayleigh time"), log.dump()
+
+
+def check_fraction_h(fmu_path, log):
+    res = run(fmu_path, scene=SMALL, fraction_h=1e-9, warn=False)
+    assert res["violation_flags"][-1] & 2
+
+
+def check_warn(fmu_path, log):
+    run(fmu_path, scene=SMALL, fraction_r=1e-9, warn=False, log=log)
+    assert not log.matching(1), log.dump()
+
+
+def check_error(fmu_path, log):
+    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 3"):
+        run(fmu_path, scene=SMALL, fraction_r=1e-9, error=True, log=log)
+    assert log.matching(3, "fmi2DoStep:", "error = true", "Rayleigh time"), log.dump()
+
+
+def check_vmax(fmu_path, log):
+    res = run(fmu_path, scene=SMALL, vmax=100.0)
+    assert res["v_rel_max"][-1] >= 200.0
+
+
+def check_liggghts_compatible(fmu_path, log):
+    a = run(fmu_path, scene=SMALL)["hertz_time"][-1]
+    b = run(fmu_path, scene=SMALL, liggghts_compatible=True)["hertz_time"][-1]
+    assert b / a == pytest.approx(2 ** 0.4, rel=1e-9)
+
+
+def check_check_neighbors(fmu_path, log):
+    res = run(fmu_path, scene="gas", check_neighbors=True)
+    assert res["check_neighbors"].all()
+    assert res["n_steps"][-1] == 200
+
+
+def check_wall_velocity(fmu_path, log):
+    a = run(fmu_path, scene="shaker")["wall_position"][-1]
+    b = run(fmu_path, scene="shaker", wall_velocity=0.1)["wall_position"][-1]
+    assert b - a == pytest.approx(0.1 * 0.002, rel=1e-9)
+
+
+CHECKS = {name[len("check_"):]: f for name, f in dict(globals()).items() if name.startswith("check_")}
+
+
+def test_every_parameter_and_input_has_a_start_value_check(model_description):
+    settable = {v.name for v in model_description.modelVariables if v.causality in ("parameter", "input")}
+    assert settable == set(CHECKS)
+
+
+@pytest.mark.parametrize("name", sorted(CHECKS))
+def test_start_value_takes_effect(fmu_path, log, name):
+    CHECKS[name](fmu_path, log)
+
+
+# ---------------------------------------------------------------------------------------------
+# The low-level FMU2Slave API
+# ---------------------------------------------------------------------------------------------
+
+def full_sequence(md, unzipdir, log, name):
+    fmu, _ = slave(md, unzipdir, log, name=name)
+    fmu.instantiate(loggingOn=False, callbacks=fmu._test_callbacks)
+    fmu.setString([vr(md, "scene")], [SMALL])
+    fmu.setupExperiment(startTime=0.0, stopTime=0.01)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    t, h = 0.0, 1e-3
+    for k in range(10):
+        fmu.setReal([vr(md, "wall_velocity")], [0.0])
+        fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=(k + 1) * h - k * h)
+    values = fmu.getReal([vr(md, n) for n in ["fraction_rayleigh", "fraction_hertz", "skin_ratio", "kinetic_energy"]])
+    steps = fmu.getInteger([vr(md, "n_steps")])[0]
+    viol = fmu.getBoolean([vr(md, "violation")])[0]
+    assert fmu.getRealStatus(2) == pytest.approx(0.01, abs=1e-15)  # fmi2LastSuccessfulTime
+    assert fmu.getBooleanStatus(3) is False or fmu.getBooleanStatus(3) == 0  # fmi2Terminated
+    fmu.terminate()
+    fmu.freeInstance()
+    return values, steps, viol
+
+
+def test_fmu2slave_full_sequence_twice_in_one_process(model_description, unzipped, log):
+    first = full_sequence(model_description, unzipped, log, "first")
+    second = full_sequence(model_description, unzipped, log, "second")
+    assert first == second, "the same run twice gives the same numbers"
+    # n = the smallest number of DEM steps with h/n <= dt, for each h = (k+1) 1e-3 - k 1e-3.
+    expected = sum(next(n for n in range(1, 1000) if ((k + 1) * 1e-3 - k * 1e-3) / n <= 1e-5) for k in range(10))
+    assert first[1] == expected
+    assert all(math.isfinite(v) and v > 0 for v in first[0])
+    assert not log.matching(3), log.dump()
+
+
+def test_two_instances_at_once(model_description, unzipped, log):
+    a, _ = slave(model_description, unzipped, log, name="a")
+    b, _ = slave(model_description, unzipped, log, name="b")
+    for fmu, dt in ((a, 1e-5), (b, 2e-6)):
+        fmu.instantiate(callbacks=fmu._test_callbacks)
+        fmu.setString([vr(model_description, "scene")], [SMALL])
+        fmu.setReal([vr(model_description, "dt")], [dt])
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+    for k in range(5):
+        a.doStep(k * 1e-3, 1e-3)
+        b.doStep(k * 1e-3, 1e-3)
+    assert a.getInteger([vr(model_description, "n_steps")])[0] == 500
+    assert b.getInteger([vr(model_description, "n_steps")])[0] == 2500
+    for fmu in (a, b):
+        fmu.terminate()
+        fmu.fmi2FreeInstance(fmu.component)  # free both before the library is unloaded
+    a.freeLibrary()
+    b.freeLibrary()
+
+
+# ---------------------------------------------------------------------------------------------
+# Refused calls: status fmi2Error, the reason logged through the logger callback
+# ---------------------------------------------------------------------------------------------
+
+def test_wrong_call_order_is_refused_with_a_logged_message(model_description, unzipped, log):
+    fmu, _ = slave(model_description, unzipped, log, name="order")
+    fmu.instantiate(callbacks=fmu._test_callbacks)
+    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 3"):
+        fmu.doStep(0.0, 1e-3)
+    assert log.matching(fmi2Error, "fmi2DoStep: illegal call sequence: not allowed in state Instantiated"), log.dump()
+    with pytest.raises(FMICallException, match="fmi2GetReal"):
+        fmu.getReal([vr(model_description, "fraction_rayleigh")])
+    assert log.matching(fmi2Error, "fmi2GetReal: illegal call sequence"), log.dump()
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        fmu.exitInitializationMode()
+    # The refused calls changed nothing: the normal sequence still works.
+    fmu.setString([vr(model_description, "scene")], [SMALL])
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 1e-3)
+    with pytest.raises(FMICallException):
+        fmu.doStep(0.5, 1e-3)
+    assert log.matching(fmi2Error, "fmi2DoStep: currentCommunicationPoint = 5.00000000000000000e-1 does not match"), log.dump()
+    with pytest.raises(FMICallException):
+        fmu.doStep(1e-3, 0.0)
+    assert log.matching(fmi2Error, "communicationStepSize = 0e0 must be finite and > 0")
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_bad_values_are_refused_with_a_logged_message(model_description, unzipped, log):
+    md = model_description
+    fmu, _ = slave(md, unzipped, log, name="values")
+    fmu.instantiate(callbacks=fmu._test_callbacks)
+    cases = [
+        (lambda: fmu.setReal([vr(md, "dt")], [float("nan")]), "fmi2SetReal: 'dt' (Real vr 2): value NaN is not finite"),
+        (lambda: fmu.setReal([vr(md, "dt")], [0.0]), "'dt' (Real vr 2): value 0e0 must be greater than 0"),
+        (lambda: fmu.setReal([vr(md, "wall_velocity")], [float("inf")]), "'wall_velocity'"),
+        (lambda: fmu.setInteger([vr(md, "nevery")], [0]), "'nevery' (Integer vr 4): value 0 is below its min = 1"),
+        (lambda: fmu.setString([vr(md, "scene")], [""]), "'scene' (String vr 1): must not be empty"),
+        (lambda: fmu.setReal([vr(md, "fraction_rayleigh")], [0.5]), "fmi2SetReal: 'fraction_rayleigh' (Real vr 200) is an output: only parameters and inputs can be set"),
+        (lambda: fmu.setReal([9999], [1.0]), "fmi2SetReal: unknown value reference 9999"),
+    ]
+    for call, text in cases:
+        with pytest.raises(FMICallException):
+            call()
+        assert log.matching(fmi2Error, text), f"{text!r} not logged:\n{log.dump()}"
+    fmu.setString([vr(md, "scene")], [SMALL])
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.setReal([vr(md, "skin")], [1e-3])
+    assert log.matching(fmi2Error, "parameter 'skin' (vr 3) is fixed"), log.dump()
+    assert fmu.getReal([vr(md, "dt")]) == [1e-5], "nothing bad was written"
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_wrong_guid_is_refused_at_instantiation(model_description, unzipped, log):
+    fmu, _ = slave(model_description, unzipped, log, name="guid", guid="{not-the-guid}")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(callbacks=fmu._test_callbacks)
+    assert log.matching(fmi2Error, "fmi2Instantiate: wrong GUID \"{not-the-guid}\"", model_description.guid), log.dump()
+    fmu.freeLibrary()
+
+
+def test_percent_in_a_message_reaches_fmpy_unchanged(fmu_path, log):
+    with pytest.raises(FMICallException):
+        simulate(fmu_path, start_values={"scene": "no%such%sscene%d"}, stop_time=0.001, logger=log)
+    assert log.matching(fmi2Error, "fmi2ExitInitializationMode: initialization failed", "no%such%sscene%d"), log.dump()
