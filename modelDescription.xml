@@ -53,7 +53,7 @@
       description="Built-in scene name (impact, wall_impact, gas, bed, shaker) or path to a scene TOML file">
       <String start="bed"/></ScalarVariable>
     <!-- 2 --><ScalarVariable name="dt" valueReference="2" causality="parameter" variability="tunable" initial="exact"
-      description="Largest DEM time step; each fmi2DoStep(h) takes n = ceil(h/dt) equal steps of h/n">
+      description="Largest DEM time step (> 0); each fmi2DoStep(h) takes the smallest number n of equal steps h/n with h/n &lt;= dt">
       <Real start="1e-05" unit="s" min="0.0"/></ScalarVariable>
     <!-- 3 --><ScalarVariable name="skin" valueReference="3" causality="parameter" variability="fixed" initial="exact"
       description="Neighbour-list skin: the list is rebuilt when a particle has moved more than skin/2">
@@ -62,10 +62,10 @@
       description="Evaluate the time-step monitor every this many DEM steps, counted from the start">
       <Integer start="1" min="1"/></ScalarVariable>
     <!-- 5 --><ScalarVariable name="fraction_r" valueReference="5" causality="parameter" variability="tunable" initial="exact"
-      description="Violation when dt exceeds this fraction of the Rayleigh time">
+      description="Violation when dt exceeds this fraction of the Rayleigh time (> 0)">
       <Real start="0.1" min="0.0"/></ScalarVariable>
     <!-- 6 --><ScalarVariable name="fraction_h" valueReference="6" causality="parameter" variability="tunable" initial="exact"
-      description="Violation when dt exceeds this fraction of the Hertz time">
+      description="Violation when dt exceeds this fraction of the Hertz time (> 0)">
       <Real start="0.1" min="0.0"/></ScalarVariable>
     <!-- 7 --><ScalarVariable name="warn" valueReference="7" causality="parameter" variability="tunable" initial="exact"
       description="Log each violated criterion (once per communication step) and return fmi2Warning from fmi2DoStep">

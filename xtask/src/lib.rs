@@ -289,7 +289,7 @@ mod tests {
         let (_, md) = read_model_description(&workspace_root()).unwrap();
         let t = variable_table_markdown(&md);
         assert_eq!(t.lines().count(), 2 + md.model_variables.variables.len());
-        assert!(t.contains("| `dt` | 2 | Real | parameter | tunable | 1e-5 | >= 0 | s |"), "{t}");
+        assert!(t.contains("| `dt` | 2 | Real | parameter | tunable | 1e-5 | >= 0.0 | s |"), "{t}");
         let html = documentation_html(&md);
         assert_eq!(html.matches("<tr><td><code>").count(), md.model_variables.variables.len() + 11);
     }

@@ -183,7 +183,7 @@ impl ScalarVariable {
     /// The start value as text (as written in the XML), if any.
     pub fn start_text(&self) -> Option<String> {
         if let Some(r) = &self.real {
-            return r.start.map(|v| format!("{v:e}"));
+            return r.start.map(|v| format!("{v:?}"));
         }
         if let Some(i) = &self.integer {
             return i.start.map(|v| v.to_string());
@@ -204,7 +204,7 @@ impl ScalarVariable {
     /// The min/max range as text, e.g. "[0, inf)" style shown as "min 0" / "max 1".
     pub fn range_text(&self) -> String {
         let (min, max) = if let Some(r) = &self.real {
-            (r.min.map(|v| format!("{v}")), r.max.map(|v| format!("{v}")))
+            (r.min.map(|v| format!("{v:?}")), r.max.map(|v| format!("{v:?}")))
         } else if let Some(i) = &self.integer {
             (i.min.map(|v| v.to_string()), i.max.map(|v| v.to_string()))
         } else {

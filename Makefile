@@ -1,0 +1,43 @@
+# DemStepMonitor. On a fresh machine: `make run` and `make test` do all the set-up (see README.md).
+SHELL := /bin/bash
+CARGO ?= cargo
+PYTHON ?= python3
+FMU := target/fmu/DemStepMonitor.fmu
+PIP := $(PYTHON) -m pip install --disable-pip-version-check -q -r requirements-test.txt
+
+.PHONY: all fmu run test deps python-deps system-deps readme doc clean
+
+all: fmu
+
+## The FMU: target/fmu/DemStepMonitor.fmu (release build of the cdylib, packaged by xtask).
+fmu:
+	$(CARGO) run -q -p xtask -- fmu
+
+## The default scene through fmpy: ratios and violation flag over time, plot in target/run/.
+run: python-deps fmu
+	$(PYTHON) tools/run_default.py $(FMU)
+
+## Everything the tests need, the FMU, all Rust tests (release, one build) and tests/python.
+test: deps fmu
+	$(PYTHON) tools/run_tests.py
+
+deps: system-deps python-deps
+
+## fmpy, pytest, numpy, matplotlib (pip does nothing when they are there).
+python-deps:
+	@$(PYTHON) -c "import fmpy, pytest, numpy, matplotlib" 2>/dev/null || $(PIP)
+
+## apt packages: installed if missing and running as root, otherwise named.
+system-deps:
+	@tools/system_deps.sh
+
+## The README's variable table, from modelDescription.xml.
+readme:
+	$(CARGO) run -q -p xtask -- readme
+
+## documentation/index.html alone (target/fmu/index.html).
+doc:
+	$(CARGO) run -q -p xtask -- doc
+
+clean:
+	$(CARGO) clean

@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""`make test`: all Rust tests (`cargo test --workspace --release --no-fail-fast`, one release build
+shared with the FMU) and tests/python (pytest + fmpy on target/fmu/DemStepMonitor.fmu), both run even
+if the first fails, then one summary line. Exit status 0 only if everything passed.
+
+Extra arguments go to cargo test (e.g. `tools/run_tests.py -- --test fmi`); CARGO_TEST_ARGS and
+PYTEST_ARGS in the environment are appended too."""
+
+import os
+import re
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def stream(cmd, env=None):
+    """Run, echo the output as it comes, return (exit code, output)."""
+    print("+ " + " ".join(shlex.quote(c) for c in cmd), flush=True)
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         errors="replace", env=env)
+    out = []
+    for line in p.stdout:
+        sys.stdout.write(line)
+        out.append(line)
+    p.wait()
+    return p.returncode, "".join(out)
+
+
+def rust(extra):
+    cargo = os.environ.get("CARGO", "cargo")
+    cmd = [cargo, "test", "--workspace", "--release", "--no-fail-fast"] + extra
+    cmd += shlex.split(os.environ.get("CARGO_TEST_ARGS", ""))
+    t = time.perf_counter()
+    code, out = stream(cmd)
+    counts = {"passed": 0, "failed": 0, "ignored": 0, "suites": 0}
+    for m in re.finditer(r"test result: \w+\. (\d+) passed; (\d+) failed; (\d+) ignored", out):
+        counts["passed"] += int(m.group(1))
+        counts["failed"] += int(m.group(2))
+        counts["ignored"] += int(m.group(3))
+        counts["suites"] += 1
+    counts["seconds"] = time.perf_counter() - t
+    # A build failure or a crashed test binary has no (or a failed) result line.
+    counts["ok"] = code == 0 and counts["failed"] == 0 and counts["suites"] > 0
+    return counts
+
+
+def python():
+    with tempfile.TemporaryDirectory() as d:
+        junit = os.path.join(d, "junit.xml")
+        cmd = [sys.executable, "-m", "pytest", "tests/python", "-q", f"--junitxml={junit}"]
+        cmd += shlex.split(os.environ.get("PYTEST_ARGS", ""))
+        t = time.perf_counter()
+        code, _ = stream(cmd)
+        counts = {"passed": 0, "failed": 0, "skipped": 0, "seconds": time.perf_counter() - t}
+        if os.path.isfile(junit):
+            for suite in ET.parse(junit).getroot().iter("testsuite"):
+                tests = int(suite.get("tests", 0))
+                failed = int(suite.get("failures", 0)) + int(suite.get("errors", 0))
+                skipped = int(suite.get("skipped", 0))
+                counts["failed"] += failed
+                counts["skipped"] += skipped
+                counts["passed"] += tests - failed - skipped
+        counts["ok"] = code == 0 and counts["failed"] == 0 and counts["passed"] > 0
+        return counts
+
+
+def main():
+    extra = sys.argv[1:]
+    if extra and extra[0] == "--":
+        extra = extra[1:]
+    r = rust(extra)
+    p = python()
+    ok = r["ok"] and p["ok"]
+    print()
+    print(f"TEST SUMMARY: {'PASS' if ok else 'FAIL'} - "
+          f"rust: {r['passed']} passed, {r['failed']} failed, {r['ignored']} ignored in {r['suites']} suites "
+          f"({r['seconds']:.0f} s); python: {p['passed']} passed, {p['failed']} failed, {p['skipped']} skipped "
+          f"({p['seconds']:.0f} s)")
+    sys.exit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()
