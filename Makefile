@@ -2,7 +2,7 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 PYTHON ?= python3
-FMU := target/fmu/DemStepMonitor.fmu
+FMU := $(or $(CARGO_TARGET_DIR),target)/fmu/DemStepMonitor.fmu
 PIP := $(PYTHON) -m pip install --disable-pip-version-check -q -r requirements-test.txt
 
 .PHONY: all fmu run test deps python-deps system-deps readme doc clean

@@ -77,10 +77,16 @@ def main():
     p = python()
     ok = r["ok"] and p["ok"]
     print()
-    print(f"TEST SUMMARY: {'PASS' if ok else 'FAIL'} - "
+    print(f"{'PASS' if ok else 'FAIL'} - "
           f"rust: {r['passed']} passed, {r['failed']} failed, {r['ignored']} ignored in {r['suites']} suites "
           f"({r['seconds']:.0f} s); python: {p['passed']} passed, {p['failed']} failed, {p['skipped']} skipped "
           f"({p['seconds']:.0f} s)")
+    # The closing line, in the plain form test-result readers look for.
+    # A build error, a crashed test binary or no test at all counts as one failure.
+    failed = 0
+    for c in (r, p):
+        failed += c["failed"] if (c["ok"] or c["failed"]) else 1
+    print(f"summary: {r['passed'] + p['passed']} passed, {failed} failed, {r['ignored'] + p['skipped']} skipped")
     sys.exit(0 if ok else 1)
 
 

@@ -23,8 +23,11 @@ def fmu_path():
     r = subprocess.run([cargo, "run", "-q", "-p", "xtask", "--", "fmu"], cwd=ROOT,
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     assert r.returncode == 0, f"building the FMU failed:\n{r.stdout}"
-    assert os.path.isfile(DEFAULT_FMU)
-    return DEFAULT_FMU
+    # "wrote <path> (...)": the packager knows where the target directory is.
+    wrote = [line.split(" ", 2)[1] for line in r.stdout.splitlines() if line.startswith("wrote ")]
+    path = wrote[-1] if wrote else DEFAULT_FMU
+    assert os.path.isfile(path), r.stdout
+    return path
 
 
 @pytest.fixture(scope="session")

@@ -221,7 +221,9 @@ def test_start_value_takes_effect(fmu_path, log, name):
 def full_sequence(md, unzipdir, log, name):
     fmu, _ = slave(md, unzipdir, log, name=name)
     fmu.instantiate(loggingOn=False, callbacks=fmu._test_callbacks)
-    fmu.setString([vr(md, "scene")], [SMALL])
+    # The default scene (2000 particles): the library is unloaded after freeInstance and loaded
+    # again, with whatever the simulation of a large scene left behind.
+    fmu.setString([vr(md, "scene")], ["bed"])
     fmu.setupExperiment(startTime=0.0, stopTime=0.01)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
