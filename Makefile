@@ -3,7 +3,7 @@ SHELL := /bin/bash
 CARGO ?= cargo
 PYTHON ?= python3
 FMU := $(or $(CARGO_TARGET_DIR),target)/fmu/DemStepMonitor.fmu
-PIP := $(PYTHON) -m pip install --disable-pip-version-check -q -r requirements-test.txt
+PIP := $(PYTHON) -m pip install --disable-pip-version-check --root-user-action=ignore -q -r requirements-test.txt
 
 .PHONY: all fmu run test deps python-deps system-deps readme doc clean
 
@@ -23,9 +23,9 @@ test: deps fmu
 
 deps: system-deps python-deps
 
-## fmpy, pytest, numpy, matplotlib (pip does nothing when they are there).
+## requirements-test.txt (fmpy, pytest, numpy, matplotlib, other masters), if any is missing.
 python-deps:
-	@$(PYTHON) -c "import fmpy, pytest, numpy, matplotlib" 2>/dev/null || $(PIP)
+	@$(PYTHON) -c "import fmpy, pytest, numpy, matplotlib, fmu_manipulation_toolbox, libcosimpy, ecospy" 2>/dev/null || $(PIP)
 
 ## apt packages: installed if missing and running as root, otherwise named.
 system-deps:
