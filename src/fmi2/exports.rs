@@ -28,7 +28,7 @@ use crate::variables::{self, BaseType, Value, Var};
 
 /// The instance behind a component pointer, if it looks like one of ours.
 unsafe fn instance_ptr(c: fmi2Component) -> Option<*mut Instance> {
-    if c.is_null() || (c as usize) % std::mem::align_of::<Instance>() != 0 {
+    if c.is_null() || !(c as usize).is_multiple_of(std::mem::align_of::<Instance>()) {
         return None;
     }
     let p = c as *mut Instance;
@@ -170,6 +170,7 @@ unsafe fn get_values<T>(
 }
 
 /// The common part of fmi2SetReal/Integer/Boolean/String.
+#[allow(clippy::too_many_arguments)]
 unsafe fn set_values<T: Copy>(
     c: fmi2Component,
     f: Function,
@@ -202,6 +203,19 @@ unsafe fn set_values<T: Copy>(
         },
     )
 }
+
+// The FMU-state, derivative and asynchronous functions answer "not supported": the XML must not
+// claim them (flipping a flag without implementing the functions fails the build).
+const _: () = {
+    assert!(!variables::CAN_GET_AND_SET_FMU_STATE);
+    assert!(!variables::CAN_SERIALIZE_FMU_STATE);
+    assert!(!variables::PROVIDES_DIRECTIONAL_DERIVATIVE);
+    assert!(!variables::CAN_INTERPOLATE_INPUTS);
+    assert!(!variables::CAN_RUN_ASYNCHRONUOUSLY);
+    assert!(variables::MAX_OUTPUT_DERIVATIVE_ORDER == 0);
+    // fmpy shortens the last step, other masters pick their own: DoStep takes any h > 0.
+    assert!(variables::CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE);
+};
 
 fn not_supported(what: &str) -> CallResult {
     Err(Failure::error(format!("not supported ({what})")))
@@ -829,18 +843,5 @@ mod tests {
             fmi2FreeInstance(std::ptr::null_mut());
         }
         assert!(not_an_instance.iter().all(|&w| w == 0), "nothing was written");
-    }
-
-    #[test]
-    fn capability_flags_match_what_is_implemented() {
-        // The FMU-state, derivative and asynchronous functions answer "not supported": the XML
-        // must not claim them.
-        assert!(!variables::CAN_GET_AND_SET_FMU_STATE);
-        assert!(!variables::CAN_SERIALIZE_FMU_STATE);
-        assert!(!variables::PROVIDES_DIRECTIONAL_DERIVATIVE);
-        assert!(!variables::CAN_INTERPOLATE_INPUTS);
-        assert!(!variables::CAN_RUN_ASYNCHRONUOUSLY);
-        assert_eq!(variables::MAX_OUTPUT_DERIVATIVE_ORDER, 0);
-        assert!(variables::CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE);
     }
 }
