@@ -5,6 +5,8 @@
 //!   file in the `write_data` format of atom_style granular (`id type diameter density x y z`, then
 //!   `Velocities`: `id vx vy vz wx wy wz`), numbers written so that they read back bit-identically,
 //!   and the reverse (image flags after the coordinates, as `write_data` appends them, are accepted).
+//!   [`scene_toml`] writes the rest of the scene as a scene file whose particles come from such a
+//!   data file, so that the crate's own loader imports the very file LIGGGHTS reads.
 //! - [`script`]: the LIGGGHTS input script (plus data file and STL meshes) that sets up the same
 //!   scene: materials, `pair gran`, walls (`wall/gran` primitive planes; the driven wall as a
 //!   `mesh/surface` plane moved by `move/mesh linear`), gravity, `nve/sphere`, neighbour settings
@@ -242,6 +244,38 @@ pub fn particles_from_data(data: &DataFile, scene_materials: &[dem_step_monitor:
         .collect()
 }
 
+/// A scene file (TOML, docs/scenes.md) describing `scene` with its particles read from the data
+/// file `data` (a path as the scene file should hold it: relative paths are relative to the scene
+/// file). With [`data_file`] written to that path, loading this scene file gives back `scene`
+/// (except `source`).
+pub fn scene_toml(scene: &Scene, data: &str) -> String {
+    let v = |x: &Vec3| format!("[{}, {}, {}]", num(x.x), num(x.y), num(x.z));
+    let m = |rows: &Vec<Vec<f64>>| format!("[{}]", rows.iter().map(|r| format!("[{}]", r.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))).collect::<Vec<_>>().join(", "));
+    let mut s = String::new();
+    writeln!(s, "# {}", scene.source).unwrap();
+    writeln!(s, "gravity = {}", v(&scene.gravity)).unwrap();
+    let p = scene.domain.periodic;
+    writeln!(s, "domain = {{ lo = {}, hi = {}, periodic = [{}, {}, {}] }}", v(&scene.domain.lo), v(&scene.domain.hi), p[0], p[1], p[2]).unwrap();
+    let normal = match scene.contact.normal {
+        NormalModel::Hertz => "normal = \"hertz\"".to_string(),
+        NormalModel::Hooke { characteristic_velocity } => format!("normal = \"hooke\", characteristic_velocity = {}", num(characteristic_velocity)),
+    };
+    let tangential = if scene.contact.tangential == TangentialModel::History { "history" } else { "none" };
+    writeln!(s, "contact = {{ {normal}, tangential = \"{tangential}\", limit_force = {} }}", scene.contact.limit_force).unwrap();
+    for mat in &scene.materials {
+        writeln!(s, "\n[[material]]\nyoungs_modulus = {}\npoisson_ratio = {}\ndensity = {}", num(mat.youngs_modulus), num(mat.poisson_ratio), num(mat.density)).unwrap();
+    }
+    writeln!(s, "\n[pair]\nrestitution = {}\nfriction = {}", m(&scene.restitution), m(&scene.friction)).unwrap();
+    for w in &scene.walls {
+        writeln!(s, "\n[[wall]]\npoint = {}\nnormal = {}\nmaterial = {}\ndriven = {}", v(&w.point), v(&w.normal), w.material + 1, w.driven).unwrap();
+        if let Some(d) = w.drive {
+            writeln!(s, "drive = {{ amplitude = {}, frequency = {} }}", num(d.amplitude), num(d.frequency)).unwrap();
+        }
+    }
+    writeln!(s, "\n[[particles]]\ndata = \"{data}\"").unwrap();
+    s
+}
+
 // ------------------------------------------------------------------------------------------------
 // Scripts
 
@@ -265,11 +299,14 @@ pub struct Setup {
     pub dump_every: u64,
     /// Commands after the run (e.g. `write_data out.data`).
     pub after: Vec<String>,
+    /// Read the particles from this existing data file instead of writing `data.lmp` from the
+    /// scene (its particles must be the scene's).
+    pub data_file: Option<PathBuf>,
 }
 
 impl Setup {
     pub fn new(dt: f64, skin: f64, steps: u64) -> Setup {
-        Setup { dt, skin, steps, wall_velocity: 0.0, commands: vec![], thermo: vec![], thermo_every: 0, dump_every: 0, after: vec![] }
+        Setup { dt, skin, steps, wall_velocity: 0.0, commands: vec![], thermo: vec![], thermo_every: 0, dump_every: 0, after: vec![], data_file: None }
     }
 }
 
@@ -281,7 +318,8 @@ pub const DUMP_COLUMNS: &[&str] = &["id", "type", "x", "y", "z", "vx", "vy", "vz
 pub struct Script {
     /// The input script (`in.script`).
     pub text: String,
-    /// (file name, contents): the data file `data.lmp` and any STL meshes.
+    /// (file name, contents): the data file `data.lmp` (unless `Setup::data_file`) and any STL
+    /// meshes.
     pub files: Vec<(String, String)>,
 }
 
@@ -333,14 +371,29 @@ fn plane_stl(wall: &WallSpec, lo: &Vec3, hi: &Vec3, name: &str) -> Result<String
 /// `pair gran model hertz|hooke tangential history` (`tangential none` becomes `no_history` with
 /// zero friction: no tangential force, no torque), `limitForce on` if the scene clamps the normal
 /// force; non-driven axis-aligned walls are `wall/gran ... primitive type T xplane|yplane|zplane c`;
-/// the driven wall is a `mesh/surface` plane covering the domain's cross-section, moved by
-/// `move/mesh linear` at `setup.wall_velocity` along its normal; gravity is `fix gravity`.
+/// the driven wall is a `mesh/surface/stress` plane covering the domain's cross-section, moved by
+/// `move/mesh linear` at `setup.wall_velocity` along its normal (the total force the particles
+/// exert on it is the thermo quantity [`mesh_force`]); gravity is `fix gravity`.
 /// Unsupported: walls that are not axis-aligned, a scene drive (sinusoidal wall motion).
 pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     let n = scene.materials.len();
     let d = &scene.domain;
     let mut s = String::new();
-    let mut files = vec![("data.lmp".to_string(), data_file(scene))];
+    let mut files = vec![];
+    let data_path = match &setup.data_file {
+        Some(p) => {
+            let p = std::path::absolute(p).map_err(|e| format!("data file {}: {e}", p.display()))?;
+            let text = p.to_str().ok_or("data file path is not UTF-8")?.to_string();
+            if text.contains(char::is_whitespace) {
+                return Err(format!("data file path {text} contains white space"));
+            }
+            text
+        }
+        None => {
+            files.push(("data.lmp".to_string(), data_file(scene)));
+            "data.lmp".to_string()
+        }
+    };
     let w = |s: &mut String, line: &str| {
         s.push_str(line);
         s.push('\n');
@@ -356,7 +409,7 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     w(&mut s, "units si");
     w(&mut s, "soft_particles yes");
     w(&mut s, "hard_particles yes");
-    w(&mut s, "read_data data.lmp");
+    w(&mut s, &format!("read_data {data_path}"));
     w(&mut s, &format!("neighbor {} bin", num(setup.skin)));
     w(&mut s, "neigh_modify delay 0 every 1 check yes");
 
@@ -400,7 +453,8 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
         let wall_type = wall.material + 1;
         if wall.driven {
             files.push((format!("{name}.stl"), plane_stl(wall, &d.lo, &d.hi, &name)?));
-            w(&mut s, &format!("fix {name}m all mesh/surface file {name}.stl type {wall_type}"));
+            // The stress module sums the force the particles exert on the mesh: f_wallKm[1..3].
+            w(&mut s, &format!("fix {name}m all mesh/surface/stress file {name}.stl type {wall_type}"));
             meshes.push((name, wall.normal));
         } else {
             let plane = ["xplane", "yplane", "zplane"][a];
@@ -419,9 +473,7 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     for c in &setup.commands {
         w(&mut s, c);
     }
-    let mut thermo = vec!["step".to_string(), "atoms".into(), "ke".into()];
-    thermo.extend(setup.thermo.iter().cloned());
-    w(&mut s, &format!("thermo_style custom {}", thermo.join(" ")));
+    w(&mut s, &format!("thermo_style custom {}", thermo_keywords(setup).join(" ")));
     // norm no: extensive values (e.g. fix check/timestep/gran's vector) are not divided by N.
     w(&mut s, "thermo_modify format float %.17g norm no");
     if setup.thermo_every > 0 {
@@ -439,6 +491,12 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     Ok(Script { text: s, files })
 }
 
+/// Thermo quantities of the total force (x, y, z) the particles exert on the mesh of wall `k`
+/// (0-based scene index; the wall must be driven). Our `wall_force` is minus its normal component.
+pub fn mesh_force(k: usize) -> [String; 3] {
+    [1, 2, 3].map(|c| format!("f_wall{}m[{c}]", k + 1))
+}
+
 // ------------------------------------------------------------------------------------------------
 // Running
 
@@ -447,9 +505,11 @@ pub fn binary() -> PathBuf {
     std::env::var_os("LIGGGHTS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("liggghts"))
 }
 
-/// A fresh (emptied) work directory `CARGO_TARGET_TMPDIR/liggghts/NAME`, kept after the run.
+/// A fresh (emptied) work directory `CARGO_TARGET_TMPDIR/liggghts/NAME` (cargo sets that for
+/// integration tests and benchmarks; elsewhere the system's temporary directory), kept after the run.
 pub fn work_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("liggghts").join(name);
+    let base = option_env!("CARGO_TARGET_TMPDIR").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
+    let dir = base.join("liggghts").join(name);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
     dir
@@ -458,7 +518,11 @@ pub fn work_dir(name: &str) -> PathBuf {
 /// One thermo table (one `run`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Thermo {
-    /// Column names as LIGGGHTS prints them (`Step`, `Atoms`, `KinEng`, `ts[1]`, ...).
+    /// The header as LIGGGHTS prints it (`Step`, `Atoms`, `KinEng`, `ts[1]`, ...; long names are
+    /// cut to 8 characters, so do not look columns up by it).
+    pub header: Vec<String>,
+    /// The column names to look up: the `thermo_style custom` keywords when the script came from
+    /// [`script`] (`step`, `atoms`, `ke`, then `Setup::thermo`, e.g. `f_ts[1]`), else the header.
     pub columns: Vec<String>,
     pub rows: Vec<Vec<f64>>,
 }
@@ -468,10 +532,9 @@ impl Thermo {
         self.columns.iter().position(|c| c == name).unwrap_or_else(|| panic!("no thermo column '{name}' in {:?}", self.columns))
     }
 
-    /// The row printed at `step`.
+    /// The row printed at `step` (the step is the first column).
     pub fn at_step(&self, step: u64) -> &[f64] {
-        let c = self.col("Step");
-        self.rows.iter().find(|r| r[c] == step as f64).unwrap_or_else(|| panic!("no thermo row for step {step}"))
+        self.rows.iter().find(|r| r[0] == step as f64).unwrap_or_else(|| panic!("no thermo row for step {step}"))
     }
 
     /// Column `name` at `step`.
@@ -577,7 +640,8 @@ pub fn parse_thermo(log: &str) -> Vec<Thermo> {
             if let Some(t) = current.take() {
                 tables.push(t);
             }
-            current = Some(Thermo { columns: toks.iter().map(|t| t.to_string()).collect(), rows: vec![] });
+            let header: Vec<String> = toks.iter().map(|t| t.to_string()).collect();
+            current = Some(Thermo { columns: header.clone(), header, rows: vec![] });
             continue;
         }
         if line.starts_with("Loop time") {
@@ -682,10 +746,24 @@ pub fn run_files(dir: &Path, script: &Script) -> Output {
     run_in(dir)
 }
 
-/// Set up `scene` in LIGGGHTS with `setup` and run it in the work directory `name`.
+/// The `thermo_style custom` keywords that [`script`] writes for `setup`.
+pub fn thermo_keywords(setup: &Setup) -> Vec<String> {
+    let mut k = vec!["step".to_string(), "atoms".into(), "ke".into()];
+    k.extend(setup.thermo.iter().cloned());
+    k
+}
+
+/// Set up `scene` in LIGGGHTS with `setup` and run it in the work directory `name`. The thermo
+/// columns are named by their keywords (`step`, `atoms`, `ke`, then `setup.thermo`).
 pub fn run(name: &str, scene: &Scene, setup: &Setup) -> Output {
     let script = script(scene, setup).unwrap_or_else(|e| panic!("scene '{}' cannot be written for LIGGGHTS: {e}", scene.source));
-    run_files(&work_dir(name), &script)
+    let mut out = run_files(&work_dir(name), &script);
+    let keywords = thermo_keywords(setup);
+    for t in &mut out.thermo {
+        assert_eq!(t.header.len(), keywords.len(), "thermo header {:?} does not match the keywords {keywords:?}", t.header);
+        t.columns = keywords.clone();
+    }
+    out
 }
 
 // ------------------------------------------------------------------------------------------------
