@@ -53,7 +53,7 @@
       description="Built-in scene name (impact, wall_impact, gas, bed, shaker) or path to a scene TOML file">
       <String start="bed"/></ScalarVariable>
     <!-- 2 --><ScalarVariable name="dt" valueReference="2" causality="parameter" variability="tunable" initial="exact"
-      description="Largest DEM time step (> 0); each fmi2DoStep(h) takes the smallest number n of equal steps h/n with h/n &lt;= dt">
+      description="Largest DEM time step (> 0); each fmi2DoStep(h) takes the smallest number n of equal steps h/n with h/n &lt;= dt (1 + 1e-12), the tolerance absorbing rounding noise in h">
       <Real start="1e-05" unit="s" min="0.0"/></ScalarVariable>
     <!-- 3 --><ScalarVariable name="skin" valueReference="3" causality="parameter" variability="fixed" initial="exact"
       description="Neighbour-list skin: the list is rebuilt when a particle has moved more than skin/2">
@@ -82,77 +82,80 @@
     <!-- 11 --><ScalarVariable name="check_neighbors" valueReference="11" causality="parameter" variability="fixed" initial="exact"
       description="Debug: after every DEM step compare the contacts found with an all-pairs search; a missed contact makes fmi2DoStep return fmi2Error">
       <Boolean start="false"/></ScalarVariable>
-    <!-- 12 --><ScalarVariable name="wall_velocity" valueReference="100" causality="input" variability="continuous"
+    <!-- 12 --><ScalarVariable name="threads" valueReference="12" causality="parameter" variability="fixed" initial="exact"
+      description="Threads for the DEM step: 0 = automatic (two from 20,000 particles on, where it pays), 1 = serial; results are bit-identical for any value">
+      <Integer start="0" min="0" max="64"/></ScalarVariable>
+    <!-- 13 --><ScalarVariable name="wall_velocity" valueReference="100" causality="input" variability="continuous"
       description="Velocity of the driven wall along its normal (added to the scene's own drive, if any)">
       <Real start="0.0" unit="m/s"/></ScalarVariable>
-    <!-- 13 --><ScalarVariable name="fraction_rayleigh" valueReference="200" causality="output" variability="continuous" initial="calculated"
+    <!-- 14 --><ScalarVariable name="fraction_rayleigh" valueReference="200" causality="output" variability="continuous" initial="calculated"
       description="dt / Rayleigh time (latest check)">
       <Real/></ScalarVariable>
-    <!-- 14 --><ScalarVariable name="fraction_hertz" valueReference="201" causality="output" variability="continuous" initial="calculated"
+    <!-- 15 --><ScalarVariable name="fraction_hertz" valueReference="201" causality="output" variability="continuous" initial="calculated"
       description="dt / Hertz time (latest check); 0 when nothing moves">
       <Real/></ScalarVariable>
-    <!-- 15 --><ScalarVariable name="skin_ratio" valueReference="202" causality="output" variability="continuous" initial="calculated"
+    <!-- 16 --><ScalarVariable name="skin_ratio" valueReference="202" causality="output" variability="continuous" initial="calculated"
       description="skin / (v_rel_max dt), should be greater than 1; 1.7976931348623157e308 (DBL_MAX) when nothing moves">
       <Real/></ScalarVariable>
-    <!-- 16 --><ScalarVariable name="violation" valueReference="203" causality="output" variability="discrete" initial="calculated"
+    <!-- 17 --><ScalarVariable name="violation" valueReference="203" causality="output" variability="discrete" initial="calculated"
       description="True when any check during the last communication step violated a criterion (latched for that step)">
       <Boolean/></ScalarVariable>
-    <!-- 17 --><ScalarVariable name="violation_flags" valueReference="204" causality="output" variability="discrete" initial="calculated"
+    <!-- 18 --><ScalarVariable name="violation_flags" valueReference="204" causality="output" variability="discrete" initial="calculated"
       description="Criteria violated during the last communication step: 1 Rayleigh, 2 Hertz, 4 skin, 8 travel beyond the smallest radius">
       <Integer/></ScalarVariable>
-    <!-- 18 --><ScalarVariable name="violation_count" valueReference="205" causality="output" variability="discrete" initial="calculated"
+    <!-- 19 --><ScalarVariable name="violation_count" valueReference="205" causality="output" variability="discrete" initial="calculated"
       description="Number of violating checks since the start">
       <Integer/></ScalarVariable>
-    <!-- 19 --><ScalarVariable name="rayleigh_time" valueReference="206" causality="output" variability="continuous" initial="calculated"
+    <!-- 20 --><ScalarVariable name="rayleigh_time" valueReference="206" causality="output" variability="continuous" initial="calculated"
       description="Rayleigh time, minimum over particles">
       <Real unit="s"/></ScalarVariable>
-    <!-- 20 --><ScalarVariable name="hertz_time" valueReference="207" causality="output" variability="continuous" initial="calculated"
+    <!-- 21 --><ScalarVariable name="hertz_time" valueReference="207" causality="output" variability="continuous" initial="calculated"
       description="Hertz time at v_rel_max, minimum over particles; DBL_MAX when nothing moves">
       <Real unit="s"/></ScalarVariable>
-    <!-- 21 --><ScalarVariable name="v_rel_max" valueReference="208" causality="output" variability="continuous" initial="calculated"
+    <!-- 22 --><ScalarVariable name="v_rel_max" valueReference="208" causality="output" variability="continuous" initial="calculated"
       description="Largest relative velocity assumed by the monitor: max(2 v_p, v_p + v_wall)">
       <Real unit="m/s"/></ScalarVariable>
-    <!-- 22 --><ScalarVariable name="dt_limit" valueReference="209" causality="output" variability="continuous" initial="calculated"
+    <!-- 23 --><ScalarVariable name="dt_limit" valueReference="209" causality="output" variability="continuous" initial="calculated"
       description="Largest dt meeting all criteria at the latest check: min(fraction_r t_r, fraction_h t_h, skin/v_rel, r_min/v_rel)">
       <Real unit="s"/></ScalarVariable>
-    <!-- 23 --><ScalarVariable name="dt_used" valueReference="210" causality="output" variability="discrete" initial="calculated"
-      description="DEM time step actually used in the last communication step (h/n, never above dt)">
+    <!-- 24 --><ScalarVariable name="dt_used" valueReference="210" causality="output" variability="discrete" initial="calculated"
+      description="DEM time step actually used in the last communication step (h/n, never above dt beyond rounding)">
       <Real unit="s"/></ScalarVariable>
-    <!-- 24 --><ScalarVariable name="kinetic_energy" valueReference="211" causality="output" variability="continuous" initial="calculated"
+    <!-- 25 --><ScalarVariable name="kinetic_energy" valueReference="211" causality="output" variability="continuous" initial="calculated"
       description="Translational plus rotational kinetic energy of all particles">
       <Real unit="J"/></ScalarVariable>
-    <!-- 25 --><ScalarVariable name="n_particles" valueReference="212" causality="output" variability="discrete" initial="calculated"
+    <!-- 26 --><ScalarVariable name="n_particles" valueReference="212" causality="output" variability="discrete" initial="calculated"
       description="Number of particles">
       <Integer/></ScalarVariable>
-    <!-- 26 --><ScalarVariable name="n_contacts" valueReference="213" causality="output" variability="discrete" initial="calculated"
+    <!-- 27 --><ScalarVariable name="n_contacts" valueReference="213" causality="output" variability="discrete" initial="calculated"
       description="Particle-particle and particle-wall pairs with positive overlap">
       <Integer/></ScalarVariable>
-    <!-- 27 --><ScalarVariable name="max_overlap" valueReference="214" causality="output" variability="continuous" initial="calculated"
+    <!-- 28 --><ScalarVariable name="max_overlap" valueReference="214" causality="output" variability="continuous" initial="calculated"
       description="Largest overlap divided by the smaller radius of its pair">
       <Real/></ScalarVariable>
-    <!-- 28 --><ScalarVariable name="wall_force" valueReference="215" causality="output" variability="continuous" initial="calculated"
+    <!-- 29 --><ScalarVariable name="wall_force" valueReference="215" causality="output" variability="continuous" initial="calculated"
       description="Normal force the particles exert on the driven wall, along the wall normal into the wall">
       <Real unit="N"/></ScalarVariable>
-    <!-- 29 --><ScalarVariable name="wall_position" valueReference="216" causality="output" variability="continuous" initial="calculated"
+    <!-- 30 --><ScalarVariable name="wall_position" valueReference="216" causality="output" variability="continuous" initial="calculated"
       description="Displacement of the driven wall along its normal since the start">
       <Real unit="m"/></ScalarVariable>
-    <!-- 30 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
+    <!-- 31 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
       description="DEM steps taken since the start">
       <Integer/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
     <Outputs>
-      <Unknown index="13"/><Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/>
-      <Unknown index="18"/><Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/>
-      <Unknown index="23"/><Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/>
-      <Unknown index="28"/><Unknown index="29"/><Unknown index="30"/>
+      <Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/>
+      <Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/>
+      <Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/>
+      <Unknown index="29"/><Unknown index="30"/><Unknown index="31"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="13"/><Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/>
-      <Unknown index="18"/><Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/>
-      <Unknown index="23"/><Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/>
-      <Unknown index="28"/><Unknown index="29"/><Unknown index="30"/>
+      <Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/>
+      <Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/>
+      <Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/>
+      <Unknown index="29"/><Unknown index="30"/><Unknown index="31"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -24,6 +24,8 @@ pub struct Params {
     pub vmax: f64,
     pub liggghts_compatible: bool,
     pub check_neighbors: bool,
+    /// 0 = automatic, 1 = serial, n = n threads.
+    pub threads: i32,
 }
 
 /// Input values (causality = input).
@@ -108,14 +110,20 @@ pub struct Model {
     pub sim: Option<Simulation>,
 }
 
+/// Relative tolerance of the step rule: masters compute communication points as start + k h, so h
+/// arrives with rounding noise (fmpy: 1e-3 + 1 ulp; libcosim: 1.0000000000000026e-4 for 1e-4); without
+/// a tolerance that noise would add a DEM step now and then and make `dt_used` jitter.
+pub const STEP_TOLERANCE: f64 = 1e-12;
+
 /// Number of equal DEM steps for a communication step h with largest step dt: the smallest n with
-/// h/n <= dt (evaluated in floating point, so the step actually used never exceeds dt).
+/// h/n <= dt (1 + STEP_TOLERANCE), so the step actually used never exceeds dt beyond rounding.
 pub fn steps_for(h: f64, dt: f64) -> u64 {
-    let mut n = (h / dt).ceil().max(1.0) as u64;
-    while n > 1 && h / ((n - 1) as f64) <= dt {
+    let limit = dt * (1.0 + STEP_TOLERANCE);
+    let mut n = (h / limit).ceil().max(1.0) as u64;
+    while n > 1 && h / ((n - 1) as f64) <= limit {
         n -= 1;
     }
-    while h / (n as f64) > dt {
+    while h / (n as f64) > limit {
         n += 1;
     }
     n
@@ -148,6 +156,7 @@ impl Model {
     pub fn initialize_scene(&mut self, scene: &scene::Scene) -> Result<Outcome, ModelError> {
         let mut world = World::new(scene, self.params.skin).map_err(|e| ModelError::new(format!("{}: {}", scene.source, e)))?;
         world.check_neighbors = self.params.check_neighbors;
+        world.set_threads(self.params.threads.max(0) as usize);
         world.set_wall_velocity(self.inputs.wall_velocity);
         let monitor = Monitor::new(&world, self.params.liggghts_compatible);
         let check = monitor.check(&world, self.params.dt, &self.monitor_settings());
@@ -155,11 +164,12 @@ impl Model {
         outcome.messages.push(Message {
             warning: false,
             text: format!(
-                "{}: {} particles, {} materials, {} walls; t_r = {:.4e} s, dt_limit = {:.4e} s",
+                "{}: {} particles, {} materials, {} walls, {} thread(s); t_r = {:.4e} s, dt_limit = {:.4e} s",
                 scene.source,
                 world.n_particles(),
                 scene.materials.len(),
                 scene.walls.len(),
+                world.exec.threads(),
                 check.rayleigh_time,
                 check.dt_limit
             ),
@@ -299,4 +309,29 @@ pub fn violation_messages(c: &Check, flags: u32, dt: f64, at: f64, s: &MonitorSe
 /// Where the built-in scenes live inside an FMU: `<resources>/scenes/<name>.toml`.
 pub fn builtin_scene_dir(resource_dir: &Path) -> PathBuf {
     resource_dir.join("scenes")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_rule_absorbs_rounding_noise_in_h() {
+        // fmpy's communication step from t = 8e-3 to 9e-3 (points k * 1e-3) is 1e-3 + 4 ulp.
+        let h = 9.0 * 1e-3 - 8.0 * 1e-3;
+        assert!(h > 1e-3);
+        assert_eq!(steps_for(h, 1e-5), 100);
+        // libcosim: h = 1.0000000000000026e-4 for a 1e-4 step.
+        assert_eq!(steps_for(1.0000000000000026e-4, 1e-5), 10);
+        // A real excess is not absorbed.
+        assert_eq!(steps_for(1e-3 * (1.0 + 1e-9), 1e-5), 101);
+        assert_eq!(steps_for(1e-5, 1e-5), 1);
+        assert_eq!(steps_for(1e-9, 1e-5), 1);
+        assert_eq!(steps_for(3.7e-5, 2e-6), 19);
+        for (h, dt) in [(1e-3, 1e-5), (0.1, 3e-6), (7.3e-4, 1.1e-5)] {
+            let n = steps_for(h, dt);
+            assert!(h / n as f64 <= dt * (1.0 + STEP_TOLERANCE));
+            assert!(n == 1 || h / (n - 1) as f64 > dt * (1.0 + STEP_TOLERANCE), "n = {n} is not the smallest");
+        }
+    }
 }

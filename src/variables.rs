@@ -201,6 +201,7 @@ pub fn get(model: &Model, var: Var) -> Value<'_> {
         Var::Vmax => Value::Real(p.vmax),
         Var::LiggghtsCompatible => Value::Boolean(p.liggghts_compatible),
         Var::CheckNeighbors => Value::Boolean(p.check_neighbors),
+        Var::Threads => Value::Integer(p.threads),
         Var::WallVelocity => Value::Real(i.wall_velocity),
         Var::FractionRayleigh => Value::Real(o.fraction_rayleigh),
         Var::FractionHertz => Value::Real(o.fraction_hertz),
@@ -311,6 +312,7 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         Var::Vmax => put!(p.vmax, Real),
         Var::LiggghtsCompatible => put!(p.liggghts_compatible, Boolean),
         Var::CheckNeighbors => put!(p.check_neighbors, Boolean),
+        Var::Threads => put!(p.threads, Integer),
         Var::WallVelocity => put!(i.wall_velocity, Real),
         Var::FractionRayleigh
         | Var::FractionHertz
@@ -450,7 +452,7 @@ mod tests {
     fn every_settable_variable_maps_to_its_own_field() {
         let settable: Vec<Var> =
             Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
-        assert_eq!(settable.len(), 12);
+        assert_eq!(settable.len(), 13);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
             let before: Vec<String> = Var::all().map(|v| format!("{:?}", get(&m, v))).collect();

@@ -23,6 +23,7 @@ fn params(dt: f64) -> Params {
         vmax: 0.0,
         liggghts_compatible: false,
         check_neighbors: false,
+        threads: 1,
     }
 }
 

@@ -151,58 +151,7 @@ struct Ctx<'a> {
 
 unsafe impl Sync for Ctx<'_> {}
 
-/// Runs independent tasks: in order on this thread, or on a rayon pool owned by the world (no
-/// process-global pool, so FMU instances stay independent). Results come back in task order.
-#[derive(Clone, Default)]
-pub enum Exec {
-    #[default]
-    Serial,
-    Pool(std::sync::Arc<rayon::ThreadPool>),
-}
-
-impl Exec {
-    /// An executor with `threads` threads (1 or less: serial).
-    pub fn with_threads(threads: usize) -> Exec {
-        if threads <= 1 {
-            return Exec::Serial;
-        }
-        match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-            Ok(pool) => Exec::Pool(std::sync::Arc::new(pool)),
-            Err(_) => Exec::Serial,
-        }
-    }
-
-    pub fn threads(&self) -> usize {
-        match self {
-            Exec::Serial => 1,
-            Exec::Pool(p) => p.current_num_threads(),
-        }
-    }
-
-    pub fn run<R: Send>(&self, tasks: &[usize], f: &(dyn Fn(usize) -> R + Sync)) -> Vec<R> {
-        match self {
-            Exec::Serial => tasks.iter().map(|&s| f(s)).collect(),
-            Exec::Pool(pool) if tasks.len() > 1 => {
-                use rayon::prelude::*;
-                pool.install(|| tasks.par_iter().map(|&s| f(s)).collect())
-            }
-            Exec::Pool(_) => tasks.iter().map(|&s| f(s)).collect(),
-        }
-    }
-}
-
-impl std::fmt::Debug for Exec {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Exec({} threads)", self.threads())
-    }
-}
-
-/// The executor is not simulation state: two worlds compare equal whatever they run on.
-impl PartialEq for Exec {
-    fn eq(&self, _: &Exec) -> bool {
-        true
-    }
-}
+pub use crate::dem::exec::Exec;
 
 /// Compute all forces and torques. `features` selects the kernel.
 #[allow(clippy::too_many_arguments)]

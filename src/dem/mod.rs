@@ -5,6 +5,7 @@
 //! plain data; all simulation state is plain data (`Clone`), so it can be copied and serialized.
 
 pub mod contact;
+pub mod exec;
 pub mod forces;
 pub mod integrator;
 pub mod material;

@@ -66,12 +66,12 @@ fn steps_never_exceed_dt_with_variable_communication_steps() {
     let mut total = 0;
     for h in [1e-4, 3.7e-5, 2e-6, 1.9e-6, 5e-5, 1e-9] {
         assert_eq!(f.step(t, h), OK, "{}", f.log.dump());
-        // The smallest n with h/n <= dt, in floating point.
-        let n = (1..).find(|&n| h / n as f64 <= 2e-6).unwrap();
+        // The smallest n with h/n <= dt (1 + 1e-12), in floating point.
+        let n = (1..).find(|&n| h / n as f64 <= 2e-6 * (1.0 + 1e-12)).unwrap();
         total += n;
         assert_eq!(f.int(vr::N_STEPS), total, "h = {h}");
         let used = f.real(vr::DT_USED);
-        assert!(used <= 2e-6 && (used * n as f64 - h).abs() <= 1e-15 * h.max(1e-12), "h = {h}: dt_used = {used}");
+        assert!(used <= 2e-6 * (1.0 + 1e-12) && (used * n as f64 - h).abs() <= 1e-15 * h.max(1e-12), "h = {h}: dt_used = {used}");
         t += h;
     }
     // dt is tunable: a larger dt between steps takes effect at the next step.

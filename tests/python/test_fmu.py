@@ -82,8 +82,10 @@ def test_default_experiment_returns_every_output(fmu_path, model_description, lo
     # The default scene and its start values.
     assert np.all(res["n_particles"] > 100)
     dt = float(next(v.start for v in md.modelVariables if v.name == "dt"))
-    assert np.all(res["dt_used"][1:] <= dt)
-    assert res["n_steps"][-1] >= round((stop - start) / dt)
+    # The step rule: h/n <= dt (1 + 1e-12); with fmpy's h = stepSize (+ rounding noise) exactly
+    # stepSize/dt DEM steps per communication step.
+    assert np.all(res["dt_used"][1:] <= dt * (1 + 1e-12))
+    assert res["n_steps"][-1] == round((stop - start) / dt)
     assert np.all(np.diff(res["n_steps"]) > 0)
     assert np.all((res["fraction_rayleigh"] > 0) & (res["fraction_rayleigh"] < 1))
     assert res["kinetic_energy"].max() > 0
@@ -97,7 +99,7 @@ def test_variable_step_sizes_as_other_masters_pick_them(fmu_path):
     res = simulate(fmu_path, start_values={"scene": SMALL}, stop_time=0.0101, output_interval=0.0101 / 500,
                        output=["n_steps", "dt_used"])
     assert res["time"][-1] == pytest.approx(0.0101, abs=1e-15)
-    assert np.all(res["dt_used"][1:] <= 1e-5)
+    assert np.all(res["dt_used"][1:] <= 1e-5 * (1 + 1e-12))
     res = simulate(fmu_path, start_values={"scene": SMALL}, stop_time=0.0105, output_interval=0.001,
                        output=["n_steps"])
     assert res["time"][-1] == pytest.approx(0.0105, abs=1e-15)
@@ -195,6 +197,34 @@ def check_check_neighbors(fmu_path, log):
     assert res["n_steps"][-1] == 200
 
 
+def check_threads(fmu_path, log):
+    # A gas big enough to be cut into several slabs: two threads give the same bits as one.
+    import tempfile
+    scene = os.path.join(tempfile.mkdtemp(), "big_gas.toml")
+    with open(scene, "w") as f:
+        f.write("""domain = { lo = [0.0, 0.0, 0.0], hi = [0.12, 0.12, 0.12], periodic = [true, true, true] }
+[[material]]
+youngs_modulus = 5e6
+poisson_ratio = 0.45
+density = 2500.0
+[pair]
+restitution = [[0.9]]
+friction = [[0.5]]
+[[particles]]
+count = 8000
+radius = [0.0018, 0.0022]
+velocity = { mean = [0.0, 0.0, 0.0], sigma = 1.0 }
+seed = 3
+""")
+    one = simulate(fmu_path, start_values={"scene": scene, "threads": 1}, stop_time=0.001, output_interval=1e-3,
+                   logger=Log(), output=["kinetic_energy", "n_contacts"])
+    two = simulate(fmu_path, start_values={"scene": scene, "threads": 2}, stop_time=0.001, output_interval=1e-3,
+                   logger=log, debug_logging=True, output=["kinetic_energy", "n_contacts"])
+    assert log.matching(0, "8000 particles", "2 thread(s)"), log.dump()
+    assert one["kinetic_energy"][-1] == two["kinetic_energy"][-1]
+    assert one["n_contacts"][-1] == two["n_contacts"][-1] > 0
+
+
 def check_wall_velocity(fmu_path, log):
     a = run(fmu_path, scene="shaker")["wall_position"][-1]
     b = run(fmu_path, scene="shaker", wall_velocity=0.1)["wall_position"][-1]
@@ -245,8 +275,10 @@ def test_fmu2slave_full_sequence_twice_in_one_process(model_description, unzippe
     first = full_sequence(model_description, unzipped, log, "first")
     second = full_sequence(model_description, unzipped, log, "second")
     assert first == second, "the same run twice gives the same numbers"
-    # n = the smallest number of DEM steps with h/n <= dt, for each h = (k+1) 1e-3 - k 1e-3.
-    expected = sum(next(n for n in range(1, 1000) if ((k + 1) * 1e-3 - k * 1e-3) / n <= 1e-5) for k in range(10))
+    # n = the smallest number of DEM steps with h/n <= dt (1 + 1e-12), for each h = (k+1) 1e-3 - k 1e-3:
+    # 100 each, although h carries rounding noise.
+    expected = sum(next(n for n in range(1, 1000) if ((k + 1) * 1e-3 - k * 1e-3) / n <= 1e-5 * (1 + 1e-12)) for k in range(10))
+    assert expected == 1000
     assert first[1] == expected
     assert all(math.isfinite(v) and v > 0 for v in first[0])
     assert not log.matching(3), log.dump()

@@ -46,9 +46,10 @@ def test_libcosim_runs_the_fmu(fmu_path, model_description):
     fraction_rayleigh, dt_used = res["reals"]
     n_particles, n_steps = res["ints"]
     assert 0 < fraction_rayleigh < 1
-    assert 0 < dt_used <= 1e-5
+    assert 0 < dt_used <= 1e-5 * (1 + 1e-12)
     assert n_particles > 100  # the default scene
-    assert n_steps >= 200
+    # 0.002 s in communication steps of 1e-4 s (libcosim: 1.0000000000000026e-4): 10 DEM steps each.
+    assert n_steps == 200
 
 
 def test_ecos_runs_the_fmu_with_parameters(fmu_path):

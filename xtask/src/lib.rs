@@ -231,7 +231,7 @@ pub fn documentation_html(md: &ModelDescription) -> String {
     h.push_str("</pre>\n");
     h.push_str(
         "<p>Each <code>fmi2DoStep(t, h)</code> takes the smallest number n of equal DEM steps h/n with \
-         h/n &le; <code>dt</code>. A time-step violation (with <code>warn = true</code>) makes fmi2DoStep \
+         h/n &le; <code>dt</code> (1 + 10<sup>-12</sup>), the tolerance absorbing rounding noise in h. A time-step violation (with <code>warn = true</code>) makes fmi2DoStep \
          return fmi2Warning and log the numbers; with <code>error = true</code> it returns fmi2Error. \
          Built-in scenes are read from <code>resources/scenes/</code> (copies are embedded in the binary).</p>\n",
     );

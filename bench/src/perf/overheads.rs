@@ -21,6 +21,7 @@ fn params(nevery: i32) -> Params {
         vmax: 0.0,
         liggghts_compatible: false,
         check_neighbors: false,
+        threads: 1,
     }
 }
 
