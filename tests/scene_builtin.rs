@@ -1,5 +1,4 @@
 //! The built-in scenes load (embedded and from a resources directory) and run.
-use std::time::Instant;
 
 use dem_step_monitor::dem::scene::{self, BUILTIN_SCENES};
 use dem_step_monitor::dem::world::World;
@@ -59,33 +58,5 @@ fn resources_match_embedded() {
         assert!(s.source.contains("resources/scenes"), "{}", s.source);
         let e = scene::resolve(name, None).unwrap();
         assert_eq!(s.particles, e.particles, "{name}");
-    }
-}
-
-/// Time the default experiment (0.2 s at dt = 1e-5 s = 20,000 steps) of every built-in scene.
-/// `cargo test --release --test scene_builtin -- --ignored --nocapture`
-#[test]
-#[ignore]
-fn builtin_scene_run_times() {
-    for name in BUILTIN_SCENES {
-        let s = scene::resolve(name, None).unwrap();
-        let t0 = Instant::now();
-        let mut world = World::new(&s, SKIN).unwrap();
-        let mut t = 0.0;
-        for _ in 0..20_000 {
-            world.step(DT, t).unwrap_or_else(|e| panic!("{name} at t = {t}: {e}"));
-            t += DT;
-        }
-        let secs = t0.elapsed().as_secs_f64();
-        let d = world.diagnostics();
-        println!(
-            "{name:12} {:5} particles: 20000 steps in {secs:.2} s ({:.2} M particle-steps/s); KE {:.3e} J, contacts {}, max overlap {:.4}, rebuilds {}",
-            s.particles.len(),
-            s.particles.len() as f64 * 20_000.0 / secs / 1e6,
-            d.kinetic_energy,
-            d.n_contacts,
-            d.max_overlap,
-            world.neighbor.builds
-        );
     }
 }

@@ -4,6 +4,8 @@
 #[path = "../../../tests/common/liggghts.rs"]
 #[allow(dead_code)]
 mod liggghts;
+#[path = "../perf/abi.rs"]
+mod abi;
 #[path = "../perf/common.rs"]
 mod common;
 #[path = "../perf/compare.rs"]
@@ -73,6 +75,9 @@ enum Cmd {
         #[arg(long, default_value_t = 5)]
         runs: usize,
     },
+    /// The default experiment (0.2 s at dt = 1e-5 s: 20,000 DEM steps) of every built-in scene,
+    /// through `Model::do_step` in communication steps of 1 ms, as the FMU runs it.
+    Builtin,
     /// One scaling run (started by `scaling`).
     #[command(hide = true)]
     ScalingChild {
@@ -118,6 +123,7 @@ fn main() {
                 &csv,
             );
         }
+        Cmd::Builtin => builtin(),
         Cmd::Overheads { runs, bed_steps, calls } => {
             let o = overheads::overheads(runs, bed_steps, calls);
             print_overheads(&o);
@@ -244,10 +250,17 @@ fn print_overheads(o: &overheads::Overheads) {
         o.calls,
         o.step_us
     );
+    println!(
+        "fmi2DoStep per-call overhead through the C ABI: {:.3} us (median; dlopen of the cdylib, {} calls of one DEM step vs one call of {} steps, scene 'impact', {:.3} us per step)",
+        median(&o.abi_per_call_us),
+        o.calls,
+        o.calls,
+        o.abi_step_us
+    );
     common::write_csv(
         &scenes::out_dir().join("overheads.csv"),
-        "monitor_on_ns,monitor_off_ns,monitor_overhead_percent,dostep_per_call_us",
-        &[format!("{:.3},{:.3},{:.3},{:.4}", median(&o.monitor_on_ns), median(&o.monitor_off_ns), (median(&o.monitor_ratio) - 1.0) * 100.0, median(&o.per_call_us))],
+        "monitor_on_ns,monitor_off_ns,monitor_overhead_percent,dostep_per_call_us,abi_dostep_per_call_us",
+        &[format!("{:.3},{:.3},{:.3},{:.4},{:.4}", median(&o.monitor_on_ns), median(&o.monitor_off_ns), (median(&o.monitor_ratio) - 1.0) * 100.0, median(&o.per_call_us), median(&o.abi_per_call_us))],
     );
 }
 
@@ -272,4 +285,24 @@ fn print_kernel(s: &overheads::Special, t: &[overheads::ThreadPoint]) {
         "specialised_ns,general_ns,speedup,identical",
         &[format!("{:.3},{:.3},{:.3},{}", median(&s.specialised_ns), median(&s.general_ns), median(&s.general_ns) / median(&s.specialised_ns), s.identical)],
     );
+}
+
+fn builtin() {
+    use dem_step_monitor::dem::scene::BUILTIN_SCENES;
+    println!("machine: {}", common::machine());
+    println!("| scene | particles | wall time of the default experiment (s) | CPU time (s) | M particle-steps/s | contacts at the end |");
+    println!("|---|---:|---:|---:|---:|---:|");
+    for name in BUILTIN_SCENES {
+        let mut m = dem_step_monitor::variables::new_model();
+        m.params.scene = name.to_string();
+        let t0 = std::time::Instant::now();
+        let c0 = common::thread_cpu_seconds();
+        m.initialize(None).unwrap_or_else(|e| panic!("{name}: {e}"));
+        for k in 0..200 {
+            m.do_step(k as f64 * 1e-3, 1e-3).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), common::thread_cpu_seconds() - c0);
+        let n = m.outputs.n_particles as f64;
+        println!("| {name} | {} | {wall:.2} | {cpu:.2} | {:.1} | {} |", m.outputs.n_particles, n * m.outputs.n_steps as f64 / cpu / 1e6, m.outputs.n_contacts);
+    }
 }

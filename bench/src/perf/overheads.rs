@@ -49,6 +49,9 @@ pub struct Overheads {
     pub monitor_ratio: Vec<f64>,
     pub per_call_us: Vec<f64>,
     pub step_us: f64,
+    /// The same through the C ABI (dlopen, fmi2DoStep).
+    pub abi_per_call_us: Vec<f64>,
+    pub abi_step_us: f64,
     pub bed_particles: usize,
     pub bed_steps: u64,
     pub calls: u64,
@@ -70,6 +73,8 @@ pub fn overheads(runs: usize, bed_steps: u64, calls: u64) -> Overheads {
         monitor_ratio: vec![],
         per_call_us: vec![],
         step_us: 0.0,
+        abi_per_call_us: vec![],
+        abi_step_us: 0.0,
         bed_particles: n,
         bed_steps,
         calls,
@@ -92,6 +97,16 @@ pub fn overheads(runs: usize, bed_steps: u64, calls: u64) -> Overheads {
         eprintln!("  DoStep run {}/{runs}: {:.3} us per call beyond the step itself ({:.3} us per step)", r + 1, o.per_call_us.last().unwrap(), steps_us.last().unwrap());
     }
     o.step_us = median(&steps_us);
+    let abi = super::abi::Abi::load();
+    let mut abi_steps_us = vec![];
+    for r in 0..runs {
+        let many = abi.time("impact", DT, calls, 1);
+        let one = abi.time("impact", DT, 1, calls);
+        o.abi_per_call_us.push((many - one) / calls as f64 * 1e6);
+        abi_steps_us.push(one / calls as f64 * 1e6);
+        eprintln!("  fmi2DoStep (C ABI) run {}/{runs}: {:.3} us per call beyond the step itself ({:.3} us per step)", r + 1, o.abi_per_call_us.last().unwrap(), abi_steps_us.last().unwrap());
+    }
+    o.abi_step_us = median(&abi_steps_us);
     o
 }
 
