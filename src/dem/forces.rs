@@ -14,7 +14,8 @@
 //! on the particles only, not on the number of threads: results are bit-identical whether one thread
 //! or several run them.
 
-use crate::dem::contact::{self, Kinematics, NormalLaw};
+use crate::dem::contact::fast::{self, Kin, LawConsts, V};
+use crate::dem::contact::NormalLaw;
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::{Geometry, NeighborList};
 use crate::dem::particles::Particles;
@@ -150,58 +151,7 @@ struct Ctx<'a> {
 
 unsafe impl Sync for Ctx<'_> {}
 
-/// Runs independent tasks: in order on this thread, or on a rayon pool owned by the world (no
-/// process-global pool, so FMU instances stay independent). Results come back in task order.
-#[derive(Clone, Default)]
-pub enum Exec {
-    #[default]
-    Serial,
-    Pool(std::sync::Arc<rayon::ThreadPool>),
-}
-
-impl Exec {
-    /// An executor with `threads` threads (1 or less: serial).
-    pub fn with_threads(threads: usize) -> Exec {
-        if threads <= 1 {
-            return Exec::Serial;
-        }
-        match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-            Ok(pool) => Exec::Pool(std::sync::Arc::new(pool)),
-            Err(_) => Exec::Serial,
-        }
-    }
-
-    pub fn threads(&self) -> usize {
-        match self {
-            Exec::Serial => 1,
-            Exec::Pool(p) => p.current_num_threads(),
-        }
-    }
-
-    pub fn run<R: Send>(&self, tasks: &[usize], f: &(dyn Fn(usize) -> R + Sync)) -> Vec<R> {
-        match self {
-            Exec::Serial => tasks.iter().map(|&s| f(s)).collect(),
-            Exec::Pool(pool) if tasks.len() > 1 => {
-                use rayon::prelude::*;
-                pool.install(|| tasks.par_iter().map(|&s| f(s)).collect())
-            }
-            Exec::Pool(_) => tasks.iter().map(|&s| f(s)).collect(),
-        }
-    }
-}
-
-impl std::fmt::Debug for Exec {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Exec({} threads)", self.threads())
-    }
-}
-
-/// The executor is not simulation state: two worlds compare equal whatever they run on.
-impl PartialEq for Exec {
-    fn eq(&self, _: &Exec) -> bool {
-        true
-    }
-}
+pub use crate::dem::exec::Exec;
 
 /// Compute all forces and torques. `features` selects the kernel.
 #[allow(clippy::too_many_arguments)]
@@ -314,8 +264,10 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         let tasks: Vec<usize> = (colour..nslab).step_by(3).collect();
         let results = exec.run(&tasks, &|s| {
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-            let mut st = pairs::<T, P, M, D>(&ctx, a, b);
-            let w = wall_contacts::<T, M>(&ctx, a, b);
+            let (mut st, w) = match law {
+                NormalLaw::Hertz => slab_hertz::<T, P, M, D>(&ctx, a, b),
+                NormalLaw::Hooke { .. } => (pairs::<T, P, M, D, false>(&ctx, a, b), wall_contacts::<T, M, false>(&ctx, a, b)),
+            };
             st.n_contacts += w.n_contacts;
             st.worst.merge(&w.worst);
             st.wall_force = w.wall_force;
@@ -330,29 +282,351 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
     total
 }
 
-/// Particle-particle contacts of particles a..b.
 #[inline(always)]
-fn pairs<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
+fn get<T: Copy>(s: &[T], i: usize) -> T {
+    debug_assert!(i < s.len());
+    // SAFETY: every index the kernel reads is a particle index (< n) from the neighbour list.
+    unsafe { *s.get_unchecked(i) }
+}
+
+#[inline(always)]
+fn v(a: &Vec3) -> V {
+    [a.x, a.y, a.z]
+}
+
+#[inline(always)]
+fn add_to(p: *mut Vec3, a: V) {
+    // SAFETY: the caller owns element p for this colour (module docs).
+    unsafe {
+        let q = &mut *p;
+        q.x += a[0];
+        q.y += a[1];
+        q.z += a[2];
+    }
+}
+
+#[inline(always)]
+fn sub_from(p: *mut Vec3, a: V) {
+    // SAFETY: as add_to.
+    unsafe {
+        let q = &mut *p;
+        q.x -= a[0];
+        q.y -= a[1];
+        q.z -= a[2];
+    }
+}
+
+/// One slab's Hertz contacts: with AVX2 where the processor has it (the same operations, so the
+/// same bits: no fused multiply-add is enabled), else the baseline instruction set.
+#[inline(always)]
+fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked above).
+            return unsafe { slab_hertz_avx2::<T, P, M, D>(c, a, b) };
+        }
+    }
+    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
+    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
+}
+
+/// Contacts gathered per batch (structure of arrays, so the contact loop vectorises).
+const BATCH: usize = 128;
+
+/// One batch of touching pairs, structure of arrays.
+struct Batch {
+    n: usize,
+    k: [u32; BATCH],
+    j: [u32; BATCH],
+    d: [[f64; BATCH]; 3],
+    rsq: [f64; BATCH],
+    vr: [[f64; BATCH]; 3],
+    oi: [[f64; BATCH]; 3],
+    oj: [[f64; BATCH]; 3],
+    ri: [f64; BATCH],
+    rj: [f64; BATCH],
+    mi: [f64; BATCH],
+    mj: [f64; BATCH],
+    kn: [f64; BATCH],
+    kt: [f64; BATCH],
+    gn: [f64; BATCH],
+    gt: [f64; BATCH],
+    mu: [f64; BATCH],
+    shear: [[f64; BATCH]; 3],
+    // Results.
+    force: [[f64; BATCH]; 3],
+    tor: [[f64; BATCH]; 3],
+    deltan: [f64; BATCH],
+    cri: [f64; BATCH],
+    crj: [f64; BATCH],
+}
+
+/// Hertz contacts of particles a..b in three passes over batches of touching pairs: gather
+/// (distance test, in pair order), evaluate (lane by lane: the loop vectorises; branches of the
+/// tangential law as selects), scatter (forces and torques added in exactly the order of the
+/// one-contact-at-a-time kernel `pairs`, so the sums and their bits are the same).
+#[inline(always)]
+fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut n_contacts = 0usize;
     let mut worst = Worst::default();
+    let mut worst_deltan = 0.0f64;
     let props0 = c.mats.pair(0, 0);
-    for i in a..b {
-        let xi = c.x[i];
-        let vi = c.v[i];
-        let oi = c.omega[i];
-        let ri = c.radius[i];
-        let mi = c.mass[i];
-        let mat_i = c.material[i];
-        let mut fi = Vec3::zeros();
-        let mut ti = Vec3::zeros();
-        for k in c.start[i] as usize..c.start[i + 1] as usize {
-            let j = c.partner[k] as usize;
-            let mut d = xi - c.x[j];
-            if P {
-                c.geo.min_image(&mut d, &c.len);
+    let consts0 = LawConsts::new(props0);
+    let (x, vel, omega, radius, mass) = (c.x, c.v, c.omega, c.radius, c.mass);
+    let mut bt: Box<Batch> = BATCH_BUF.with(|cell| cell.take()).unwrap_or_else(|| {
+        // SAFETY: Batch is plain numbers; all-zero is a valid value.
+        unsafe { Box::new(std::mem::zeroed()) }
+    });
+    let (r_eff0, m_eff0) = (c.r_eff0, c.m_eff0);
+    let mut i = a;
+    while i < b {
+        // Gather whole particles while their candidate pairs fit.
+        let i0 = i;
+        bt.n = 0;
+        while i < b {
+            let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
+            if bt.n + (k1 - k0) > BATCH && i > i0 {
+                break;
             }
-            let rsq = d.norm_squared();
-            let rj = if D { c.radius[j] } else { ri };
+            if k1 - k0 > BATCH {
+                // More candidates than a batch holds (extreme polydispersity): one at a time.
+                let st = pairs::<T, P, M, D, true>(c, i, i + 1);
+                n_contacts += st.n_contacts;
+                if D {
+                    worst.merge(&st.worst);
+                } else if st.worst.deltan > worst_deltan {
+                    worst_deltan = st.worst.deltan;
+                    worst = Worst { ratio: 0.0, ..st.worst };
+                }
+                i += 1;
+                break;
+            }
+            let xi = v(&get(x, i));
+            let ri = get(radius, i);
+            for k in k0..k1 {
+                let j = get(c.partner, k) as usize;
+                let mut d = fast::sub(xi, v(&get(x, j)));
+                if P {
+                    let mut dv = Vec3::new(d[0], d[1], d[2]);
+                    c.geo.min_image(&mut dv, &c.len);
+                    d = v(&dv);
+                }
+                let rsq = fast::dot(d, d);
+                let rj = if D { get(radius, j) } else { ri };
+                let radsum = ri + rj;
+                if rsq >= radsum * radsum {
+                    if T {
+                        // SAFETY: pair k belongs to particle i of this slab.
+                        unsafe { *c.shear.0.add(k) = Vec3::zeros() };
+                    }
+                    continue;
+                }
+                let l = bt.n;
+                bt.n += 1;
+                bt.k[l] = k as u32;
+                bt.j[l] = j as u32;
+                for q in 0..3 {
+                    bt.d[q][l] = d[q];
+                }
+                bt.rsq[l] = rsq;
+                bt.ri[l] = ri;
+                bt.rj[l] = rj;
+                let vr = fast::sub(v(&get(vel, i)), v(&get(vel, j)));
+                for q in 0..3 {
+                    bt.vr[q][l] = vr[q];
+                }
+                if T {
+                    let (oi, oj) = (v(&get(omega, i)), v(&get(omega, j)));
+                    // SAFETY: as above.
+                    let sh = unsafe { v(&*c.shear.0.add(k)) };
+                    for q in 0..3 {
+                        bt.oi[q][l] = oi[q];
+                        bt.oj[q][l] = oj[q];
+                        bt.shear[q][l] = sh[q];
+                    }
+                }
+                if D {
+                    bt.mi[l] = get(mass, i);
+                    bt.mj[l] = get(mass, j);
+                }
+                if M {
+                    let cs = LawConsts::new(c.mats.pair(get(c.material, i), get(c.material, j)));
+                    bt.kn[l] = cs.kn_coef;
+                    bt.kt[l] = cs.kt_coef;
+                    bt.gn[l] = cs.gn_coef;
+                    bt.gt[l] = cs.gt_coef;
+                    bt.mu[l] = cs.mu;
+                }
+            }
+            i += 1;
+        }
+        let i1 = i;
+        evaluate::<T, M, D>(&mut bt, &consts0, r_eff0, m_eff0, c.limit, c.dt);
+        // Scatter in pair order.
+        let mut l = 0;
+        for p in i0..i1 {
+            let (k0, k1) = (get(c.start, p) as usize, get(c.start, p + 1) as usize);
+            if k1 - k0 > BATCH {
+                continue; // done one at a time above
+            }
+            let mut fi = [0.0; 3];
+            let mut ti = [0.0; 3];
+            while l < bt.n && (bt.k[l] as usize) < k1 {
+                let j = bt.j[l] as usize;
+                let k = bt.k[l] as usize;
+                let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
+                fi = fast::add(fi, force);
+                sub_from(unsafe { c.f.0.add(j) }, force);
+                if T {
+                    let tor = [bt.tor[0][l], bt.tor[1][l], bt.tor[2][l]];
+                    add_to(unsafe { c.torque.0.add(j) }, fast::scale(tor, -bt.crj[l]));
+                    ti = fast::add(ti, fast::scale(tor, -bt.cri[l]));
+                    // SAFETY: pair k belongs to particle p of this slab.
+                    unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
+                }
+                let deltan = bt.deltan[l];
+                if D {
+                    let ratio = deltan / bt.ri[l].min(bt.rj[l]);
+                    if ratio > worst.ratio {
+                        worst = Worst { ratio, i: p as u32, j: j as u32, deltan };
+                    }
+                } else if deltan > worst_deltan {
+                    worst_deltan = deltan;
+                    worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
+                }
+                l += 1;
+            }
+            add_to(unsafe { c.f.0.add(p) }, fi);
+            if T {
+                add_to(unsafe { c.torque.0.add(p) }, ti);
+            }
+        }
+        n_contacts += bt.n;
+    }
+    BATCH_BUF.with(|cell| cell.set(Some(bt)));
+    if !D && worst_deltan > 0.0 {
+        worst.ratio = worst_deltan / c.radius[worst.i as usize];
+    }
+    PassStats { n_contacts, worst, wall_force: 0.0 }
+}
+
+thread_local! {
+    /// One batch buffer per thread, reused from step to step (no allocation once warm).
+    static BATCH_BUF: std::cell::Cell<Option<Box<Batch>>> = const { std::cell::Cell::new(None) };
+}
+
+/// The Hertz contact (`fast::contact::<T, true>`) for every lane of the batch: the same operations
+/// in the same order, the branches as selects.
+#[inline(always)]
+fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+    let n = bt.n;
+    for l in 0..n {
+        let rsq = bt.rsq[l];
+        let (ri, rj) = (bt.ri[l], bt.rj[l]);
+        let radsum = ri + rj;
+        let r = rsq.sqrt();
+        let deltan = radsum - r;
+        let (r_eff, m_eff) = if D {
+            let (mi, mj) = (bt.mi[l], bt.mj[l]);
+            (ri * rj / radsum, mi * mj / (mi + mj))
+        } else {
+            (r_eff0, m_eff0)
+        };
+        let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M { (bt.kn[l], bt.kt[l], bt.gn[l], bt.gt[l], bt.mu[l]) } else { (c0.kn_coef, c0.kt_coef, c0.gn_coef, c0.gt_coef, c0.mu) };
+        let inv_r = 1.0 / r;
+        let en = [bt.d[0][l] * inv_r, bt.d[1][l] * inv_r, bt.d[2][l] * inv_r];
+        let vr = [bt.vr[0][l], bt.vr[1][l], bt.vr[2][l]];
+        let vn = fast::dot(vr, en);
+        let sqrtval = (r_eff * deltan).sqrt();
+        let kn = kn_coef * sqrtval;
+        let kt = kt_coef * sqrtval;
+        let root = (m_eff * sqrtval).sqrt();
+        let gamman = gn_coef * root;
+        let gammat = gt_coef * root;
+        let fn_raw = kn * deltan - gamman * vn;
+        let fn_ = if limit && fn_raw < 0.0 { 0.0 } else { fn_raw };
+        let mut force = fast::scale(en, fn_);
+        let cri = ri - 0.5 * deltan;
+        let crj = if D { rj - 0.5 * deltan } else { cri };
+        if T {
+            let oi = [bt.oi[0][l], bt.oi[1][l], bt.oi[2][l]];
+            let oj = [bt.oj[0][l], bt.oj[1][l], bt.oj[2][l]];
+            let vt = fast::sub(vr, fast::scale(en, vn));
+            let wr = fast::add(fast::scale(oi, cri), fast::scale(oj, crj));
+            let vtr = fast::add(vt, fast::cross(en, wr));
+            let sh = [bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]];
+            let mut s = fast::add(sh, fast::scale(vtr, dt));
+            let rsht = fast::dot(s, en);
+            s = fast::sub(s, fast::scale(en, rsht));
+            let shrmag = fast::dot(s, s).sqrt();
+            let ft0 = fast::scale(s, -kt);
+            let ft_shear = kt * shrmag;
+            let ft_friction = mu * fn_.abs();
+            let slide = ft_shear > ft_friction;
+            let nonzero = shrmag != 0.0;
+            // Sliding: ft scaled to the Coulomb limit (zero if there is no shear), the shear
+            // rescaled to match; sticking: the damping term.
+            let ft_slide = fast::scale(ft0, ft_friction / ft_shear);
+            let s_slide = fast::scale(ft_slide, -1.0 / kt);
+            let ft_stick = fast::sub(ft0, fast::scale(vtr, gammat));
+            let mut ft = [0.0; 3];
+            for q in 0..3 {
+                ft[q] = if slide { if nonzero { ft_slide[q] } else { 0.0 } } else { ft_stick[q] };
+                let sq = if slide && nonzero { s_slide[q] } else { s[q] };
+                bt.shear[q][l] = sq;
+            }
+            force = fast::add(force, ft);
+            let tor = fast::cross(en, ft);
+            for q in 0..3 {
+                bt.tor[q][l] = tor[q];
+            }
+        }
+        for q in 0..3 {
+            bt.force[q][l] = force[q];
+        }
+        bt.deltan[l] = deltan;
+        bt.cri[l] = cri;
+        bt.crj[l] = crj;
+    }
+}
+
+/// Particle-particle contacts of particles a..b.
+#[inline(always)]
+fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
+    let mut n_contacts = 0usize;
+    let mut worst = Worst::default();
+    // Monodisperse: the worst ratio deltan / r is found as the largest deltan (division by a
+    // positive constant is monotonic), divided once at the end.
+    let mut worst_deltan = 0.0f64;
+    let props0 = c.mats.pair(0, 0);
+    let consts0 = LawConsts::new(props0);
+    let (x, vel, omega, radius, mass) = (c.x, c.v, c.omega, c.radius, c.mass);
+    for i in a..b {
+        let xi = v(&get(x, i));
+        let vi = v(&get(vel, i));
+        let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
+        let ri = get(radius, i);
+        let mi = if D { get(mass, i) } else { 0.0 };
+        let mat_i = if M { get(c.material, i) } else { 0 };
+        let mut fi = [0.0; 3];
+        let mut ti = [0.0; 3];
+        let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
+        for k in k0..k1 {
+            let j = get(c.partner, k) as usize;
+            let mut d = fast::sub(xi, v(&get(x, j)));
+            if P {
+                let mut dv = Vec3::new(d[0], d[1], d[2]);
+                c.geo.min_image(&mut dv, &c.len);
+                d = v(&dv);
+            }
+            let rsq = fast::dot(d, d);
+            let rj = if D { get(radius, j) } else { ri };
             let radsum = ri + rj;
             // SAFETY (all raw writes below): pair k belongs to particle i of this slab; j lies in
             // this slab or one no other task of the colour writes (module docs).
@@ -365,60 +639,71 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a:
             let r = rsq.sqrt();
             let deltan = radsum - r;
             let (r_eff, m_eff) = if D {
-                let mj = c.mass[j];
+                let mj = get(mass, j);
                 (ri * rj / radsum, mi * mj / (mi + mj))
             } else {
                 (c.r_eff0, c.m_eff0)
             };
-            let kin = Kinematics {
-                en: d * (1.0 / r),
+            let cri = ri - 0.5 * deltan;
+            let crj = if D { rj - 0.5 * deltan } else { cri };
+            let kin = Kin {
+                en: fast::scale(d, 1.0 / r),
                 deltan,
-                vr: vi - c.v[j],
+                vr: fast::sub(vi, v(&get(vel, j))),
                 omega_i: oi,
-                omega_j: if T { c.omega[j] } else { Vec3::zeros() },
-                cri: ri - 0.5 * deltan,
-                crj: rj - 0.5 * deltan,
+                omega_j: if T { v(&get(omega, j)) } else { [0.0; 3] },
+                cri,
+                crj,
                 r_eff,
                 m_eff,
             };
-            let props = if M { c.mats.pair(mat_i, c.material[j]) } else { props0 };
-            let shear = unsafe { &mut *c.shear.0.add(k) };
-            let cf = contact::resolve::<T>(c.law, c.limit, &kin, props, shear, c.dt);
-            fi += cf.force;
-            unsafe {
-                *c.f.0.add(j) -= cf.force;
-                if T {
-                    *c.torque.0.add(j) += cf.torque_j;
-                }
-            }
+            let (props, consts) = if M {
+                let pp = c.mats.pair(mat_i, get(c.material, j));
+                (pp, LawConsts::new(pp))
+            } else {
+                (props0, consts0)
+            };
+            let shear = unsafe { &mut *(c.shear.0.add(k) as *mut V) };
+            let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+            fi = fast::add(fi, cf.force);
+            sub_from(unsafe { c.f.0.add(j) }, cf.force);
             if T {
-                ti += cf.torque_i;
+                let tor_j = fast::scale(cf.tor, -crj);
+                add_to(unsafe { c.torque.0.add(j) }, tor_j);
+                ti = fast::add(ti, fast::scale(cf.tor, -cri));
             }
             n_contacts += 1;
-            let ratio = deltan / ri.min(rj);
-            if ratio > worst.ratio {
-                worst = Worst { ratio, i: i as u32, j: j as u32, deltan };
+            if D {
+                let ratio = deltan / ri.min(rj);
+                if ratio > worst.ratio {
+                    worst = Worst { ratio, i: i as u32, j: j as u32, deltan };
+                }
+            } else if deltan > worst_deltan {
+                worst_deltan = deltan;
+                worst = Worst { ratio: 0.0, i: i as u32, j: j as u32, deltan };
             }
         }
-        unsafe {
-            *c.f.0.add(i) += fi;
-            if T {
-                *c.torque.0.add(i) += ti;
-            }
+        add_to(unsafe { c.f.0.add(i) }, fi);
+        if T {
+            add_to(unsafe { c.torque.0.add(i) }, ti);
         }
+    }
+    if !D && worst_deltan > 0.0 {
+        worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
     PassStats { n_contacts, worst, wall_force: 0.0 }
 }
 
 /// Particle-wall contacts of particles a..b (the wall list is sorted by particle).
 #[inline(always)]
-fn wall_contacts<const T: bool, const M: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
+fn wall_contacts<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut st = PassStats::default();
     if c.wall_pairs.is_empty() {
         return st;
     }
     let from = c.wall_pairs.partition_point(|&(i, _)| (i as usize) < a);
     let props0 = c.mats.pair(0, 0);
+    let consts0 = LawConsts::new(props0);
     for k in from..c.wall_pairs.len() {
         let (i, w) = c.wall_pairs[k];
         let (i, w) = (i as usize, w as usize);
@@ -435,25 +720,29 @@ fn wall_contacts<const T: bool, const M: bool>(c: &Ctx, a: usize, b: usize) -> P
             }
             continue;
         }
-        let kin = Kinematics {
-            en: wall.normal,
+        let cri = ri - 0.5 * deltan;
+        let kin = Kin {
+            en: v(&wall.normal),
             deltan,
-            vr: c.v[i] - wall.velocity_vector(),
-            omega_i: c.omega[i],
-            omega_j: Vec3::zeros(),
-            cri: ri - 0.5 * deltan,
+            vr: v(&(c.v[i] - wall.velocity_vector())),
+            omega_i: v(&c.omega[i]),
+            omega_j: [0.0; 3],
+            cri,
             crj: 0.0,
             r_eff: ri,
             m_eff: c.mass[i],
         };
-        let props = if M { c.mats.pair(c.material[i], wall.material) } else { props0 };
-        let shear = unsafe { &mut *c.wall_shear.0.add(k) };
-        let cf = contact::resolve::<T>(c.law, c.limit, &kin, props, shear, c.dt);
-        unsafe {
-            *c.f.0.add(i) += cf.force;
-            if T {
-                *c.torque.0.add(i) += cf.torque_i;
-            }
+        let (props, consts) = if M {
+            let pp = c.mats.pair(c.material[i], wall.material);
+            (pp, LawConsts::new(pp))
+        } else {
+            (props0, consts0)
+        };
+        let shear = unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) };
+        let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+        add_to(unsafe { c.f.0.add(i) }, cf.force);
+        if T {
+            add_to(unsafe { c.torque.0.add(i) }, fast::scale(cf.tor, -cri));
         }
         if wall.driven {
             st.wall_force += cf.fn_;

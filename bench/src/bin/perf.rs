@@ -1,0 +1,308 @@
+//! `cargo run --release -p dem-bench --bin perf -- <subcommand>`: performance of this project,
+//! side by side with LIGGGHTS 3.8 (serial). See docs/performance.md.
+
+#[path = "../../../tests/common/liggghts.rs"]
+#[allow(dead_code)]
+mod liggghts;
+#[path = "../perf/abi.rs"]
+mod abi;
+#[path = "../perf/common.rs"]
+mod common;
+#[path = "../perf/compare.rs"]
+mod compare;
+#[path = "../perf/overheads.rs"]
+mod overheads;
+#[path = "../perf/scaling.rs"]
+mod scaling;
+#[path = "../perf/scenes.rs"]
+mod scenes;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(about = "Performance benchmarks of DemStepMonitor (docs/performance.md)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// This project vs LIGGGHTS 3.8 (serial) on the same particles: time per particle-step, ratio,
+    /// contacts per particle.
+    Compare {
+        /// Runs of each code per scene (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Scenes, comma-separated: bed, poly, gas, gas-frictionless.
+        #[arg(long, default_value = "bed,poly,gas", value_delimiter = ',')]
+        scenes: Vec<String>,
+        /// Multiply the default number of steps (bed, poly: 1000; gas: 2000).
+        #[arg(long, default_value_t = 1.0)]
+        steps_scale: f64,
+    },
+    /// The settled bed at 10^3 .. 10^6 particles: time per particle-step and memory per particle
+    /// (one child process per size and run).
+    Scaling {
+        #[arg(long, default_value = "1000,10000,100000,1000000", value_delimiter = ',')]
+        sizes: Vec<usize>,
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+    },
+    /// Monitor at nevery = 1 vs none (bed), and the per-call cost of a DoStep.
+    Overheads {
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// DEM steps of the bed per DoStep.
+        #[arg(long, default_value_t = 500)]
+        bed_steps: u64,
+        /// DoStep calls (one DEM step each) against one call of as many steps.
+        #[arg(long, default_value_t = 100000)]
+        calls: u64,
+    },
+    /// Specialised vs general kernel (frictionless periodic gas), and one vs two threads.
+    Kernel {
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        #[arg(long, default_value = "2000,5000,10000,30000,100000", value_delimiter = ',')]
+        thread_sizes: Vec<usize>,
+    },
+    /// Everything: compare, scaling, overheads, kernel; then draws docs/perf_scaling.png (python3 +
+    /// matplotlib).
+    All {
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+    },
+    /// The default experiment (0.2 s at dt = 1e-5 s: 20,000 DEM steps) of every built-in scene,
+    /// through `Model::do_step` in communication steps of 1 ms, as the FMU runs it.
+    Builtin,
+    /// One scaling run (started by `scaling`).
+    #[command(hide = true)]
+    ScalingChild {
+        #[arg(long)]
+        n: usize,
+        #[arg(long)]
+        steps: u64,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+    },
+    /// Run one scene in this project only (for profiling: perf record, valgrind --tool=callgrind).
+    Run {
+        #[arg(long, default_value = "bed")]
+        scene: String,
+        #[arg(long, default_value_t = 1.0)]
+        steps_scale: f64,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Force the general kernel (every feature on).
+        #[arg(long)]
+        general: bool,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Compare { runs, scenes, steps_scale } => {
+            let list = compare::scenes(&scenes, steps_scale);
+            let mut rows = Vec::new();
+            for (name, scene, steps) in &list {
+                rows.push(compare::compare(name, scene, *steps, runs));
+            }
+            print_compare(&rows, runs);
+        }
+        Cmd::Scaling { sizes, runs, threads } => {
+            let pts = scaling::run(&sizes, runs, threads);
+            println!("machine: {}", common::machine());
+            let csv = scaling::print(&pts);
+            common::write_csv(
+                &scenes::out_dir().join("scaling.csv"),
+                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle",
+                &csv,
+            );
+        }
+        Cmd::Builtin => builtin(),
+        Cmd::Overheads { runs, bed_steps, calls } => {
+            let o = overheads::overheads(runs, bed_steps, calls);
+            print_overheads(&o);
+        }
+        Cmd::Kernel { runs, thread_sizes } => {
+            let s = overheads::specialisation(runs, 2000);
+            let t = overheads::threads(&thread_sizes, runs);
+            print_kernel(&s, &t);
+        }
+        Cmd::All { runs } => {
+            let list = compare::scenes(&["bed".into(), "poly".into(), "gas".into(), "gas-frictionless".into()], 1.0);
+            let rows: Vec<_> = list.iter().map(|(name, scene, steps)| compare::compare(name, scene, *steps, runs)).collect();
+            let pts = scaling::run(&[1000, 10_000, 100_000, 1_000_000], 3, 1);
+            let o = overheads::overheads(runs, 500, 100_000);
+            let s = overheads::specialisation(runs, 2000);
+            let t = overheads::threads(&[2000, 5000, 10_000, 30_000, 100_000], runs.min(3));
+            print_compare(&rows, runs);
+            println!("machine: {}", common::machine());
+            let csv = scaling::print(&pts);
+            common::write_csv(
+                &scenes::out_dir().join("scaling.csv"),
+                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle",
+                &csv,
+            );
+            print_overheads(&o);
+            print_kernel(&s, &t);
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+            let status = std::process::Command::new("python3")
+                .arg(root.join("bench/scripts/plot_scaling.py"))
+                .arg(scenes::out_dir().join("scaling.csv"))
+                .arg(root.join("docs/perf_scaling.png"))
+                .status();
+            if !matches!(status, Ok(s) if s.success()) {
+                eprintln!("  could not draw docs/perf_scaling.png (python3 with matplotlib needed): {status:?}");
+            }
+        }
+        Cmd::ScalingChild { n, steps, threads } => scaling::child(n, steps, threads),
+        Cmd::Run { scene, steps_scale, threads, general } => {
+            let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
+            let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
+            w.set_threads(threads);
+            if general {
+                w.use_general_kernel();
+            }
+            let t0 = std::time::Instant::now();
+            let mut t = 0.0;
+            for _ in 0..steps {
+                w.step(scenes::DT, t).unwrap();
+                t += scenes::DT;
+            }
+            let secs = t0.elapsed().as_secs_f64();
+            let c = common::Contacts::of(&w);
+            println!(
+                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}",
+                w.n_particles(),
+                secs / (w.n_particles() as f64 * steps as f64) * 1e9,
+                c.coordination(w.n_particles()),
+                2.0 * c.neighbor_pairs as f64 / w.n_particles() as f64,
+                w.neighbor.builds
+            );
+        }
+    }
+}
+
+fn print_compare(rows: &[compare::Row], runs: usize) {
+    use common::median;
+    println!("machine: {}", common::machine());
+    println!("median of {runs} runs; CPU time per particle-step (ns), one core; Z = particle-particle contacts per particle (coordination number) at the last step");
+    println!("| scene | particles | steps | this project (ns) | LIGGGHTS 3.8 serial (ns) | speed-up | speed-up (wall clock) | Z this project | Z LIGGGHTS | wall contacts/particle | neighbour builds (ours / LIGGGHTS) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let mut csv = Vec::new();
+    for r in rows {
+        println!(
+            "| {} | {} | {} | {:.1} | {:.1} | {:.1}x | {:.1}x | {:.3} | {:.3} | {:.3} | {} / {} |",
+            r.scene,
+            r.particles,
+            r.steps,
+            median(&r.ours_ns),
+            median(&r.lig_ns),
+            r.ratio(),
+            r.wall_ratio(),
+            r.ours_z,
+            r.lig_z,
+            r.ours_wall_contacts,
+            r.ours_builds,
+            r.lig_builds
+        );
+        csv.push(format!(
+            "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{}",
+            r.scene,
+            r.particles,
+            r.steps,
+            median(&r.ours_ns),
+            median(&r.lig_ns),
+            r.ratio(),
+            r.wall_ratio(),
+            r.ours_z,
+            r.lig_z,
+            r.ours_wall_contacts,
+            r.ours_builds,
+            r.lig_builds
+        ));
+    }
+    common::write_csv(
+        &scenes::out_dir().join("compare.csv"),
+        "scene,particles,steps,ours_cpu_ns,liggghts_cpu_ns,speedup_cpu,speedup_wall,z_ours,z_liggghts,wall_contacts_per_particle,builds_ours,builds_liggghts",
+        &csv,
+    );
+}
+
+fn print_overheads(o: &overheads::Overheads) {
+    use common::median;
+    println!("machine: {}", common::machine());
+    println!("monitor (bed, {} particles, one DoStep of {} steps, CPU time, median of {}):", o.bed_particles, o.bed_steps, o.monitor_ratio.len());
+    println!("| monitor | ns per particle-step |");
+    println!("|---|---:|");
+    println!("| nevery = 1 | {:.2} |", median(&o.monitor_on_ns));
+    println!("| none (nevery = 2^31 - 1) | {:.2} |", median(&o.monitor_off_ns));
+    println!("monitor overhead: {:+.2}% (median of the pairwise ratios)", (median(&o.monitor_ratio) - 1.0) * 100.0);
+    println!(
+        "DoStep per-call overhead: {:.3} us (median; {} calls of one DEM step vs one call of {} steps, scene 'impact', {:.3} us per step)",
+        median(&o.per_call_us),
+        o.calls,
+        o.calls,
+        o.step_us
+    );
+    println!(
+        "fmi2DoStep per-call overhead through the C ABI: {:.3} us (median; dlopen of the cdylib, {} calls of one DEM step vs one call of {} steps, scene 'impact', {:.3} us per step)",
+        median(&o.abi_per_call_us),
+        o.calls,
+        o.calls,
+        o.abi_step_us
+    );
+    common::write_csv(
+        &scenes::out_dir().join("overheads.csv"),
+        "monitor_on_ns,monitor_off_ns,monitor_overhead_percent,dostep_per_call_us,abi_dostep_per_call_us",
+        &[format!("{:.3},{:.3},{:.3},{:.4},{:.4}", median(&o.monitor_on_ns), median(&o.monitor_off_ns), (median(&o.monitor_ratio) - 1.0) * 100.0, median(&o.per_call_us), median(&o.abi_per_call_us))],
+    );
+}
+
+fn print_kernel(s: &overheads::Special, t: &[overheads::ThreadPoint]) {
+    use common::median;
+    println!("machine: {}", common::machine());
+    println!("specialisation: frictionless single-material periodic gas (4000 particles, 2000 steps), CPU time, median of {}", s.specialised_ns.len());
+    println!("  specialised kernel ({}): {:.1} ns per particle-step", s.features, median(&s.specialised_ns));
+    println!("  general kernel (every feature on): {:.1} ns per particle-step", median(&s.general_ns));
+    println!("  speed-up {:.2}x; positions, velocities, spins bit-identical: {}", median(&s.general_ns) / median(&s.specialised_ns), s.identical);
+    println!("threads: settled bed, wall-clock time per particle-step, median");
+    println!("| particles | slabs | 1 thread (ns) | 2 threads (ns) | speed-up | bit-identical |");
+    println!("|---:|---:|---:|---:|---:|---|");
+    let mut csv = Vec::new();
+    for p in t {
+        println!("| {} | {} | {:.1} | {:.1} | {:.2}x | {} |", p.n, p.slabs, median(&p.one), median(&p.two), median(&p.one) / median(&p.two), p.identical);
+        csv.push(format!("{},{},{:.3},{:.3},{:.3},{}", p.n, p.slabs, median(&p.one), median(&p.two), median(&p.one) / median(&p.two), p.identical));
+    }
+    common::write_csv(&scenes::out_dir().join("threads.csv"), "particles,slabs,one_thread_ns,two_threads_ns,speedup,identical", &csv);
+    common::write_csv(
+        &scenes::out_dir().join("specialisation.csv"),
+        "specialised_ns,general_ns,speedup,identical",
+        &[format!("{:.3},{:.3},{:.3},{}", median(&s.specialised_ns), median(&s.general_ns), median(&s.general_ns) / median(&s.specialised_ns), s.identical)],
+    );
+}
+
+fn builtin() {
+    use dem_step_monitor::dem::scene::BUILTIN_SCENES;
+    println!("machine: {}", common::machine());
+    println!("| scene | particles | wall time of the default experiment (s) | CPU time (s) | M particle-steps/s | contacts at the end |");
+    println!("|---|---:|---:|---:|---:|---:|");
+    for name in BUILTIN_SCENES {
+        let mut m = dem_step_monitor::variables::new_model();
+        m.params.scene = name.to_string();
+        let t0 = std::time::Instant::now();
+        let c0 = common::thread_cpu_seconds();
+        m.initialize(None).unwrap_or_else(|e| panic!("{name}: {e}"));
+        for k in 0..200 {
+            m.do_step(k as f64 * 1e-3, 1e-3).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), common::thread_cpu_seconds() - c0);
+        let n = m.outputs.n_particles as f64;
+        println!("| {name} | {} | {wall:.2} | {cpu:.2} | {:.1} | {} |", m.outputs.n_particles, n * m.outputs.n_steps as f64 / cpu / 1e6, m.outputs.n_contacts);
+    }
+}
