@@ -1,9 +1,9 @@
 //! One stress run and its verdict: did the time step, not the physics, go wrong, and had the
 //! monitor's flag (default thresholds) gone up at or before that?
 //!
-//! This file only uses `dem_step_monitor` and `std`: the fast subset in `tests/stress_flag.rs`
-//! includes it with `#[path]`, so the test suite and the `accuracy stress` command judge runs with
-//! the same code.
+//! This file only uses `dem_step_monitor`, `libc` (a dependency of both crates) and `std`: the fast
+//! subset in `tests/stress_flag.rs` includes it with `#[path]`, so the test suite and the
+//! `accuracy stress` command judge runs with the same code.
 //!
 //! A run FAILS (issue 6, point 4) at the first of:
 //! - `NonFinite`: the state is no longer finite (`World::step` reports it);
@@ -11,7 +11,7 @@
 //! - `WallCrossed`: a particle's overlap with a wall exceeds its radius, i.e. its centre is behind
 //!   the wall plane (`World::step`);
 //! - `MissedContact`: a touching pair (or particle-wall contact) that an independent search over all
-//!   pairs finds is not in the neighbour list (checked after every step);
+//!   pairs finds is not in the neighbour list (checked after every step, see `ContactCheck`);
 //! - `Overlap`: the largest overlap (overlap / smaller radius) exceeds twice the largest overlap of
 //!   the reference runs;
 //! - `Energy` (judged at the end): the total energy E (kinetic + elastic + gravitational, gravity's
