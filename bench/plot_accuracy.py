@@ -115,16 +115,19 @@ def work_precision():
                     metrics.append(r["metric"])
             for c, m in enumerate(metrics):
                 rs = sorted([r for r in ens if r["scene"] == scene and r["metric"] == m], key=lambda r: num(r["fraction_hertz"]))
-                xs = [num(r["fraction_hertz"]) * (1 + 0.03 * c) for r in rs]
-                ys = [abs(num(r["difference"])) for r in rs]
-                es = [num(r["noise"]) for r in rs]
-                ax.errorbar(xs, ys, yerr=es, fmt="o-", ms=4, lw=1, capsize=3, color=COLORS[c % len(COLORS)], label=m)
-            ax.axvline(DEFAULT_FRACTION, color="k", ls=":", lw=1.2)
+                xs = [num(r["fraction_hertz"]) for r in rs]
+                zs = [num(r["difference"]) / num(r["noise"]) for r in rs]
+                ax.plot(xs, zs, "o-", ms=4, lw=1, color=COLORS[c % len(COLORS)], label=m)
+                d = [(x, z) for x, z, r in zip(xs, zs, rs) if r["default_dt"] == "1"]
+                if d:
+                    ax.plot([d[0][0]], [d[0][1]], "*", ms=13, color=COLORS[c % len(COLORS)], mec="k")
+            for y in (-2.0, 2.0):
+                ax.axhline(y, color="0.5", ls=":", lw=1)
+            ax.axhline(0.0, color="0.5", lw=0.6)
             ax.set_xscale("log")
-            ax.set_yscale("symlog", linthresh=1e-3)
             ax.set_xlabel("fraction_hertz (largest over the ensemble)")
-            ax.set_ylabel("|ensemble-mean difference| (bars: 1 standard error)")
-            ax.set_title(scene + ": ensembles of independent packings vs t_h/1000")
+            ax.set_ylabel("ensemble-mean difference / its standard error")
+            ax.set_title(scene + ": 6 packings vs 6 at t_h/1000 (star: defaults)", fontsize=10)
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7)
         save(fig, "work_precision_ensemble.png")

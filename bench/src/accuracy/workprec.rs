@@ -25,8 +25,9 @@
 //!   These flows are chaotic: `TWINS` copies of the reference run from initial positions displaced
 //!   by 5e-5 radii give the `floor` of each metric (root mean square of their errors), the difference
 //!   between two equally valid runs; a single run's error below it means nothing. To see systematic
-//!   effects of dt below that floor, ensembles of `MEMBERS` independent packings (placement seeds) at
-//!   a few dt are compared with an ensemble at t_h/1000 (`EnsemblePoint`).
+//!   effects of dt below that floor, ensembles of independent packings (placement seeds; 6 for the
+//!   bed, 16 for the shaker) at a few dt are compared with an ensemble at t_h/1000
+//!   (`EnsemblePoint`).
 //!
 //! t_h is the monitor's Hertz time: for the impacts at the initial state; for the bed and shaker,
 //! which start at rest, its smallest value over a pilot run at dt = t_r/20. dt = t_h/N for
@@ -62,9 +63,9 @@ pub fn sweep_n(n_max: f64) -> Vec<f64> {
     (0..).map(|j| n_max * 2f64.powf(-(j as f64) / 4.0)).take_while(|&n| n > 0.8).collect()
 }
 
-/// Members of the granular ensembles: the scene with placement seeds 1..=MEMBERS (independent
-/// initial packings; seed 1 is the scene as given), at t_h/REFERENCE_N and at the `ENSEMBLE_N` steps.
-pub const MEMBERS: u64 = 6;
+/// Members of the granular ensembles (per scene, `granular_scene`): the scene with placement seeds
+/// 1..=members (independent initial packings; seed 1 is the scene as given), at t_h/REFERENCE_N and
+/// at the `ENSEMBLE_N` steps.
 /// Perturbed copies of the reference run (positions displaced by 5e-5 radii) that give the chaos floor.
 pub const TWINS: u64 = 3;
 /// t_h / dt of the ensemble comparisons (plus the default dt_limit).
@@ -367,10 +368,11 @@ pub struct Point {
     pub errors: Vec<f64>,
 }
 
-/// An ensemble of `MEMBERS` runs at one dt against the reference ensemble: relative differences of
+/// An ensemble of runs at one dt against the reference ensemble: relative differences of
 /// the ensemble means (histories: L2 norm of the difference of the mean histories) and the noise of
 /// that difference (one standard error, from the members' spread).
 pub struct EnsemblePoint {
+    pub members: u64,
     pub n: f64,
     pub default: bool,
     pub fraction_rayleigh: f64,
@@ -433,8 +435,9 @@ pub fn impact_scene(name: &'static str) -> SceneResult {
     SceneResult { ensemble: vec![], scene: name, t_h, t_r, metrics: IMPACT_METRICS.to_vec(), floor: vec![0.0; 3], points, reference_cpu: 0.0 }
 }
 
-/// A bed or shaker sweep: `tail` is the averaging tail of packing height and coordination number.
-pub fn granular_scene(name: &'static str, duration: f64, tail: f64) -> SceneResult {
+/// A bed or shaker sweep: `tail` is the averaging tail of packing height and coordination number,
+/// `members` the size of the ensembles.
+pub fn granular_scene(name: &'static str, duration: f64, tail: f64, members: u64) -> SceneResult {
     let scene = scenes::load(name);
     let w = World::new(&scene, SKIN).expect("scene");
     let tr = Tracker::new(&w, 1.0);
@@ -466,16 +469,18 @@ pub fn granular_scene(name: &'static str, duration: f64, tail: f64) -> SceneResu
         reference.values.coordination,
         floor
     );
-    let members = ensemble_runs(name, t_h / REFERENCE_N, duration, tail);
+    let n_members = members;
+    let members = ensemble_runs(name, t_h / REFERENCE_N, duration, tail, n_members);
     let mut ensemble = Vec::new();
     let mut ens_n: Vec<(f64, bool)> = ENSEMBLE_N.iter().map(|&n| (n, false)).collect();
     ens_n.push((t_h / dt_default, true));
     ens_n.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap());
     for (n, default) in ens_n {
-        let runs = ensemble_runs(name, t_h / n, duration, tail);
+        let runs = ensemble_runs(name, t_h / n, duration, tail, n_members);
         let (diff, noise) = compare_ensembles(&runs, &members);
         eprintln!("  ensemble at t_h/{n:.1}: differences {diff:.4?}, noise {noise:.4?}");
         ensemble.push(EnsemblePoint {
+            members: n_members,
             n,
             default,
             fraction_rayleigh: runs[0].ratios.fraction_rayleigh,
@@ -498,10 +503,10 @@ pub fn granular_scene(name: &'static str, duration: f64, tail: f64) -> SceneResu
     SceneResult { ensemble, scene: name, t_h, t_r, metrics: GRANULAR_METRICS.to_vec(), floor, points, reference_cpu: reference.cpu_seconds }
 }
 
-/// `MEMBERS` runs of the scene with placement seeds 1..=MEMBERS at step dt (panics if one fails:
+/// `members` runs of the scene with placement seeds 1..=members at step dt (panics if one fails:
 /// only stable dt here).
-fn ensemble_runs(name: &str, dt: f64, duration: f64, tail: f64) -> Vec<Run> {
-    (1..=MEMBERS)
+fn ensemble_runs(name: &str, dt: f64, duration: f64, tail: f64, members: u64) -> Vec<Run> {
+    (1..=members)
         .map(|seed| {
             let r = granular_run(&scenes::load_seeded(name, seed), dt, duration, tail);
             assert!(r.failure.is_none(), "{name}: ensemble run (seed {seed}) at dt = {dt:e} s failed: {:?}", r.failure);
@@ -635,7 +640,7 @@ pub fn write_csv(results: &[SceneResult], out: &Path) -> std::io::Result<()> {
     csv.finish()?;
     let mut ens = Csv::create(
         &out.join("work_precision_ensemble.csv"),
-        &["scene", "metric", "th_over_dt", "default_dt", "fraction_rayleigh", "fraction_hertz", "difference", "noise"],
+        &["scene", "metric", "members", "th_over_dt", "default_dt", "fraction_rayleigh", "fraction_hertz", "difference", "noise"],
     )?;
     for r in results {
         for e in &r.ensemble {
@@ -643,6 +648,7 @@ pub fn write_csv(results: &[SceneResult], out: &Path) -> std::io::Result<()> {
                 ens.row(vec![
                     r.scene.into(),
                     (*name).into(),
+                    e.members.into(),
                     e.n.into(),
                     e.default.into(),
                     e.fraction_rayleigh.into(),
@@ -691,13 +697,14 @@ pub fn summary(results: &[SceneResult]) -> String {
         }
     }
     s.push_str("\nn/a: a single run of a chaotic flow differs from another equally valid run by the chaos floor; see the ensembles below.\n");
-    s.push_str(&format!("\nBed and shaker, ensembles of {MEMBERS} runs (independent random packings, placement seeds 1 to {MEMBERS}) against the reference ensemble at t_h/{REFERENCE_N}: relative difference of the ensemble means +- one standard error (histories: L2 norm of the difference of the mean histories, and its noise level):\n\n"));
-    s.push_str("| scene | dt | fraction_r | fraction_h (max) | kinetic_energy | wall_force | packing_height | coordination |\n|---|---|---|---|---|---|---|---|\n");
+    s.push_str(&format!("\nBed and shaker, ensembles of independent random packings (placement seeds 1 to the ensemble size) against the reference ensemble of the same size at t_h/{REFERENCE_N}: relative difference of the ensemble means +- one standard error (histories: L2 norm of the difference of the mean histories, and its noise level):\n\n"));
+    s.push_str("| scene | runs per ensemble | dt | fraction_r | fraction_h (max) | kinetic_energy | wall_force | packing_height | coordination |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in results {
         for e in &r.ensemble {
             s.push_str(&format!(
-                "| {} | t_h/{:.1}{} | {:.3} | {:.3} | {:.1e} (noise {:.1e}) | {:.1e} (noise {:.1e}) | {:+.1e} +- {:.1e} | {:+.1e} +- {:.1e} |\n",
+                "| {} | {} | t_h/{:.1}{} | {:.3} | {:.3} | {:.1e} (noise {:.1e}) | {:.1e} (noise {:.1e}) | {:+.1e} +- {:.1e} | {:+.1e} +- {:.1e} |\n",
                 r.scene,
+                e.members,
                 e.n,
                 if e.default { " (default)" } else { "" },
                 e.fraction_rayleigh,
@@ -738,9 +745,10 @@ pub fn run_all(out: &Path) -> std::io::Result<Vec<SceneResult>> {
         impact_scene("impact_elastic"),
         impact_scene("impact_e0.5"),
         impact_scene("wall_impact"),
-        granular_scene("bed_small", 0.3, 0.1),
-        // Three drive periods of 1/15 s; averages over the last two.
-        granular_scene("shaker_small", 0.2, 2.0 / 3.0),
+        granular_scene("bed_small", 0.3, 0.1, 6),
+        // Three drive periods of 1/15 s; averages over the last two. Cheaper than the bed, and its
+        // statistics are noisier: larger ensembles.
+        granular_scene("shaker_small", 0.2, 2.0 / 3.0, 16),
     ];
     write_csv(&results, out)?;
     Ok(results)
