@@ -244,7 +244,7 @@ pub fn particles_from_data(data: &DataFile, scene_materials: &[dem_step_monitor:
         .collect()
 }
 
-/// A scene file (TOML, docs/scenes.md) describing `scene` with its particles read from the data
+/// A scene file (TOML, README "Scene files") describing `scene` with its particles read from the data
 /// file `data` (a path as the scene file should hold it: relative paths are relative to the scene
 /// file). With [`data_file`] written to that path, loading this scene file gives back `scene`
 /// (except `source`).
