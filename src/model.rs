@@ -200,14 +200,17 @@ impl Model {
         // For each criterion, the first violating check of this communication step (for the log).
         let mut first: [Option<(Check, f64)>; 4] = [None, None, None, None];
         let mut new_violations = 0i32;
-        for k in 0..n {
+        let steps_before = sim.steps;
+        // The DEM steps run in one `World::step_many`; the closure does the monitor's part after
+        // each step. Fused integrator passes (bit-identical results) unless the closure may stop
+        // early (error = true), which needs the full-step particle state at the stop.
+        let (world, monitor, steps, last_check) = (&mut sim.world, &sim.monitor, &mut sim.steps, &mut sim.last_check);
+        let mut stop: Option<Vec<Message>> = None;
+        let result = world.step_many(dt, t, n, !stop_on_error, |world, k| {
             let t_k = t + k as f64 * dt;
-            if let Err(e) = sim.world.step(dt, t_k) {
-                return Err(ModelError::new(format!("at t = {:.9e} s (DEM step {}): {}", t_k, sim.steps + 1, e)));
-            }
-            sim.steps += 1;
-            if sim.steps % nevery == 0 {
-                let check = sim.monitor.check(&sim.world, dt, &settings);
+            *steps += 1;
+            if *steps % nevery == 0 {
+                let check = monitor.check(world, dt, &settings);
                 if check.flags != 0 {
                     new_violations = new_violations.saturating_add(1);
                     latched |= check.flags;
@@ -217,19 +220,24 @@ impl Model {
                         }
                     }
                     if stop_on_error {
-                        let msgs = violation_messages(&check, check.flags, dt, t_k + dt, &settings);
-                        sim.last_check = check;
-                        self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
-                        self.refresh_outputs(latched, dt);
-                        let text: Vec<String> = msgs.into_iter().map(|m| m.text).collect();
-                        return Err(ModelError::new(format!(
-                            "time-step check failed and error = true, stopping: {}",
-                            text.join("; ")
-                        )));
+                        stop = Some(violation_messages(&check, check.flags, dt, t_k + dt, &settings));
+                        *last_check = check;
+                        return std::ops::ControlFlow::Break(());
                     }
                 }
-                sim.last_check = check;
+                *last_check = check;
             }
+            std::ops::ControlFlow::Continue(())
+        });
+        if let Err(e) = result {
+            let t_k = t + (*steps - steps_before) as f64 * dt;
+            return Err(ModelError::new(format!("at t = {:.9e} s (DEM step {}): {}", t_k, *steps + 1, e)));
+        }
+        if let Some(msgs) = stop {
+            self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
+            self.refresh_outputs(latched, dt);
+            let text: Vec<String> = msgs.into_iter().map(|m| m.text).collect();
+            return Err(ModelError::new(format!("time-step check failed and error = true, stopping: {}", text.join("; "))));
         }
         self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
         self.refresh_outputs(latched, dt);

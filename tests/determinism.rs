@@ -107,3 +107,110 @@ fn automatic_thread_count_follows_the_measured_threshold() {
     w.set_threads(0);
     assert_eq!(w.exec.threads(), 1);
 }
+
+/// `step_many` with fused integrator passes against `step` one at a time: the same bits after every
+/// communication step (state, kinetic energy, contact histories, build count), serial and on two
+/// threads (several slabs), with and without rotation, with periodic boundaries and neighbour builds.
+#[test]
+fn fused_steps_give_the_bits_of_single_steps() {
+    let scenes = [
+        ("bed", lattice_scene(20, 20, true, true, false, 0.5, true)),
+        ("frictionless periodic gas", lattice_scene(12, 12, false, false, true, 0.0, false)),
+        ("periodic gas with friction", lattice_scene(12, 12, true, false, true, 0.5, false)),
+    ];
+    for (name, scene) in &scenes {
+        for threads in [1, 2] {
+            let mut single = World::new(scene, 0.0005).unwrap();
+            let mut fused = World::new(scene, 0.0005).unwrap();
+            single.set_threads(threads);
+            fused.set_threads(threads);
+            let dt = 1e-5;
+            let mut t = 0.0;
+            let mut seen = Vec::new();
+            for chunk in [1u64, 7, 50, 100, 42] {
+                let mut ke_single = Vec::new();
+                for k in 0..chunk {
+                    single.step(dt, t + k as f64 * dt).unwrap();
+                    ke_single.push((single.stats.kinetic_energy.to_bits(), single.stats.max_speed_sq.to_bits(), single.time.to_bits()));
+                }
+                seen.clear();
+                let done = fused
+                    .step_many(dt, t, chunk, true, |w, _| {
+                        seen.push((w.stats.kinetic_energy.to_bits(), w.stats.max_speed_sq.to_bits(), w.time.to_bits()));
+                        std::ops::ControlFlow::Continue(())
+                    })
+                    .unwrap();
+                assert_eq!(done, chunk);
+                assert_eq!(seen, ke_single, "{name}, {threads} thread(s): per-step measurements differ");
+                assert!(same_state(&single, &fused), "{name}, {threads} thread(s): states differ after {chunk} steps");
+                assert_eq!(single.neighbor.shear, fused.neighbor.shear, "{name}");
+                assert_eq!(single.neighbor.builds, fused.neighbor.builds, "{name}");
+                t += chunk as f64 * dt;
+            }
+            if *name == "bed" && threads == 2 {
+                assert!(fused.slabs.len() >= 3, "the test needs several slabs, got {}", fused.slabs.len());
+            }
+            assert!(fused.neighbor.builds > 1 || *name == "bed", "{name}: no neighbour build during the test");
+        }
+    }
+}
+
+/// A blow-up inside a fused run is reported as by single steps: the same step and the same message
+/// (overlap beyond a radius; a non-finite velocity or spin: the same particle with its full-step
+/// values, although the fused pass had already advanced other particles).
+#[test]
+fn fused_steps_report_a_blow_up_as_single_steps() {
+    let bed = lattice_scene(8, 8, false, false, false, 0.5, true);
+    let gas = lattice_scene(8, 8, false, false, true, 0.5, false);
+    // (scene, dt, poison: particle, velocity or spin, after how many steps)
+    let cases: [(&Scene, f64, Option<(usize, bool, u64)>); 5] = [
+        (&bed, 2e-3, None),
+        (&bed, 5e-4, None),
+        (&gas, 1e-5, Some((300, true, 20))),
+        (&gas, 1e-5, Some((300, false, 20))),
+        (&bed, 1e-5, Some((100, true, 20))),
+    ];
+    for (scene, dt, poison) in cases {
+        let mut single = World::new(scene, 0.0005).unwrap();
+        let mut fused = World::new(scene, 0.0005).unwrap();
+        let mut t0 = 0.0;
+        if let Some((_, _, before)) = poison {
+            for k in 0..before {
+                single.step(dt, k as f64 * dt).unwrap();
+            }
+            fused.step_many(dt, 0.0, before, true, |_, _| std::ops::ControlFlow::Continue(())).unwrap();
+            assert!(same_state(&single, &fused));
+            t0 = before as f64 * dt;
+            for w in [&mut single, &mut fused] {
+                let (id, velocity, _) = poison.unwrap();
+                let i = w.particles.id.iter().position(|&q| q as usize == id).unwrap();
+                let bad = Vec3::new(f64::NAN, 1.0, f64::INFINITY);
+                if velocity {
+                    w.particles.v[i] = bad;
+                } else {
+                    w.particles.omega[i] = bad;
+                }
+            }
+        }
+        let mut err_single = None;
+        for k in 0..400u64 {
+            if let Err(e) = single.step(dt, t0 + k as f64 * dt) {
+                err_single = Some((k, e.message));
+                break;
+            }
+        }
+        let (k_single, msg_single) = err_single.expect("this case must blow up");
+        let mut steps = 0u64;
+        let e = fused
+            .step_many(dt, t0, 400, true, |_, _| {
+                steps += 1;
+                std::ops::ControlFlow::Continue(())
+            })
+            .unwrap_err();
+        assert_eq!(steps, k_single, "dt = {dt}, {poison:?}");
+        assert_eq!(e.message, msg_single, "dt = {dt}, {poison:?}");
+        if poison.is_some() {
+            assert!(msg_single.contains("non-finite"), "{msg_single}");
+        }
+    }
+}

@@ -1,10 +1,25 @@
 //! Velocity Verlet for spheres, as LIGGGHTS `fix nve/sphere`:
 //! initial: v += dt/2 f/m, x += dt v, omega += dt/2 torque/I;
 //! final:   v += dt/2 f/m, omega += dt/2 torque/I.
+//!
+//! `fused` runs the final half-kick of one step and the initial half-kick and drift of the next in
+//! one pass (both read the same forces): per particle the same operations in the same order as
+//! `finalize` followed by `initial`, so the same bits, with one pass over the arrays instead of two.
 
 use crate::dem::forces::{Exec, SharedMut, Slabs};
 use crate::dem::particles::{Particles, INERTIA};
 use crate::math::Vec3;
+
+/// `m.max(x)` for a non-NaN running maximum m (x NaN leaves m): one compare-select instead of
+/// `f64::max`'s NaN handling on both operands.
+#[inline(always)]
+fn max_nan_ignored(m: f64, x: f64) -> f64 {
+    if x > m {
+        x
+    } else {
+        m
+    }
+}
 
 /// First half-kick and drift of one contiguous range (plain slices, so the loops compile tight);
 /// the largest squared displacement since the last build.
@@ -35,7 +50,7 @@ fn initial_range<const ROTATION: bool>(
         xi.y += vi.y * dt;
         xi.z += vi.z * dt;
         let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
-        m = m.max(dx * dx + dy * dy + dz * dz);
+        m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
     }
     if ROTATION {
         let (omega, torque, inv_inertia) = (&mut omega[..n], &torque[..n], &inv_inertia[..n]);
@@ -77,7 +92,7 @@ fn finalize_range<const ROTATION: bool>(
         vi.y += fi.y * h;
         vi.z += fi.z * h;
         let sq = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
-        max_speed_sq = max_speed_sq.max(sq);
+        max_speed_sq = max_nan_ignored(max_speed_sq, sq);
         ke2 += mass[i] * sq;
     }
     if ROTATION {
@@ -93,6 +108,124 @@ fn finalize_range<const ROTATION: bool>(
         }
     }
     (max_speed_sq, ke2)
+}
+
+/// What `fused_range` measured: the final half-kick's (largest |v|^2, 2 x kinetic energy), the
+/// largest squared displacement since the last build after the next drift, and whether the pass
+/// stopped at a non-finite speed.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FusedStats {
+    pub max_speed_sq: f64,
+    pub ke2: f64,
+    pub max_disp_sq: f64,
+    /// A particle's speed after the final half-kick was not finite: from that particle on, only the
+    /// final half-kick was done (the state is the full step's, for the error report).
+    pub stopped: bool,
+}
+
+/// Final half-kick of one step, then the initial half-kick and drift of the next, for one range:
+/// per particle exactly the operations of `finalize_range` followed by `initial_range` (same order,
+/// so the same bits; the kinetic energy is summed over the translational part first, then the
+/// rotational part, as `finalize_range` does). If a speed after the final half-kick is not finite
+/// (the step has blown up and will be reported), the rest of the range gets the final half-kick
+/// only, so the first non-finite particle is reported with its full-step state.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fused_range<const ROTATION: bool>(
+    x: &mut [Vec3],
+    v: &mut [Vec3],
+    omega: &mut [Vec3],
+    f: &[Vec3],
+    torque: &[Vec3],
+    inv_mass: &[f64],
+    inv_inertia: &[f64],
+    mass: &[f64],
+    radius: &[f64],
+    xb: &[Vec3],
+    dt: f64,
+) -> FusedStats {
+    let half = 0.5 * dt;
+    let n = x.len();
+    let (v, f, inv_mass, mass, xb) = (&mut v[..n], &f[..n], &inv_mass[..n], &mass[..n], &xb[..n]);
+    let mut max_speed_sq = 0.0f64;
+    let mut ke2 = 0.0f64;
+    let mut m = 0.0f64;
+    let mut i = 0;
+    while i < n {
+        let h = half * inv_mass[i];
+        let (vi, xi, fi, bi) = (&mut v[i], &mut x[i], &f[i], &xb[i]);
+        // finalize
+        vi.x += fi.x * h;
+        vi.y += fi.y * h;
+        vi.z += fi.z * h;
+        let sq = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
+        max_speed_sq = max_nan_ignored(max_speed_sq, sq);
+        ke2 += mass[i] * sq;
+        if !(sq < f64::INFINITY) {
+            break;
+        }
+        // initial of the next step
+        vi.x += fi.x * h;
+        vi.y += fi.y * h;
+        vi.z += fi.z * h;
+        xi.x += vi.x * dt;
+        xi.y += vi.y * dt;
+        xi.z += vi.z * dt;
+        let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
+        m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
+        i += 1;
+    }
+    if i < n {
+        // Blown up at particle i (already kicked and measured): the rest at the full step only.
+        let (mut ms, mut k2) = finalize_range::<ROTATION>(&mut v[i + 1..], &mut omega[i + 1..], &f[i + 1..], &torque[i + 1..], &inv_mass[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
+        if ROTATION {
+            let (m0, r0) = finalize_rot(&mut omega[..=i], &torque[..=i], &inv_inertia[..=i], mass, radius, dt);
+            ms = ms.max(m0);
+            k2 += r0;
+        }
+        return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke2 + k2, max_disp_sq: m, stopped: true };
+    }
+    if ROTATION {
+        let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &torque[..n], &inv_inertia[..n], &radius[..n]);
+        let mut i = 0;
+        while i < n {
+            let h = half * inv_inertia[i];
+            let (o, t) = (&mut omega[i], &torque[i]);
+            o.x += t.x * h;
+            o.y += t.y * h;
+            o.z += t.z * h;
+            let inertia = INERTIA * mass[i] * radius[i] * radius[i];
+            let e = (o.x * o.x + o.y * o.y + o.z * o.z) * inertia;
+            ke2 += e;
+            if !(e < f64::INFINITY) {
+                break;
+            }
+            o.x += t.x * h;
+            o.y += t.y * h;
+            o.z += t.z * h;
+            i += 1;
+        }
+        if i < n {
+            let (_, k2) = finalize_rot(&mut omega[i + 1..], &torque[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
+            return FusedStats { max_speed_sq, ke2: ke2 + k2, max_disp_sq: m, stopped: true };
+        }
+    }
+    FusedStats { max_speed_sq, ke2, max_disp_sq: m, stopped: false }
+}
+
+/// The rotational half-kick of `finalize_range` alone (error path of `fused_range`): (0, its energy).
+fn finalize_rot(omega: &mut [Vec3], torque: &[Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64) -> (f64, f64) {
+    let half = 0.5 * dt;
+    let mut ke2 = 0.0;
+    for i in 0..omega.len() {
+        let h = half * inv_inertia[i];
+        let (o, t) = (&mut omega[i], &torque[i]);
+        o.x += t.x * h;
+        o.y += t.y * h;
+        o.z += t.z * h;
+        ke2 += (o.x * o.x + o.y * o.y + o.z * o.z) * (INERTIA * mass[i] * radius[i] * radius[i]);
+    }
+    (0.0, ke2)
 }
 
 /// # Safety
@@ -158,6 +291,50 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
         max_speed_sq = f64::NAN;
     }
     KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }
+}
+
+/// The final half-kick of this step and the initial half-kick and drift of the next (see
+/// `fused_range`) over the slabs: (the final half-kick's measurements, the largest squared
+/// displacement since the last build after the drift). Per-slab results are combined in slab order,
+/// as `finalize_par` and `initial_par` do, so the result is theirs bit for bit.
+pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> (KickStats, f64) {
+    let parts: Vec<FusedStats> = if slabs.len() <= 1 {
+        vec![fused_range::<ROTATION>(&mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt)]
+    } else {
+        let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
+        let (f, t, im, ii, mass, radius) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
+        let tasks: Vec<usize> = (0..slabs.len()).collect();
+        exec.run(&tasks, &|s| {
+            let (x, v, o) = (x, v, o);
+            let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
+            // SAFETY: slabs are disjoint particle ranges.
+            unsafe {
+                fused_range::<ROTATION>(
+                    range_mut(x, a, b - a),
+                    range_mut(v, a, b - a),
+                    range_mut(o, a, b - a),
+                    &f[a..b],
+                    &t[a..b],
+                    &im[a..b],
+                    &ii[a..b],
+                    &mass[a..b],
+                    &radius[a..b],
+                    &x_build[a..b],
+                    dt,
+                )
+            }
+        })
+    };
+    let (mut max_speed_sq, mut ke2, mut disp) = (0.0f64, 0.0f64, 0.0f64);
+    for r in parts {
+        max_speed_sq = max_speed_sq.max(r.max_speed_sq);
+        ke2 += r.ke2;
+        disp = disp.max(r.max_disp_sq);
+    }
+    if ke2.is_nan() {
+        max_speed_sq = f64::NAN;
+    }
+    (KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }, disp)
 }
 
 /// First half-kick and drift. Returns the largest squared displacement since the last neighbour

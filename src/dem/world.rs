@@ -1,7 +1,8 @@
 //! The world: all simulation state as plain data, and `step`, which spells out the order of one
 //! time step (as LIGGGHTS runs `fix nve/sphere`, neighbour decision, `pair gran`, `fix wall/gran`):
 //!
-//! 1. first half-kick and drift (integrator::initial), tracking the displacement since the last build;
+//! 1. first half-kick and drift (integrator::initial), tracking the displacement since the last build
+//!    (in `step_many`, done by the previous step's final pass: `integrator::fused_par`);
 //! 2. the driven wall moves;
 //! 3. neighbour lists are rebuilt if anything moved more than skin/2;
 //! 4. forces: gravity, particle-particle contacts, particle-wall contacts;
@@ -18,6 +19,7 @@ use crate::dem::particles::Particles;
 use crate::dem::scene::{NormalModel, Scene, TangentialModel};
 use crate::dem::walls::Wall;
 use crate::math::{self, Vec3};
+use std::ops::ControlFlow;
 
 /// From this many particles on, `set_threads(0)` (automatic) runs on two threads: measured with
 /// `perf kernel` (docs/performance.md), two threads lose at 10,000 particles of the settled bed
@@ -296,11 +298,58 @@ impl World {
 
     /// One time step of size dt starting at time t.
     pub fn step(&mut self, dt: f64, t: f64) -> Result<(), StepError> {
-        let max_disp_sq = if self.features.tangential {
+        let max_disp_sq = self.initial(dt);
+        self.forces_of_step(dt, t, max_disp_sq);
+        self.finish_step(dt, t, false)?;
+        Ok(())
+    }
+
+    /// `n` time steps of size dt from time t0, calling `on_step(self, k)` after step k (0-based) has
+    /// completed; `on_step` returning `Break` stops after that step. Returns the number of steps done.
+    ///
+    /// With `fuse`, steps 0..n-1 end with one fused pass (`integrator::fused_par`): the final
+    /// half-kick of step k and the initial half-kick and drift of step k + 1 read the same forces, so
+    /// one pass over the particles does both, bit-identical to `step` called n times. Then, while
+    /// `on_step` runs, everything it can see of step k is the full step's (time, `stats`:
+    /// largest speed, kinetic energy, contacts, overlap; the walls; `diagnostics`) except the
+    /// particle arrays, which are already half a kick and a drift ahead. The last step is never
+    /// fused, so after `step_many` returns the state is at t0 + n dt. `on_step` must not break when
+    /// `fuse` is set (a break would leave the particles half a step ahead: debug builds panic);
+    /// callers that may stop early pass `fuse = false`. Fusion is off while `check_neighbors` is on
+    /// (that check reads the full-step positions).
+    pub fn step_many(&mut self, dt: f64, t0: f64, n: u64, fuse: bool, mut on_step: impl FnMut(&World, u64) -> ControlFlow<()>) -> Result<u64, StepError> {
+        let fuse = fuse && !self.check_neighbors;
+        let mut next: Option<f64> = None;
+        for k in 0..n {
+            let t = t0 + k as f64 * dt;
+            // 1. first half-kick and drift (done by the previous step's fused pass, if fused)
+            let max_disp_sq = match next.take() {
+                Some(d) => d,
+                None => self.initial(dt),
+            };
+            // 2. - 4.
+            self.forces_of_step(dt, t, max_disp_sq);
+            // 5. - 6. (and 1. of the next step when fused)
+            next = self.finish_step(dt, t, fuse && k + 1 < n)?;
+            if on_step(self, k).is_break() {
+                debug_assert!(next.is_none(), "step_many: on_step broke while fused (pass fuse = false)");
+                return Ok(k + 1);
+            }
+        }
+        Ok(n)
+    }
+
+    /// Step part 1: first half-kick and drift; the largest squared displacement since the last build.
+    fn initial(&mut self, dt: f64) -> f64 {
+        if self.features.tangential {
             integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
         } else {
             integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
-        };
+        }
+    }
+
+    /// Step parts 2 - 4: the driven wall moves, the neighbour lists are rebuilt if due, forces.
+    fn forces_of_step(&mut self, dt: f64, t: f64, max_disp_sq: f64) {
         if let Some(k) = self.driven_wall {
             self.walls[k].advance(self.wall_input, t, dt);
         }
@@ -308,19 +357,33 @@ impl World {
             self.rebuild();
         }
         self.compute_forces(dt);
-        let kick = if self.features.tangential {
-            integrator::finalize_par::<true>(&mut self.particles, dt, &self.slabs, &self.exec)
+    }
+
+    /// Step parts 5 - 6: second half-kick with its measurements, time, checks. With `fuse_next`, the
+    /// same pass also does part 1 of the next step (returned: its largest squared displacement).
+    fn finish_step(&mut self, dt: f64, t: f64, fuse_next: bool) -> Result<Option<f64>, StepError> {
+        let (kick, next) = if fuse_next {
+            let (kick, disp) = if self.features.tangential {
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            } else {
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            };
+            (kick, Some(disp))
+        } else if self.features.tangential {
+            (integrator::finalize_par::<true>(&mut self.particles, dt, &self.slabs, &self.exec), None)
         } else {
-            integrator::finalize_par::<false>(&mut self.particles, dt, &self.slabs, &self.exec)
+            (integrator::finalize_par::<false>(&mut self.particles, dt, &self.slabs, &self.exec), None)
         };
         self.stats.max_speed_sq = kick.max_speed_sq;
         self.stats.kinetic_energy = kick.kinetic_energy + self.frozen_rotational_energy;
         self.time = t + dt;
+        // A fused pass that met a non-finite speed left that particle and the rest of its slab at the
+        // full step, so the report below names the same particle and values as without fusion.
         self.check_state().map_err(|message| StepError { message })?;
         if self.check_neighbors {
             self.verify_neighbors().map_err(|message| StepError { message })?;
         }
-        Ok(())
+        Ok(next)
     }
 
     /// Non-finite state or an overlap beyond a radius: report which particle and what.

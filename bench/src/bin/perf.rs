@@ -169,11 +169,7 @@ fn main() {
                 w.use_general_kernel();
             }
             let t0 = std::time::Instant::now();
-            let mut t = 0.0;
-            for _ in 0..steps {
-                w.step(scenes::DT, t).unwrap();
-                t += scenes::DT;
-            }
+            common::advance(&mut w, steps, scenes::DT, &name);
             let secs = t0.elapsed().as_secs_f64();
             let c = common::Contacts::of(&w);
             println!(

@@ -106,3 +106,20 @@ pub fn children_cpu_seconds() -> f64 {
     let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
     t(ru.ru_utime) + t(ru.ru_stime)
 }
+
+/// DEM steps per `World::step_many` call in the timed loops: the FMU's DoStep of 1 ms at dt = 1e-5 s
+/// (`Model::do_step` runs a communication step as one `step_many`, fusing all but its last step's
+/// final integrator pass with the next step's first).
+pub const STEPS_PER_CALL: u64 = 100;
+
+/// Advance `w` by `steps` steps of `dt` from t = 0, as the FMU would in DoSteps of
+/// `STEPS_PER_CALL` steps (no monitor). Panics on a step error.
+pub fn advance(w: &mut World, steps: u64, dt: f64, label: &str) {
+    let mut done = 0u64;
+    while done < steps {
+        let n = STEPS_PER_CALL.min(steps - done);
+        w.step_many(dt, done as f64 * dt, n, true, |_, _| std::ops::ControlFlow::Continue(()))
+            .unwrap_or_else(|e| panic!("{label}: {e}"));
+        done += n;
+    }
+}

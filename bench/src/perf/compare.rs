@@ -19,7 +19,7 @@ use std::time::Instant;
 use dem_step_monitor::dem::scene::Scene;
 use dem_step_monitor::dem::world::World;
 
-use crate::common::{children_cpu_seconds, median, thread_cpu_seconds, Contacts};
+use crate::common::{advance, children_cpu_seconds, median, thread_cpu_seconds, Contacts};
 use crate::liggghts::{self, Setup};
 use crate::scenes::{self, DT, SKIN};
 
@@ -60,11 +60,7 @@ pub fn run_ours(scene: &Scene, steps: u64, threads: usize) -> (f64, f64, World) 
     w.set_threads(threads);
     let c0 = thread_cpu_seconds();
     let t0 = Instant::now();
-    let mut t = 0.0;
-    for _ in 0..steps {
-        w.step(DT, t).unwrap_or_else(|e| panic!("{}: {e}", scene.source));
-        t += DT;
-    }
+    advance(&mut w, steps, DT, &scene.source);
     (t0.elapsed().as_secs_f64(), thread_cpu_seconds() - c0, w)
 }
 

@@ -125,11 +125,7 @@ fn run_world(scene: &Scene, steps: u64, threads: usize, general: bool) -> (f64, 
     }
     let c0 = thread_cpu_seconds();
     let t0 = std::time::Instant::now();
-    let mut t = 0.0;
-    for _ in 0..steps {
-        w.step(DT, t).unwrap_or_else(|e| panic!("{e}"));
-        t += DT;
-    }
+    crate::common::advance(&mut w, steps, DT, "kernel");
     (thread_cpu_seconds() - c0, t0.elapsed().as_secs_f64(), w)
 }
 

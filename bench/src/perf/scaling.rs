@@ -47,13 +47,9 @@ pub fn child(n: usize, steps: u64, threads: usize) {
     };
     let mut w = w;
     w.set_threads(threads);
-    let mut t = 0.0;
     let c0 = thread_cpu_seconds();
     let t0 = Instant::now();
-    for _ in 0..steps {
-        w.step(DT, t).unwrap_or_else(|e| panic!("scaling bed {n}: {e}"));
-        t += DT;
-    }
+    crate::common::advance(&mut w, steps, DT, "scaling bed");
     let wall = t0.elapsed().as_secs_f64();
     let cpu = thread_cpu_seconds() - c0;
     let z = Contacts::of(&w).coordination(w.n_particles());
