@@ -214,3 +214,44 @@ fn fused_steps_report_a_blow_up_as_single_steps() {
         }
     }
 }
+
+/// The direct (AVX2) and the batched pair kernels give the same bits: monodisperse and polydisperse,
+/// one and two materials, walls and periodic boundaries, with and without friction, and with the
+/// attractive normal force clamped (`limit_force`).
+#[test]
+fn direct_and_batched_pair_kernels_agree_bit_for_bit() {
+    use dem_step_monitor::dem::forces::PairKernel;
+    if !PairKernel::direct_available() {
+        eprintln!("no AVX2: the direct kernel is not available, nothing to compare");
+        return;
+    }
+    let mut limited = lattice_scene(10, 10, true, true, false, 0.5, true);
+    limited.contact.limit_force = true;
+    let scenes = [
+        ("poly bed, two materials", lattice_scene(12, 12, true, true, false, 0.5, true)),
+        ("mono bed", lattice_scene(12, 12, false, false, false, 0.5, true)),
+        ("periodic gas with friction, poly", lattice_scene(10, 10, true, false, true, 0.5, false)),
+        ("frictionless periodic gas", lattice_scene(10, 10, false, false, true, 0.0, false)),
+        ("limit_force", limited),
+    ];
+    for (name, scene) in &scenes {
+        let mut runs = Vec::new();
+        for kernel in [PairKernel::Direct, PairKernel::Batched] {
+            let mut w = World::new(scene, 0.0005).unwrap();
+            w.pair_kernel = kernel;
+            let mut contacts = 0;
+            w.step_many(1e-5, 0.0, 300, true, |w, _| {
+                contacts += w.stats.n_contacts;
+                std::ops::ControlFlow::Continue(())
+            })
+            .unwrap();
+            assert!(contacts > 300, "{name}: too few contacts ({contacts}) for a comparison");
+            runs.push((w, contacts));
+        }
+        let ((a, ca), (b, cb)) = (&runs[0], &runs[1]);
+        assert!(same_state(a, b), "{name}: direct and batched kernels differ");
+        assert_eq!(a.neighbor.shear, b.neighbor.shear, "{name}");
+        assert_eq!(ca, cb, "{name}");
+        assert_eq!(a.stats, b.stats, "{name}");
+    }
+}
