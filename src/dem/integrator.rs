@@ -128,10 +128,12 @@ pub struct FusedStats {
 /// so the same bits; the kinetic energy is summed over the translational part first, then the
 /// rotational part, as `finalize_range` does). If a speed after the final half-kick is not finite
 /// (the step has blown up and will be reported), the rest of the range gets the final half-kick
-/// only, so the first non-finite particle is reported with its full-step state.
+/// only, so the first non-finite particle is reported with its full-step state. `SIMD`: whole
+/// groups of four particles with AVX2 first (`simd`: the same operations lane by lane, the kinetic
+/// energy still summed particle by particle), the rest one at a time.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fused_range<const ROTATION: bool>(
+fn fused_range<const ROTATION: bool, const SIMD: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -151,6 +153,11 @@ fn fused_range<const ROTATION: bool>(
     let mut ke2 = 0.0f64;
     let mut m = 0.0f64;
     let mut i = 0;
+    #[cfg(target_arch = "x86_64")]
+    if SIMD {
+        // SAFETY: SIMD is only set where the processor has AVX2 (`fused_par`).
+        (i, max_speed_sq, ke2, m) = unsafe { simd::translational(x, v, f, inv_mass, mass, xb, dt) };
+    }
     while i < n {
         let h = half * inv_mass[i];
         let (vi, xi, fi, bi) = (&mut v[i], &mut x[i], &f[i], &xb[i]);
@@ -188,6 +195,11 @@ fn fused_range<const ROTATION: bool>(
     if ROTATION {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &torque[..n], &inv_inertia[..n], &radius[..n]);
         let mut i = 0;
+        #[cfg(target_arch = "x86_64")]
+        if SIMD {
+            // SAFETY: as above.
+            (i, ke2) = unsafe { simd::rotational(omega, torque, inv_inertia, mass, radius, dt, ke2) };
+        }
         while i < n {
             let h = half * inv_inertia[i];
             let (o, t) = (&mut omega[i], &torque[i]);
@@ -298,8 +310,33 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 /// displacement since the last build after the drift). Per-slab results are combined in slab order,
 /// as `finalize_par` and `initial_par` do, so the result is theirs bit for bit.
 pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> (KickStats, f64) {
+    #[cfg(target_arch = "x86_64")]
+    let simd = std::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let simd = false;
+    #[allow(clippy::too_many_arguments)]
+    fn range<const ROTATION: bool>(
+        simd: bool,
+        x: &mut [Vec3],
+        v: &mut [Vec3],
+        omega: &mut [Vec3],
+        f: &[Vec3],
+        torque: &[Vec3],
+        inv_mass: &[f64],
+        inv_inertia: &[f64],
+        mass: &[f64],
+        radius: &[f64],
+        xb: &[Vec3],
+        dt: f64,
+    ) -> FusedStats {
+        if simd {
+            fused_range::<ROTATION, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt)
+        } else {
+            fused_range::<ROTATION, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt)
+        }
+    }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        vec![fused_range::<ROTATION>(&mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt)]
+        vec![range::<ROTATION>(simd, &mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt)]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t, im, ii, mass, radius) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
@@ -309,7 +346,8 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
             // SAFETY: slabs are disjoint particle ranges.
             unsafe {
-                fused_range::<ROTATION>(
+                range::<ROTATION>(
+                    simd,
                     range_mut(x, a, b - a),
                     range_mut(v, a, b - a),
                     range_mut(o, a, b - a),
@@ -375,4 +413,201 @@ pub fn measure(p: &Particles) -> KickStats {
         ke2 += p.mass[i] * s + p.omega[i].norm_squared() * (INERTIA * p.mass[i] * p.radius[i] * p.radius[i]);
     }
     KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }
+}
+
+/// AVX2 groups of four consecutive particles for `fused_range`: per lane exactly the scalar
+/// operations (no fused multiply-add), maxima lane-wise with the same compare-select, the kinetic
+/// energy added particle by particle in index order. A group with a non-finite speed is left
+/// untouched for the scalar loop (which stops there).
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    #![allow(unused_unsafe)]
+    use super::INERTIA;
+    use crate::math::Vec3;
+    use std::arch::x86_64::*;
+
+    /// Four consecutive 3-vectors from `p` as (x, y, z) lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load3(p: *const Vec3) -> [__m256d; 3] {
+        let q = p as *const f64;
+        let a = _mm256_loadu_pd(q); // x0 y0 z0 x1
+        let b = _mm256_loadu_pd(q.add(4)); // y1 z1 x2 y2
+        let c = _mm256_loadu_pd(q.add(8)); // z2 x3 y3 z3
+        let m1 = _mm256_blend_pd::<0b1100>(a, b); // x0 y0 x2 y2
+        let m2 = _mm256_blend_pd::<0b1100>(b, c); // y1 z1 y3 z3
+        let m3 = _mm256_permute2f128_pd::<0x21>(a, c); // z0 x1 z2 x3
+        [_mm256_blend_pd::<0b1010>(m1, m3), _mm256_shuffle_pd::<0b0101>(m1, m2), _mm256_blend_pd::<0b1010>(m3, m2)]
+    }
+
+    /// The inverse of `load3`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn store3(p: *mut Vec3, v: [__m256d; 3]) {
+        let q = p as *mut f64;
+        let m1 = _mm256_unpacklo_pd(v[0], v[1]); // x0 y0 x2 y2
+        let m2 = _mm256_unpackhi_pd(v[1], v[2]); // y1 z1 y3 z3
+        let m3 = _mm256_blend_pd::<0b1010>(v[2], v[0]); // z0 x1 z2 x3
+        _mm256_storeu_pd(q, _mm256_permute2f128_pd::<0x20>(m1, m3));
+        _mm256_storeu_pd(q.add(4), _mm256_blend_pd::<0b1100>(m2, m1));
+        _mm256_storeu_pd(q.add(8), _mm256_permute2f128_pd::<0x31>(m3, m2));
+    }
+
+    /// Lane-wise `if x > m { x } else { m }` (super::max_nan_ignored).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn max_lanes(m: __m256d, x: __m256d) -> __m256d {
+        _mm256_blendv_pd(m, x, _mm256_cmp_pd::<_CMP_GT_OQ>(x, m))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn lanes(v: __m256d) -> [f64; 4] {
+        let mut o = [0.0; 4];
+        _mm256_storeu_pd(o.as_mut_ptr(), v);
+        o
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn kick(v: &mut [__m256d; 3], f: &[__m256d; 3], h: __m256d) {
+        for q in 0..3 {
+            v[q] = _mm256_add_pd(v[q], _mm256_mul_pd(f[q], h));
+        }
+    }
+
+    /// (a0 a0 + a1 a1) + a2 a2.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn norm_sq(a: &[__m256d; 3]) -> __m256d {
+        _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1])), _mm256_mul_pd(a[2], a[2]))
+    }
+
+    /// Translational part: (particles done, largest |v|^2, 2 x kinetic energy, largest squared
+    /// displacement since the build).
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn translational(x: &mut [Vec3], v: &mut [Vec3], f: &[Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64) -> (usize, f64, f64, f64) {
+        let n = x.len();
+        assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
+        let half = _mm256_set1_pd(0.5 * dt);
+        let dtv = _mm256_set1_pd(dt);
+        let inf = _mm256_set1_pd(f64::INFINITY);
+        let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        let mut ke2 = 0.0f64;
+        let mut i = 0;
+        while i + 4 <= n {
+            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i)));
+            let fi = load3(f.as_ptr().add(i));
+            let mut vi = load3(v.as_ptr().add(i));
+            kick(&mut vi, &fi, h);
+            let sq = norm_sq(&vi);
+            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
+                break; // the scalar loop redoes this group and stops at the non-finite speed
+            }
+            max_sq = max_lanes(max_sq, sq);
+            let e = lanes(_mm256_mul_pd(_mm256_loadu_pd(mass.as_ptr().add(i)), sq));
+            ke2 += e[0];
+            ke2 += e[1];
+            ke2 += e[2];
+            ke2 += e[3];
+            kick(&mut vi, &fi, h);
+            let mut xi = load3(x.as_ptr().add(i));
+            for q in 0..3 {
+                xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
+            }
+            let bi = load3(xb.as_ptr().add(i));
+            let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
+            max_d = max_lanes(max_d, norm_sq(&d));
+            store3(v.as_mut_ptr().add(i), vi);
+            store3(x.as_mut_ptr().add(i), xi);
+            i += 4;
+        }
+        let (mut ms, mut md) = (0.0f64, 0.0f64);
+        for (a, b) in lanes(max_sq).into_iter().zip(lanes(max_d)) {
+            ms = super::max_nan_ignored(ms, a);
+            md = super::max_nan_ignored(md, b);
+        }
+        (i, ms, ke2, md)
+    }
+
+    /// Rotational part: (particles done, 2 x kinetic energy so far).
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn rotational(omega: &mut [Vec3], torque: &[Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, mut ke2: f64) -> (usize, f64) {
+        let n = omega.len();
+        assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
+        let half = _mm256_set1_pd(0.5 * dt);
+        let inertia_factor = _mm256_set1_pd(INERTIA);
+        let inf = _mm256_set1_pd(f64::INFINITY);
+        let mut i = 0;
+        while i + 4 <= n {
+            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i)));
+            let t = load3(torque.as_ptr().add(i));
+            let mut o = load3(omega.as_ptr().add(i));
+            kick(&mut o, &t, h);
+            let r = _mm256_loadu_pd(radius.as_ptr().add(i));
+            let inertia = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r);
+            let ev = _mm256_mul_pd(norm_sq(&o), inertia);
+            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
+                break;
+            }
+            let e = lanes(ev);
+            ke2 += e[0];
+            ke2 += e[1];
+            ke2 += e[2];
+            ke2 += e[3];
+            kick(&mut o, &t, h);
+            store3(omega.as_mut_ptr().add(i), o);
+            i += 4;
+        }
+        (i, ke2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 groups give the bits of the scalar pass, for every length (whole groups and a
+    /// remainder), and stop at the same place when a speed or a spin is not finite.
+    #[test]
+    fn fused_simd_same_bits_as_scalar() {
+        #[cfg(target_arch = "x86_64")]
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in [0usize, 1, 3, 4, 5, 8, 13, 64, 67] {
+            for poison in [None, Some((n / 2, 0)), Some((n / 2, 1)), Some((n.saturating_sub(1), 0))] {
+                let mut v3 = |s: f64| (0..n).map(|_| Vec3::new(s * rnd(), s * rnd(), s * rnd())).collect::<Vec<_>>();
+                let (mut x, mut v, mut o) = (v3(0.1), v3(1.0), v3(50.0));
+                let (f, t, xb) = (v3(1e-3), v3(1e-7), x.iter().map(|p| p * 0.999).collect::<Vec<_>>());
+                let mass: Vec<f64> = (0..n).map(|k| 1e-4 * (1.5 + 0.5 * ((k * 7) % 5) as f64)).collect();
+                let radius: Vec<f64> = (0..n).map(|k| 0.002 + 1e-4 * (k % 3) as f64).collect();
+                let inv_mass: Vec<f64> = mass.iter().map(|m| 1.0 / m).collect();
+                let inv_inertia: Vec<f64> = (0..n).map(|k| 1.0 / (INERTIA * mass[k] * radius[k] * radius[k])).collect();
+                if let Some((k, what)) = poison {
+                    if n == 0 {
+                        continue;
+                    }
+                    if what == 0 {
+                        v[k].y = f64::NAN;
+                    } else {
+                        o[k].z = f64::INFINITY;
+                    }
+                }
+                let (mut xa, mut va, mut oa) = (x.clone(), v.clone(), o.clone());
+                let a = fused_range::<true, false>(&mut xa, &mut va, &mut oa, &f, &t, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5);
+                let b = fused_range::<true, true>(&mut x, &mut v, &mut o, &f, &t, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5);
+                let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
+                assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
+                let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
+                assert!(eq(&xa, &x) && eq(&va, &v) && eq(&oa, &o), "n = {n}, {poison:?}");
+                assert_eq!(a.stopped, poison.is_some(), "n = {n}");
+            }
+        }
+    }
 }
