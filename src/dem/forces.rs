@@ -147,51 +147,16 @@ struct Ctx<'a> {
     /// Monodisperse, single-material constants (used when the features say so).
     r_eff0: f64,
     m_eff0: f64,
-    kernel: PairKernel,
 }
 
 unsafe impl Sync for Ctx<'_> {}
 
 pub use crate::dem::exec::Exec;
 
-mod direct;
-
-/// Which implementation evaluates the Hertz particle pairs (all give the same bits).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PairKernel {
-    /// `Direct` where most candidate pairs touch (dense packings: measured 4 - 5% less CPU time on
-    /// the settled beds), `Batched` where few do (gases: the direct kernel evaluates four lanes
-    /// for a handful of contacts and loses 5%); decided per step from the previous step's contacts
-    /// per candidate pair (`World::compute_forces`).
-    Auto,
-    /// Four candidate pairs of a particle at a time, straight from the particle arrays (AVX2;
-    /// where the processor lacks it, `Batched`).
-    Direct,
-    /// Touching pairs gathered into batches, evaluated lane by lane, scattered back.
-    Batched,
-}
-
-impl PairKernel {
-    /// Whether this processor runs the direct kernel (else `Direct` falls back to `Batched`).
-    pub fn direct_available() -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") {
-                return true;
-            }
-        }
-        false
-    }
-
-    /// Touching pairs per candidate pair from which `Auto` takes the direct kernel.
-    pub const DIRECT_FROM_CONTACT_FRACTION: f64 = 0.4;
-}
-
 /// Compute all forces and torques. `features` selects the kernel.
 #[allow(clippy::too_many_arguments)]
 pub fn compute(
     features: Features,
-    kernel: PairKernel,
     law: NormalLaw,
     limit: bool,
     gravity: Vec3,
@@ -206,7 +171,7 @@ pub fn compute(
 ) -> PassStats {
     macro_rules! go {
         ($t:literal, $p:literal, $g:literal, $m:literal, $d:literal) => {
-            run::<$t, $p, $g, $m, $d>(kernel, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
+            run::<$t, $p, $g, $m, $d>(law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
         };
     }
     macro_rules! d {
@@ -234,7 +199,6 @@ pub fn compute(
 
 #[allow(clippy::too_many_arguments)]
 fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool>(
-    kernel: PairKernel,
     law: NormalLaw,
     limit: bool,
     gravity: Vec3,
@@ -293,7 +257,6 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         // The same expressions as the polydisperse path computes for two equal particles.
         r_eff0: r0 * r0 / (r0 + r0),
         m_eff0: m0 * m0 / (m0 + m0),
-        kernel,
     };
     let mut total = PassStats::default();
     let nslab = slabs.len();
@@ -353,29 +316,18 @@ fn sub_from(p: *mut Vec3, a: V) {
     }
 }
 
-/// One slab's Hertz contacts: the direct AVX2 kernel, or the batched kernel compiled with AVX2
-/// where the processor has it (the same operations, so the same bits: no fused multiply-add is
-/// enabled), else the baseline instruction set.
+/// One slab's Hertz contacts: with AVX2 where the processor has it (the same operations, so the
+/// same bits: no fused multiply-add is enabled), else the baseline instruction set.
 #[inline(always)]
 fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx2") {
-            if c.kernel == PairKernel::Direct {
-                // SAFETY: the processor supports AVX2 (checked above).
-                return unsafe { (direct::pairs::<T, P, M, D>(c, a, b), slab_walls_avx2::<T, M>(c, a, b)) };
-            }
             // SAFETY: the processor supports AVX2 (checked above).
             return unsafe { slab_hertz_avx2::<T, P, M, D>(c, a, b) };
         }
     }
     (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn slab_walls_avx2<const T: bool, const M: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
-    wall_contacts::<T, M, true>(c, a, b)
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -11,7 +11,7 @@
 //!    all-pairs search.
 
 use crate::dem::contact::NormalLaw;
-use crate::dem::forces::{self, Exec, Features, PairKernel, Slabs, Worst, WALL_BASE};
+use crate::dem::forces::{self, Exec, Features, Slabs, Worst, WALL_BASE};
 use crate::dem::integrator;
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::{Geometry, NeighborList};
@@ -113,8 +113,6 @@ pub struct World {
     pub slabs: Slabs,
     /// Where the slabs run (results do not depend on it).
     pub exec: Exec,
-    /// Which implementation evaluates the Hertz pairs (results do not depend on it).
-    pub pair_kernel: PairKernel,
     /// Rotational kinetic energy when rotation is not integrated (it is then constant).
     frozen_rotational_energy: f64,
     worst: Worst,
@@ -188,7 +186,6 @@ impl World {
             features: Features::GENERAL,
             slabs: Slabs::default(),
             exec: Exec::Serial,
-            pair_kernel: PairKernel::Auto,
             frozen_rotational_energy: 0.0,
             worst: Worst::default(),
         };
@@ -498,21 +495,8 @@ impl World {
     }
 
     fn compute_forces(&mut self, dt: f64) {
-        let kernel = match self.pair_kernel {
-            PairKernel::Auto => {
-                // The previous pass's contacts (particle-particle and wall) per candidate pair.
-                let candidates = self.neighbor.partner.len() as f64;
-                if self.stats.n_contacts as f64 >= PairKernel::DIRECT_FROM_CONTACT_FRACTION * candidates {
-                    PairKernel::Direct
-                } else {
-                    PairKernel::Batched
-                }
-            }
-            k => k,
-        };
         let st = forces::compute(
             self.features,
-            kernel,
             self.law,
             self.limit_force,
             self.gravity,

@@ -99,9 +99,6 @@ enum Cmd {
         /// Force the general kernel (every feature on).
         #[arg(long)]
         general: bool,
-        /// Hertz pair kernel: auto, direct or batched (the same results).
-        #[arg(long, default_value = "auto")]
-        pair_kernel: String,
     },
 }
 
@@ -164,20 +161,13 @@ fn main() {
             }
         }
         Cmd::ScalingChild { n, steps, threads } => scaling::child(n, steps, threads),
-        Cmd::Run { scene, steps_scale, threads, general, pair_kernel } => {
+        Cmd::Run { scene, steps_scale, threads, general } => {
             let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
             let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
             w.set_threads(threads);
             if general {
                 w.use_general_kernel();
             }
-            use dem_step_monitor::dem::forces::PairKernel;
-            w.pair_kernel = match pair_kernel.as_str() {
-                "auto" => PairKernel::Auto,
-                "direct" => PairKernel::Direct,
-                "batched" => PairKernel::Batched,
-                other => panic!("--pair-kernel {other}: auto, direct or batched"),
-            };
             let t0 = std::time::Instant::now();
             common::advance(&mut w, steps, scenes::DT, &name);
             let secs = t0.elapsed().as_secs_f64();
