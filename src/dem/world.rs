@@ -240,6 +240,29 @@ impl World {
         }
     }
 
+    /// Contacts of the current state with positive overlap: (particle-particle, particle-wall) pairs
+    /// (a diagnostic pass over the neighbour lists; `stats.n_contacts` is their sum from the
+    /// latest force pass).
+    pub fn count_contacts(&self) -> (usize, usize) {
+        let p = &self.particles;
+        let nl = &self.neighbor;
+        let len = self.geometry.length();
+        let mut pairs = 0;
+        for i in 0..p.len() {
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.partner[k] as usize;
+                let mut d = p.x[i] - p.x[j];
+                self.geometry.min_image(&mut d, &len);
+                let rs = p.radius[i] + p.radius[j];
+                if d.norm_squared() < rs * rs {
+                    pairs += 1;
+                }
+            }
+        }
+        let walls = nl.wall_pairs.iter().filter(|&&(i, w)| self.walls[w as usize].distance(&p.x[i as usize]) < p.radius[i as usize]).count();
+        (pairs, walls)
+    }
+
     /// Kinetic, elastic and gravitational energy of the current state (a diagnostic: one pass over
     /// the contacts).
     pub fn energy(&self) -> Energy {

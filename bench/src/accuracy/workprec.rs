@@ -267,22 +267,7 @@ pub fn impact_run(s: &ImpactSetup, dt: f64) -> Run {
 
 /// Particle-particle contacts (positive overlap) of the current state.
 pub fn particle_contacts(w: &World) -> usize {
-    let p = &w.particles;
-    let nl = &w.neighbor;
-    let len = w.geometry.length();
-    let mut n = 0;
-    for i in 0..p.len() {
-        for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-            let j = nl.partner[k] as usize;
-            let mut d = p.x[i] - p.x[j];
-            w.geometry.min_image(&mut d, &len);
-            let rs = p.radius[i] + p.radius[j];
-            if d.norm_squared() < rs * rs {
-                n += 1;
-            }
-        }
-    }
-    n
+    w.count_contacts().0
 }
 
 /// Run a bed or shaker scene (its driven wall is the floor) for `duration` at step dt; packing

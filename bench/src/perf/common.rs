@@ -19,13 +19,7 @@ pub fn median(v: &[f64]) -> f64 {
     }
 }
 
-pub fn min(v: &[f64]) -> f64 {
-    v.iter().cloned().fold(f64::INFINITY, f64::min)
-}
 
-pub fn max(v: &[f64]) -> f64 {
-    v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-}
 
 /// Contacts of the current state: (particle-particle pairs, particle-wall pairs) with positive
 /// overlap, and the neighbour-list pairs (within 2 r + skin at the last build).
@@ -37,23 +31,8 @@ pub struct Contacts {
 
 impl Contacts {
     pub fn of(world: &World) -> Contacts {
-        let p = &world.particles;
-        let nl = &world.neighbor;
-        let len = world.geometry.length();
-        let mut pairs = 0;
-        for i in 0..p.len() {
-            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                let j = nl.partner[k] as usize;
-                let mut d = p.x[i] - p.x[j];
-                world.geometry.min_image(&mut d, &len);
-                let rs = p.radius[i] + p.radius[j];
-                if d.norm_squared() < rs * rs {
-                    pairs += 1;
-                }
-            }
-        }
-        let walls = nl.wall_pairs.iter().filter(|&&(i, w)| world.walls[w as usize].distance(&p.x[i as usize]) < p.radius[i as usize]).count();
-        Contacts { pairs, walls, neighbor_pairs: nl.partner.len() }
+        let (pairs, walls) = world.count_contacts();
+        Contacts { pairs, walls, neighbor_pairs: world.neighbor.partner.len() }
     }
 
     /// Coordination number: particle-particle contacts per particle, each counted for both.
