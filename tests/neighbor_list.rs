@@ -1,7 +1,8 @@
 //! Issue 5 point 5: the neighbour build (half stencil of contiguous cell runs for interior cells,
 //! wrap-around for boundary cells) lists exactly the pairs within r_i + r_j + skin, each once with
 //! j > i, sorted per particle, on periodic and walled domains, monodisperse and polydisperse, and
-//! carries the contact histories over when the particles are re-sorted.
+//! carries the contact histories over when the particles are re-sorted; and the particles whose
+//! pairs may cross a periodic boundary are exactly those flagged for the minimum image.
 
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
@@ -93,6 +94,33 @@ fn the_list_is_exactly_the_pairs_within_the_cutoff() {
                 let want = brute_force(&at_build);
                 assert!(want.len() >= n / 5, "too few pairs to test: {} for {n} particles", want.len());
                 assert_eq!(got, want, "len {len}, periodic {periodic:?}, poly {poly}");
+                // The force pass skips the minimum image for particles not flagged `wrap`: for
+                // every pair of such a particle the direct displacement must be the minimum image,
+                // at the current positions (between builds), and a flagged one must exist when
+                // pairs cross a periodic boundary.
+                let (p, nl) = (&w.particles, &w.neighbor);
+                let l = w.geometry.length();
+                let mut crossing = 0;
+                for &(i, j) in &got {
+                    let direct = p.x[i as usize] - p.x[j as usize];
+                    let mut image = direct;
+                    w.geometry.min_image(&mut image, &l);
+                    if image != direct {
+                        crossing += 1;
+                        assert!(nl.wrap[i as usize], "pair ({i}, {j}) crosses a boundary but {i} is not flagged");
+                    }
+                }
+                let flagged = nl.wrap.iter().filter(|&&b| b).count();
+                if periodic.iter().any(|&b| b) {
+                    assert!(crossing > 0, "the test needs pairs across a periodic boundary");
+                    if len > 0.02 {
+                        assert!(flagged < n / 2, "only boundary particles flagged: {flagged} of {n}");
+                    } else {
+                        assert_eq!(flagged, n, "a 2-cell grid flags every particle");
+                    }
+                } else {
+                    assert_eq!(flagged, 0);
+                }
             }
         }
     }

@@ -139,6 +139,8 @@ struct Ctx<'a> {
     material: &'a [u32],
     start: &'a [u32],
     partner: &'a [u32],
+    /// Per particle: take the minimum image of its pairs' displacements (`NeighborList::wrap`).
+    wrap: &'a [bool],
     wall_pairs: &'a [(u32, u32)],
     f: SharedMut<Vec3>,
     torque: SharedMut<Vec3>,
@@ -249,6 +251,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         material: &p.material,
         start: &nl.start,
         partner: &nl.partner,
+        wrap: &nl.wrap,
         wall_pairs: &nl.wall_pairs,
         f: SharedMut(p.f.as_mut_ptr()),
         torque: SharedMut(p.torque.as_mut_ptr()),
@@ -409,10 +412,11 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             }
             let xi = v(&get(x, i));
             let ri = get(radius, i);
+            let wrap_i = P && get(c.wrap, i);
             for k in k0..k1 {
                 let j = get(c.partner, k) as usize;
                 let mut d = fast::sub(xi, v(&get(x, j)));
-                if P {
+                if wrap_i {
                     let mut dv = Vec3::new(d[0], d[1], d[2]);
                     c.geo.min_image(&mut dv, &c.len);
                     d = v(&dv);
@@ -614,13 +618,14 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
         let ri = get(radius, i);
         let mi = if D { get(mass, i) } else { 0.0 };
         let mat_i = if M { get(c.material, i) } else { 0 };
+        let wrap_i = P && get(c.wrap, i);
         let mut fi = [0.0; 3];
         let mut ti = [0.0; 3];
         let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
         for k in k0..k1 {
             let j = get(c.partner, k) as usize;
             let mut d = fast::sub(xi, v(&get(x, j)));
-            if P {
+            if wrap_i {
                 let mut dv = Vec3::new(d[0], d[1], d[2]);
                 c.geo.min_image(&mut dv, &c.len);
                 d = v(&dv);

@@ -70,6 +70,10 @@ pub struct NeighborList {
     pub wall_shear: Vec<Vec3>,
     /// Positions at the last build.
     pub x_build: Vec<Vec3>,
+    /// Per particle: some pair of it is seen across a periodic boundary, so the force pass must
+    /// take the minimum image of its displacements; false for every other particle, whose
+    /// displacements cannot reach half a box length before the next build (see `build`).
+    pub wrap: Vec<bool>,
     /// Wall offsets at the last build.
     pub wall_offset_build: Vec<f64>,
     /// Number of builds so far.
@@ -97,6 +101,7 @@ struct Scratch {
     old_wall_shear: Vec<Vec3>,
     permute: crate::dem::particles::PermuteBuffers,
     neighbor_cells: Vec<usize>,
+    stencil: Stencil,
 }
 
 impl PartialEq for Scratch {
@@ -105,19 +110,25 @@ impl PartialEq for Scratch {
     }
 }
 
+/// The cell of coordinate `x` on an axis of `n` cells, clamped to the grid. `floor` is a library
+/// call on baseline x86-64, so the clamps come first and truncation does the rest: for t >= 1 it
+/// equals floor(t), and every t below 1 (negative, NaN) maps to cell 0 as floor would.
+#[inline(always)]
 fn cell_coord(x: f64, lo: f64, inv: f64, n: usize) -> usize {
-    let c = ((x - lo) * inv).floor();
-    if c <= 0.0 || c.is_nan() {
+    let t = (x - lo) * inv;
+    if !(t >= 1.0) {
         0
-    } else if c >= (n - 1) as f64 {
+    } else if t >= (n - 1) as f64 {
         n - 1
     } else {
-        c as usize
+        t as usize
     }
 }
 
 /// Append to `out` every j in `range` within `ri + r_j + skin` of `xi` (direct displacement, or
-/// the minimum image when `PERIODIC`).
+/// the minimum image when `PERIODIC`). The caller has reserved room for the whole range: every
+/// candidate is written and the length advances only for accepted ones, so the accept test is
+/// not a branch (in dilute scenes it is a coin toss for the branch predictor).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn scan<const PERIODIC: bool, const MONO: bool>(
@@ -131,8 +142,11 @@ fn scan<const PERIODIC: bool, const MONO: bool>(
     geo: &Geometry,
     len: &Vec3,
 ) {
+    debug_assert!(out.capacity() - out.len() >= range.len());
     let cut0 = ri + ri + skin;
     let cut0_sq = cut0 * cut0;
+    let base = out.as_mut_ptr();
+    let mut m = out.len();
     for j in range {
         let mut d = xi - x[j];
         if PERIODIC {
@@ -144,9 +158,127 @@ fn scan<const PERIODIC: bool, const MONO: bool>(
             let cut = ri + radius[j] + skin;
             cut * cut
         };
-        if d.norm_squared() < cut_sq {
-            out.push(j as u32);
+        // SAFETY: m < out.len() + range.len() <= capacity (reserved by the caller).
+        unsafe { *base.add(m) = j as u32 };
+        m += (d.norm_squared() < cut_sq) as usize;
+    }
+    // SAFETY: elements up to m were written above (or were already there).
+    unsafe { out.set_len(m) };
+}
+
+/// `scan` for a neighbour cell seen across periodic boundaries: the image shift (+L, -L or 0 per
+/// axis) is added to the direct displacement. For grids of at least 4 cells per periodic axis this
+/// is exactly what the minimum image gives for every pair of these two cells within the
+/// cut-off (the same operation, `d + L` or `d - L`, on the wrapped axes), so the list is the same.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scan_shifted<const MONO: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
+    debug_assert!(out.capacity() - out.len() >= range.len());
+    let cut0 = ri + ri + skin;
+    let cut0_sq = cut0 * cut0;
+    let base = out.as_mut_ptr();
+    let mut m = out.len();
+    for j in range {
+        let d = xi - x[j] + shift;
+        let cut_sq = if MONO {
+            cut0_sq
+        } else {
+            let cut = ri + radius[j] + skin;
+            cut * cut
+        };
+        // SAFETY: as in `scan`.
+        unsafe { *base.add(m) = j as u32 };
+        m += (d.norm_squared() < cut_sq) as usize;
+    }
+    // SAFETY: as in `scan`.
+    unsafe { out.set_len(m) };
+}
+
+/// The forward neighbour cells (index >= the cell's own, sorted) of every boundary cell, with the
+/// periodic image shift of each: derived from the grid alone, so built once per grid and reused
+/// by every build on the same grid. Interior cells take the contiguous-run path instead.
+#[derive(Clone, Debug, Default)]
+struct Stencil {
+    /// The grid this was built for.
+    ncell: [usize; 3],
+    periodic: [bool; 3],
+    len: Vec3,
+    /// Entries of cell c: `entries[offset[c]..offset[c + 1]]` (none for interior cells).
+    offset: Vec<u32>,
+    /// (neighbour cell, shift code): code 0 = no shift, else an index into `shifts`.
+    entries: Vec<(u32, u8)>,
+    /// Shift vector per code: per axis 0, +L (the neighbour wrapped from below) or -L.
+    shifts: Vec<Vec3>,
+}
+
+impl Stencil {
+    /// Usable when every periodic axis has at least 4 cells: then a neighbour cell is reached in
+    /// one way only, and the image shift of a wrapped one is what the minimum image applies.
+    fn applies(ncell: [usize; 3], periodic: [bool; 3]) -> bool {
+        (0..3).all(|a| !periodic[a] || ncell[a] >= 4)
+    }
+
+    fn new(ncell: [usize; 3], periodic: [bool; 3], len: Vec3) -> Stencil {
+        let (nx, ny, nz) = (ncell[0], ncell[1], ncell[2]);
+        let total = nx * ny * nz;
+        let mut st = Stencil { ncell, periodic, len, offset: Vec::with_capacity(total + 1), entries: Vec::new(), shifts: Vec::new() };
+        // Code = sx + 3 sy + 9 sz with s = 0 (none), 1 (+L), 2 (-L) per axis.
+        for code in 0..27usize {
+            let mut v = Vec3::zeros();
+            for (a, s) in [code % 3, code / 3 % 3, code / 9].into_iter().enumerate() {
+                v[a] = match s {
+                    1 => len[a],
+                    2 => -len[a],
+                    _ => 0.0,
+                };
+            }
+            st.shifts.push(v);
         }
+        // Per axis: the three neighbour coordinates (c - 1, c, c + 1) as (coordinate, shift) or
+        // None outside a non-periodic axis.
+        let around = |c: usize, na: usize, per: bool| -> [Option<(usize, usize)>; 3] {
+            [-1i64, 0, 1].map(|d| {
+                let v = c as i64 + d;
+                if v >= 0 && v < na as i64 {
+                    Some((v as usize, 0))
+                } else if !per {
+                    None
+                } else if v < 0 {
+                    // The neighbour is at the far end: x_i - x_j is about -L, so add L.
+                    Some(((v + na as i64) as usize, 1))
+                } else {
+                    Some(((v - na as i64) as usize, 2))
+                }
+            })
+        };
+        let mut cells: Vec<(u32, u8)> = Vec::with_capacity(27);
+        for cz in 0..nz {
+            for cy in 0..ny {
+                for cx in 0..nx {
+                    st.offset.push(st.entries.len() as u32);
+                    let c = (cz * ny + cy) * nx + cx;
+                    if cx >= 1 && cx + 1 < nx && cy >= 1 && cy + 1 < ny && cz >= 1 && cz + 1 < nz {
+                        continue;
+                    }
+                    cells.clear();
+                    for (z, sz) in around(cz, nz, periodic[2]).into_iter().flatten() {
+                        for (y, sy) in around(cy, ny, periodic[1]).into_iter().flatten() {
+                            for (x, sx) in around(cx, nx, periodic[0]).into_iter().flatten() {
+                                let cc = (z * ny + y) * nx + x;
+                                if cc >= c {
+                                    cells.push((cc as u32, (sx + 3 * sy + 9 * sz) as u8));
+                                }
+                            }
+                        }
+                    }
+                    cells.sort_unstable();
+                    debug_assert!(cells.windows(2).all(|w| w[0].0 != w[1].0), "a cell reached twice");
+                    st.entries.extend_from_slice(&cells);
+                }
+            }
+        }
+        st.offset.push(st.entries.len() as u32);
+        st
     }
 }
 
@@ -260,6 +392,22 @@ impl NeighborList {
                 }
             };
         }
+        // The boundary cells' neighbours with their image shifts, once per grid.
+        let use_stencil = Stencil::applies(ncell, geo.periodic);
+        if use_stencil {
+            let st = &sc.stencil;
+            if st.offset.is_empty() || st.ncell != ncell || st.periodic != geo.periodic || st.len != len {
+                sc.stencil = Stencil::new(ncell, geo.periodic, len);
+            }
+        }
+        // A pair found without a shift had |d| < 2 cells on every axis at this build, and each
+        // particle moves at most skin/2 before the next, so |d| < 2 cells + skin until then: when
+        // that is at most half the box on every periodic axis, the minimum image changes nothing
+        // for it and the force pass may skip it. Otherwise (tiny periodic boxes) every particle
+        // takes the minimum image, as all did before.
+        let direct_safe = use_stencil && (0..3).all(|a| !geo.periodic[a] || 2.0 * self.cell_size[a] + skin <= 0.5 * len[a]);
+        self.wrap.clear();
+        self.wrap.resize(n, periodic && !direct_safe);
         for cz in 0..nz {
             for cy in 0..ny {
                 for cx in 0..nx {
@@ -276,20 +424,58 @@ impl NeighborList {
                         // minimum image for every pair within the cut-off (cells >= cut-off wide).
                         let row = |base: usize| cs[base - 1] as usize..cs[base + 2] as usize;
                         let (up, layer) = (c + nx, c + nx * ny);
+                        let rows = [row(up), row(layer - nx), row(layer), row(layer + nx)];
+                        let others: usize = rows.iter().map(|r| r.len()).sum();
                         for i in first..last {
                             let xi = x[i];
                             let ri = radius[i];
-                            scan!(i + 1..cs[c + 2] as usize, &xi, ri, false);
-                            scan!(row(up), &xi, ri, false);
-                            scan!(row(layer - nx), &xi, ri, false);
-                            scan!(row(layer), &xi, ri, false);
-                            scan!(row(layer + nx), &xi, ri, false);
+                            let own = i + 1..cs[c + 2] as usize;
+                            partner.reserve(own.len() + others);
+                            scan!(own, &xi, ri, false);
+                            for r in &rows {
+                                scan!(r.clone(), &xi, ri, false);
+                            }
                             self.start.push(partner.len() as u32);
                         }
                         continue;
                     }
-                    // Boundary cell: the neighbour cells with wrap-around on periodic axes (and
-                    // duplicates removed when an axis has fewer than 3 cells).
+                    if use_stencil {
+                        // Boundary cell: the precomputed neighbours, each with its image shift.
+                        let st = &sc.stencil;
+                        let cells = &st.entries[st.offset[c] as usize..st.offset[c + 1] as usize];
+                        let shifted = cells.iter().any(|&(_, code)| code != 0);
+                        for i in first..last {
+                            let xi = x[i];
+                            let ri = radius[i];
+                            let mut wrapped = false;
+                            for &(cc, code) in cells {
+                                let cc = cc as usize;
+                                let from = if cc == c { i + 1 } else { cs[cc] as usize };
+                                let to = cs[cc + 1] as usize;
+                                partner.reserve(to.saturating_sub(from));
+                                if code == 0 {
+                                    scan!(from..to, &xi, ri, false);
+                                } else {
+                                    let before = partner.len();
+                                    let shift = &st.shifts[code as usize];
+                                    if mono {
+                                        scan_shifted::<true>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    } else {
+                                        scan_shifted::<false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    }
+                                    wrapped |= partner.len() > before;
+                                }
+                            }
+                            if shifted && wrapped {
+                                self.wrap[i] = true;
+                            }
+                            self.start.push(partner.len() as u32);
+                        }
+                        continue;
+                    }
+                    // Boundary cell of a grid with fewer than 4 cells on a periodic axis: the
+                    // neighbour cells with wrap-around (and duplicates removed when an axis has
+                    // fewer than 3 cells), the minimum image per candidate.
                     let nb = &mut sc.neighbor_cells;
                     nb.clear();
                     let coords = |c: usize, na: usize, per: bool| {
@@ -325,6 +511,7 @@ impl NeighborList {
                         for &cc in nb.iter() {
                             let from = if cc == c { i + 1 } else { cs[cc] as usize };
                             let to = cs[cc + 1] as usize;
+                            partner.reserve(to.saturating_sub(from));
                             if periodic {
                                 scan!(from..to, &xi, ri, true);
                             } else {

@@ -173,15 +173,31 @@ fn main() {
             let secs = t0.elapsed().as_secs_f64();
             let c = common::Contacts::of(&w);
             println!(
-                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}",
+                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}, state hash {:016x}",
                 w.n_particles(),
                 secs / (w.n_particles() as f64 * steps as f64) * 1e9,
                 c.coordination(w.n_particles()),
                 2.0 * c.neighbor_pairs as f64 / w.n_particles() as f64,
-                w.neighbor.builds
+                w.neighbor.builds,
+                state_hash(&w)
             );
         }
     }
+}
+
+/// FNV-1a over the bits of every position, velocity and spin, in particle order: equal hashes
+/// across two builds of the kernel say the runs were bit-identical.
+fn state_hash(w: &dem_step_monitor::dem::world::World) -> u64 {
+    let p = &w.particles;
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for a in [&p.x, &p.v, &p.omega] {
+        for q in a.iter() {
+            for c in q.iter() {
+                h = (h ^ c.to_bits()).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+    h
 }
 
 fn print_compare(rows: &[compare::Row], runs: usize) {
