@@ -121,7 +121,9 @@ fn cell_coord(x: f64, lo: f64, inv: f64, n: usize) -> usize {
     } else if t >= (n - 1) as f64 {
         n - 1
     } else {
-        t as usize
+        // SAFETY: 1 <= t < n - 1, so the truncation fits an i32 (a plain cvttsd2si; `as usize`
+        // adds the saturation checks).
+        unsafe { t.to_int_unchecked::<i32>() as usize }
     }
 }
 
