@@ -205,10 +205,12 @@ struct Stencil {
     ncell: [usize; 3],
     periodic: [bool; 3],
     len: Vec3,
-    /// Entries of cell c: `entries[offset[c]..offset[c + 1]]` (none for interior cells).
+    /// Entries of cell c: `entries[offset[c]..offset[c + 1]]` (none for interior cells), as runs
+    /// of consecutive cells with the same shift: (first cell, last cell, shift code), so that a
+    /// particle scans a few contiguous particle ranges, not up to 14 separate cells.
     offset: Vec<u32>,
     /// (neighbour cell, shift code): code 0 = no shift, else an index into `shifts`.
-    entries: Vec<(u32, u8)>,
+    entries: Vec<(u32, u32, u8)>,
     /// Shift vector per code: per axis 0, +L (the neighbour wrapped from below) or -L.
     shifts: Vec<Vec3>,
 }
@@ -275,7 +277,15 @@ impl Stencil {
                     }
                     cells.sort_unstable();
                     debug_assert!(cells.windows(2).all(|w| w[0].0 != w[1].0), "a cell reached twice");
-                    st.entries.extend_from_slice(&cells);
+                    let first_run = st.entries.len();
+                    for &(cc, code) in cells.iter() {
+                        let extends = st.entries.len() > first_run && st.entries.last().is_some_and(|run| run.1 + 1 == cc && run.2 == code);
+                        if extends {
+                            st.entries.last_mut().unwrap().1 = cc;
+                        } else {
+                            st.entries.push((cc, cc, code));
+                        }
+                    }
                 }
             }
         }
@@ -445,15 +455,15 @@ impl NeighborList {
                         // Boundary cell: the precomputed neighbours, each with its image shift.
                         let st = &sc.stencil;
                         let cells = &st.entries[st.offset[c] as usize..st.offset[c + 1] as usize];
-                        let shifted = cells.iter().any(|&(_, code)| code != 0);
+                        let shifted = cells.iter().any(|&(_, _, code)| code != 0);
                         for i in first..last {
                             let xi = x[i];
                             let ri = radius[i];
                             let mut wrapped = false;
-                            for &(cc, code) in cells {
-                                let cc = cc as usize;
-                                let from = if cc == c { i + 1 } else { cs[cc] as usize };
-                                let to = cs[cc + 1] as usize;
+                            for &(c0, c1, code) in cells {
+                                let (c0, c1) = (c0 as usize, c1 as usize);
+                                let from = if c0 == c { i + 1 } else { cs[c0] as usize };
+                                let to = cs[c1 + 1] as usize;
                                 partner.reserve(to.saturating_sub(from));
                                 if code == 0 {
                                     scan!(from..to, &xi, ri, false);
