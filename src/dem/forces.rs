@@ -338,10 +338,18 @@ unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: 
 
 /// Contacts gathered per batch (structure of arrays, so the contact loop vectorises).
 const BATCH: usize = 128;
+const _: () = assert!(BATCH.is_power_of_two());
 
 /// One batch of touching pairs, structure of arrays.
+///
+/// Only what the evaluation needs per lane is stored: no radii in monodisperse scenes (D = false:
+/// they are the constant `r0`), and the torques come back already scaled by the contact radii, so
+/// the scatter adds them without multiplying (and without `cri`/`crj` per lane).
 struct Batch {
     n: usize,
+    /// Touching pairs of each particle of the batch, in particle order: the scatter walks these
+    /// counts instead of comparing each lane's pair index with the particle's last pair.
+    count: [u32; BATCH],
     k: [u32; BATCH],
     j: [u32; BATCH],
     d: [[f64; BATCH]; 3],
@@ -349,6 +357,7 @@ struct Batch {
     vr: [[f64; BATCH]; 3],
     oi: [[f64; BATCH]; 3],
     oj: [[f64; BATCH]; 3],
+    /// Polydisperse only (D).
     ri: [f64; BATCH],
     rj: [f64; BATCH],
     mi: [f64; BATCH],
@@ -361,10 +370,13 @@ struct Batch {
     shear: [[f64; BATCH]; 3],
     // Results.
     force: [[f64; BATCH]; 3],
-    tor: [[f64; BATCH]; 3],
+    /// The torque on i, tor * -cri (T).
+    tor_i: [[f64; BATCH]; 3],
+    /// The torque on j, tor * -crj (T and D; without D, crj = cri and this is tor_i).
+    tor_j: [[f64; BATCH]; 3],
     deltan: [f64; BATCH],
-    cri: [f64; BATCH],
-    crj: [f64; BATCH],
+    /// deltan / min(ri, rj) (D only; monodisperse scenes compare deltan).
+    ratio: [f64; BATCH],
 }
 
 /// Hertz contacts of particles a..b in three passes over batches of touching pairs: gather
@@ -384,18 +396,27 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         unsafe { Box::new(std::mem::zeroed()) }
     });
     let (r_eff0, m_eff0) = (c.r_eff0, c.m_eff0);
+    // Monodisperse: every radius is this one (`Features::polydisperse` is false only then).
+    let r0 = if a < b { get(radius, a) } else { 0.0 };
     let mut i = a;
     while i < b {
-        // Gather whole particles while their candidate pairs fit.
+        // Gather whole particles while their candidate pairs fit (and their counts: at most
+        // BATCH particles, which only matters for particles with few candidates, as in a gas).
         let i0 = i;
-        bt.n = 0;
-        while i < b {
+        // Lanes filled so far, kept in a local (not `bt.n`) so that the raw shear stores below
+        // do not force it to be re-read from memory for every contact.
+        let mut n = 0usize;
+        // Particles gathered into the batch (i0..i0 + np).
+        let mut np = 0usize;
+        while i < b && np < BATCH {
             let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
-            if bt.n + (k1 - k0) > BATCH && i > i0 {
+            if n + (k1 - k0) > BATCH && i > i0 {
                 break;
             }
             if k1 - k0 > BATCH {
                 // More candidates than a batch holds (extreme polydispersity): one at a time.
+                // Only ever the first particle of a batch (the test above ends the batch before
+                // it otherwise), so np stays 0 and nothing is scattered.
                 let st = pairs::<T, P, M, D, true>(c, i, i + 1);
                 n_contacts += st.n_contacts;
                 if D {
@@ -407,8 +428,9 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 i += 1;
                 break;
             }
+            let n_first = n;
             let xi = v(&get(x, i));
-            let ri = get(radius, i);
+            let ri = if D { get(radius, i) } else { r0 };
             for k in k0..k1 {
                 let j = get(c.partner, k) as usize;
                 let mut d = fast::sub(xi, v(&get(x, j)));
@@ -420,30 +442,44 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 let rsq = fast::dot(d, d);
                 let rj = if D { get(radius, j) } else { ri };
                 let radsum = ri + rj;
-                if rsq >= radsum * radsum {
-                    if T {
-                        // SAFETY: pair k belongs to particle i of this slab.
-                        unsafe { *c.shear.0.add(k) = Vec3::zeros() };
-                    }
-                    continue;
-                }
-                let l = bt.n;
-                bt.n += 1;
+                // Without a branch: the candidate is written to the next lane whether or not it
+                // touches, and the lane is kept only if it does (else the next candidate
+                // overwrites it). A branch on touching is mispredicted often (a third of the
+                // candidates of a dense bed do not touch, in no pattern the predictor learns).
+                // `n` < BATCH: the particle's candidates fit (tested above); the mask (a no-op,
+                // BATCH is a power of two) tells the compiler so and removes the bounds checks.
+                let l = n & (BATCH - 1);
                 bt.k[l] = k as u32;
                 bt.j[l] = j as u32;
                 for q in 0..3 {
                     bt.d[q][l] = d[q];
                 }
                 bt.rsq[l] = rsq;
-                bt.ri[l] = ri;
-                bt.rj[l] = rj;
-                let vr = fast::sub(v(&get(vel, i)), v(&get(vel, j)));
+                if D {
+                    bt.rj[l] = rj;
+                }
+                n += !(rsq >= radsum * radsum) as usize;
+            }
+            bt.count[np] = (n - n_first) as u32;
+            np += 1;
+            i += 1;
+        }
+        // The rest of the touching pairs' inputs, particle by particle.
+        let mut l = 0;
+        for q in 0..np {
+            let i = i0 + q;
+            let end = (l + bt.count[q] as usize).min(BATCH);
+            let vi = v(&get(vel, i));
+            let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
+            while l < end {
+                let (k, j) = (bt.k[l] as usize, bt.j[l] as usize);
+                let vr = fast::sub(vi, v(&get(vel, j)));
                 for q in 0..3 {
                     bt.vr[q][l] = vr[q];
                 }
                 if T {
-                    let (oi, oj) = (v(&get(omega, i)), v(&get(omega, j)));
-                    // SAFETY: as above.
+                    let oj = v(&get(omega, j));
+                    // SAFETY: pair k belongs to particle i of this slab.
                     let sh = unsafe { v(&*c.shear.0.add(k)) };
                     for q in 0..3 {
                         bt.oi[q][l] = oi[q];
@@ -452,6 +488,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                     }
                 }
                 if D {
+                    bt.ri[l] = get(radius, i);
                     bt.mi[l] = get(mass, i);
                     bt.mj[l] = get(mass, j);
                 }
@@ -463,42 +500,54 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                     bt.gt[l] = cs.gt_coef;
                     bt.mu[l] = cs.mu;
                 }
+                l += 1;
             }
-            i += 1;
         }
-        let i1 = i;
-        evaluate::<T, M, D>(&mut bt, &consts0, r_eff0, m_eff0, c.limit, c.dt);
+        if T && np > 0 {
+            // The history of a pair that does not touch is zero. Rather than a store per such
+            // pair (behind the branch avoided above), zero the histories of all the batch's
+            // pairs, one contiguous range (they have been read into the batch above); the
+            // scatter writes the touching ones back.
+            let (ka, kb) = (get(c.start, i0) as usize, get(c.start, i0 + np) as usize);
+            // SAFETY: pairs ka..kb belong to particles i0..i0 + np of this slab; all-zero bytes
+            // are Vec3::zeros() (+0.0 in every component), the value the history is reset to.
+            unsafe { c.shear.0.add(ka).write_bytes(0, kb - ka) };
+        }
+        bt.n = n;
+        evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
         // Scatter in pair order.
         let mut l = 0;
-        for p in i0..i1 {
-            let (k0, k1) = (get(c.start, p) as usize, get(c.start, p + 1) as usize);
-            if k1 - k0 > BATCH {
-                continue; // done one at a time above
-            }
+        for q in 0..np {
+            let p = i0 + q;
+            // `min`: as in the gather (the counts sum to n <= BATCH).
+            let end = (l + bt.count[q] as usize).min(BATCH);
             let mut fi = [0.0; 3];
             let mut ti = [0.0; 3];
-            while l < bt.n && (bt.k[l] as usize) < k1 {
+            while l < end {
                 let j = bt.j[l] as usize;
-                let k = bt.k[l] as usize;
                 let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
                 fi = fast::add(fi, force);
                 sub_from(unsafe { c.f.0.add(j) }, force);
                 if T {
-                    let tor = [bt.tor[0][l], bt.tor[1][l], bt.tor[2][l]];
-                    add_to(unsafe { c.torque.0.add(j) }, fast::scale(tor, -bt.crj[l]));
-                    ti = fast::add(ti, fast::scale(tor, -bt.cri[l]));
+                    let tor_i = [bt.tor_i[0][l], bt.tor_i[1][l], bt.tor_i[2][l]];
+                    let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
+                    add_to(unsafe { c.torque.0.add(j) }, tor_j);
+                    ti = fast::add(ti, tor_i);
+                    let k = bt.k[l] as usize;
                     // SAFETY: pair k belongs to particle p of this slab.
                     unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
                 }
-                let deltan = bt.deltan[l];
                 if D {
-                    let ratio = deltan / bt.ri[l].min(bt.rj[l]);
+                    let ratio = bt.ratio[l];
                     if ratio > worst.ratio {
-                        worst = Worst { ratio, i: p as u32, j: j as u32, deltan };
+                        worst = Worst { ratio, i: p as u32, j: j as u32, deltan: bt.deltan[l] };
                     }
-                } else if deltan > worst_deltan {
-                    worst_deltan = deltan;
-                    worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
+                } else {
+                    let deltan = bt.deltan[l];
+                    if deltan > worst_deltan {
+                        worst_deltan = deltan;
+                        worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
+                    }
                 }
                 l += 1;
             }
@@ -507,7 +556,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 add_to(unsafe { c.torque.0.add(p) }, ti);
             }
         }
-        n_contacts += bt.n;
+        n_contacts += n;
     }
     BATCH_BUF.with(|cell| cell.set(Some(bt)));
     if !D && worst_deltan > 0.0 {
@@ -522,13 +571,15 @@ thread_local! {
 }
 
 /// The Hertz contact (`fast::contact::<T, true>`) for every lane of the batch: the same operations
-/// in the same order, the branches as selects.
+/// in the same order, the branches as selects. `r0` is the radius of a monodisperse scene (D =
+/// false; the batch then holds no radii).
 #[inline(always)]
-fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-    let n = bt.n;
+#[allow(clippy::too_many_arguments)]
+fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+    let n = bt.n.min(BATCH);
     for l in 0..n {
         let rsq = bt.rsq[l];
-        let (ri, rj) = (bt.ri[l], bt.rj[l]);
+        let (ri, rj) = if D { (bt.ri[l], bt.rj[l]) } else { (r0, r0) };
         let radsum = ri + rj;
         let r = rsq.sqrt();
         let deltan = radsum - r;
@@ -582,17 +633,27 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
                 bt.shear[q][l] = sq;
             }
             force = fast::add(force, ft);
+            // The torques on i and j as `pairs` computes them (tor * -cri, tor * -crj), here
+            // where they vectorise rather than lane by lane in the scatter.
             let tor = fast::cross(en, ft);
+            let tor_i = fast::scale(tor, -cri);
             for q in 0..3 {
-                bt.tor[q][l] = tor[q];
+                bt.tor_i[q][l] = tor_i[q];
+            }
+            if D {
+                let tor_j = fast::scale(tor, -crj);
+                for q in 0..3 {
+                    bt.tor_j[q][l] = tor_j[q];
+                }
             }
         }
         for q in 0..3 {
             bt.force[q][l] = force[q];
         }
         bt.deltan[l] = deltan;
-        bt.cri[l] = cri;
-        bt.crj[l] = crj;
+        if D {
+            bt.ratio[l] = deltan / ri.min(rj);
+        }
     }
 }
 
