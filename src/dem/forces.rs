@@ -220,14 +220,21 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         let all: Vec<usize> = (0..slabs.len()).collect();
         exec.run(&all, &|s| {
             let (f, t) = (f, t);
-            for i in slabs.bounds[s]..slabs.bounds[s + 1] {
-                // SAFETY: slabs are disjoint ranges of particles.
-                unsafe {
-                    *f.0.add(i) = if G { gravity * mass[i] } else { Vec3::zeros() };
-                    if T {
-                        *t.0.add(i) = Vec3::zeros();
-                    }
+            let (lo, hi) = (slabs.bounds[s], slabs.bounds[s + 1]);
+            // As slices, so that the loops run without bounds checks (and the zeroing as a
+            // memset). SAFETY: slabs are disjoint ranges of particles, so this task alone
+            // accesses elements lo..hi of f and torque.
+            let fs = unsafe { std::slice::from_raw_parts_mut(f.0.add(lo), hi - lo) };
+            if G {
+                for (fi, &m) in fs.iter_mut().zip(&mass[lo..hi]) {
+                    *fi = gravity * m;
                 }
+            } else {
+                fs.fill(Vec3::zeros());
+            }
+            if T {
+                // SAFETY: as above.
+                unsafe { std::slice::from_raw_parts_mut(t.0.add(lo), hi - lo) }.fill(Vec3::zeros());
             }
             PassStats::default()
         });
@@ -313,6 +320,33 @@ fn sub_from(p: *mut Vec3, a: V) {
         q.x -= a[0];
         q.y -= a[1];
         q.z -= a[2];
+    }
+}
+
+// The force and the torque of a particle updated together: both loads before either store. The
+// force and torque arrays are large allocations that may start at the same offset within a page,
+// and a load that follows a store to the same address modulo 4 KiB is held up by it ("4K
+// aliasing"): force store, then torque load of the same particle, was that case.
+
+/// `*pa -= a; *pb += b`, loads first (see above).
+#[inline(always)]
+fn sub_add(pa: *mut Vec3, a: V, pb: *mut Vec3, b: V) {
+    // SAFETY: as add_to, for both elements.
+    unsafe {
+        let (qa, qb) = (*pa, *pb);
+        *pa = Vec3::new(qa.x - a[0], qa.y - a[1], qa.z - a[2]);
+        *pb = Vec3::new(qb.x + b[0], qb.y + b[1], qb.z + b[2]);
+    }
+}
+
+/// `*pa += a; *pb += b`, loads first (see above).
+#[inline(always)]
+fn add_add(pa: *mut Vec3, a: V, pb: *mut Vec3, b: V) {
+    // SAFETY: as add_to, for both elements.
+    unsafe {
+        let (qa, qb) = (*pa, *pb);
+        *pa = Vec3::new(qa.x + a[0], qa.y + a[1], qa.z + a[2]);
+        *pb = Vec3::new(qb.x + b[0], qb.y + b[1], qb.z + b[2]);
     }
 }
 
@@ -527,15 +561,16 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 let j = bt.j[l] as usize;
                 let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
                 fi = fast::add(fi, force);
-                sub_from(unsafe { c.f.0.add(j) }, force);
                 if T {
                     let tor_i = [bt.tor_i[0][l], bt.tor_i[1][l], bt.tor_i[2][l]];
                     let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
-                    add_to(unsafe { c.torque.0.add(j) }, tor_j);
+                    sub_add(unsafe { c.f.0.add(j) }, force, unsafe { c.torque.0.add(j) }, tor_j);
                     ti = fast::add(ti, tor_i);
                     let k = bt.k[l] as usize;
                     // SAFETY: pair k belongs to particle p of this slab.
                     unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
+                } else {
+                    sub_from(unsafe { c.f.0.add(j) }, force);
                 }
                 if D {
                     let ratio = bt.ratio[l];
@@ -551,9 +586,10 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 }
                 l += 1;
             }
-            add_to(unsafe { c.f.0.add(p) }, fi);
             if T {
-                add_to(unsafe { c.torque.0.add(p) }, ti);
+                add_add(unsafe { c.f.0.add(p) }, fi, unsafe { c.torque.0.add(p) }, ti);
+            } else {
+                add_to(unsafe { c.f.0.add(p) }, fi);
             }
         }
         n_contacts += n;
