@@ -386,7 +386,12 @@ struct Batch {
     n: usize,
     /// Touching pairs of each particle of the batch, in particle order: the scatter walks these
     /// counts instead of comparing each lane's pair index with the particle's last pair.
+    ///
+    /// Only particles with at least one touching pair are listed (`who` holds each one's offset
+    /// from the batch's first particle): in a gas most particles touch nothing, and they then
+    /// cost the two passes nothing.
     count: [u32; BATCH],
+    who: [u32; BATCH],
     k: [u32; BATCH],
     j: [u32; BATCH],
     d: [[f64; BATCH]; 3],
@@ -443,8 +448,9 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         // Lanes filled so far, kept in a local (not `bt.n`) so that the raw shear stores below
         // do not force it to be re-read from memory for every contact.
         let mut n = 0usize;
-        // Particles gathered into the batch (i0..i0 + np).
+        // Particles gathered into the batch (i0..i0 + np), and how many of them touch something.
         let mut np = 0usize;
+        let mut nc = 0usize;
         while i < b && np < BATCH {
             let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
             if n + (k1 - k0) > BATCH && i > i0 {
@@ -498,15 +504,20 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 }
                 n += !(rsq >= radsum * radsum) as usize;
             }
-            bt.count[np] = (n - n_first) as u32;
+            // Listed only if it touches something (written always, kept conditionally: no
+            // branch). nc <= np < BATCH.
+            let cnt = n - n_first;
+            bt.count[nc & (BATCH - 1)] = cnt as u32;
+            bt.who[nc & (BATCH - 1)] = np as u32;
+            nc += (cnt != 0) as usize;
             np += 1;
             i += 1;
         }
         // The rest of the touching pairs' inputs, particle by particle.
         let mut l = 0;
-        for q in 0..np {
-            let i = i0 + q;
-            let end = (l + bt.count[q] as usize).min(BATCH);
+        for e in 0..nc {
+            let i = i0 + bt.who[e] as usize;
+            let end = (l + bt.count[e] as usize).min(BATCH);
             let vi = v(&get(vel, i));
             let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
             while l < end {
@@ -555,10 +566,10 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
         // Scatter in pair order.
         let mut l = 0;
-        for q in 0..np {
-            let p = i0 + q;
+        for e in 0..nc {
+            let p = i0 + bt.who[e] as usize;
             // `min`: as in the gather (the counts sum to n <= BATCH).
-            let end = (l + bt.count[q] as usize).min(BATCH);
+            let end = (l + bt.count[e] as usize).min(BATCH);
             let mut fi = [0.0; 3];
             let mut ti = [0.0; 3];
             while l < end {
