@@ -139,6 +139,8 @@ struct Ctx<'a> {
     material: &'a [u32],
     start: &'a [u32],
     partner: &'a [u32],
+    /// The particle i of each pair (`NeighborList::owner`).
+    owner: &'a [u32],
     /// Per particle: take the minimum image of its pairs' displacements (`NeighborList::wrap`).
     wrap: &'a [bool],
     wall_pairs: &'a [(u32, u32)],
@@ -258,6 +260,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         material: &p.material,
         start: &nl.start,
         partner: &nl.partner,
+        owner: &nl.owner,
         wrap: &nl.wrap,
         wall_pairs: &nl.wall_pairs,
         f: SharedMut(p.f.as_mut_ptr()),
@@ -384,14 +387,8 @@ const _: () = assert!(BATCH.is_power_of_two());
 /// the scatter adds them without multiplying (and without `cri`/`crj` per lane).
 struct Batch {
     n: usize,
-    /// Touching pairs of each particle of the batch, in particle order: the scatter walks these
-    /// counts instead of comparing each lane's pair index with the particle's last pair.
-    ///
-    /// Only particles with at least one touching pair are listed (`who` holds each one's offset
-    /// from the batch's first particle): in a gas most particles touch nothing, and they then
-    /// cost the two passes nothing.
-    count: [u32; BATCH],
-    who: [u32; BATCH],
+    /// The particle (i < j) of each lane.
+    i: [u32; BATCH],
     k: [u32; BATCH],
     j: [u32; BATCH],
     d: [[f64; BATCH]; 3],
@@ -442,137 +439,116 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
     let r0 = if a < b { get(radius, a) } else { 0.0 };
     let mut i = a;
     while i < b {
-        // Gather whole particles while their candidate pairs fit (and their counts: at most
-        // BATCH particles, which only matters for particles with few candidates, as in a gas).
+        // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
+        // fit together: the last i1 with start[i1] - start[i0] <= BATCH. A particle is never
+        // split between batches, and batches are processed in order, so every force and torque
+        // is summed in pair order whatever the batch boundaries are.
         let i0 = i;
+        let ka = get(c.start, i0) as usize;
+        let i1 = i0 + c.start[i0..=b].partition_point(|&s| s as usize - ka <= BATCH) - 1;
+        if i1 == i0 {
+            // More candidates than a batch holds (extreme polydispersity): one at a time.
+            let st = pairs::<T, P, M, D, true>(c, i0, i0 + 1);
+            n_contacts += st.n_contacts;
+            if D {
+                worst.merge(&st.worst);
+            } else if st.worst.deltan > worst_deltan {
+                worst_deltan = st.worst.deltan;
+                worst = Worst { ratio: 0.0, ..st.worst };
+            }
+            i = i0 + 1;
+            continue;
+        }
+        i = i1;
+        let kb = get(c.start, i1) as usize;
+        // The distance test over the batch's candidates as one flat loop (the owner of each pair
+        // from `NeighborList::owner`), rather than a loop per particle: those have a few
+        // iterations each, a different number every time, and their exits are mispredicted.
         // Lanes filled so far, kept in a local (not `bt.n`) so that the raw shear stores below
         // do not force it to be re-read from memory for every contact.
         let mut n = 0usize;
-        // Particles gathered into the batch (i0..i0 + np), and how many of them touch something.
-        let mut np = 0usize;
-        let mut nc = 0usize;
-        while i < b && np < BATCH {
-            let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
-            if n + (k1 - k0) > BATCH && i > i0 {
-                break;
+        for k in ka..kb {
+            let ip = get(c.owner, k) as usize;
+            let j = get(c.partner, k) as usize;
+            let mut d = fast::sub(v(&get(x, ip)), v(&get(x, j)));
+            if P && get(c.wrap, ip) {
+                let mut dv = Vec3::new(d[0], d[1], d[2]);
+                c.geo.min_image(&mut dv, &c.len);
+                d = v(&dv);
             }
-            if k1 - k0 > BATCH {
-                // More candidates than a batch holds (extreme polydispersity): one at a time.
-                // Only ever the first particle of a batch (the test above ends the batch before
-                // it otherwise), so np stays 0 and nothing is scattered.
-                let st = pairs::<T, P, M, D, true>(c, i, i + 1);
-                n_contacts += st.n_contacts;
-                if D {
-                    worst.merge(&st.worst);
-                } else if st.worst.deltan > worst_deltan {
-                    worst_deltan = st.worst.deltan;
-                    worst = Worst { ratio: 0.0, ..st.worst };
-                }
-                i += 1;
-                break;
+            let rsq = fast::dot(d, d);
+            let ri = if D { get(radius, ip) } else { r0 };
+            let rj = if D { get(radius, j) } else { ri };
+            let radsum = ri + rj;
+            // Without a branch: the candidate is written to the next lane whether or not it
+            // touches, and the lane is kept only if it does (else the next candidate overwrites
+            // it). A branch on touching is mispredicted often (a third of the candidates of a
+            // dense bed do not touch, in no pattern the predictor learns). `n` < BATCH: the
+            // batch's candidates fit (kb - ka <= BATCH); the mask (a no-op, BATCH is a power of
+            // two) tells the compiler so and removes the bounds checks.
+            let l = n & (BATCH - 1);
+            bt.k[l] = k as u32;
+            bt.i[l] = ip as u32;
+            bt.j[l] = j as u32;
+            for q in 0..3 {
+                bt.d[q][l] = d[q];
             }
-            let n_first = n;
-            let xi = v(&get(x, i));
-            let ri = if D { get(radius, i) } else { r0 };
-            let wrap_i = P && get(c.wrap, i);
-            for k in k0..k1 {
-                let j = get(c.partner, k) as usize;
-                let mut d = fast::sub(xi, v(&get(x, j)));
-                if wrap_i {
-                    let mut dv = Vec3::new(d[0], d[1], d[2]);
-                    c.geo.min_image(&mut dv, &c.len);
-                    d = v(&dv);
-                }
-                let rsq = fast::dot(d, d);
-                let rj = if D { get(radius, j) } else { ri };
-                let radsum = ri + rj;
-                // Without a branch: the candidate is written to the next lane whether or not it
-                // touches, and the lane is kept only if it does (else the next candidate
-                // overwrites it). A branch on touching is mispredicted often (a third of the
-                // candidates of a dense bed do not touch, in no pattern the predictor learns).
-                // `n` < BATCH: the particle's candidates fit (tested above); the mask (a no-op,
-                // BATCH is a power of two) tells the compiler so and removes the bounds checks.
-                let l = n & (BATCH - 1);
-                bt.k[l] = k as u32;
-                bt.j[l] = j as u32;
-                for q in 0..3 {
-                    bt.d[q][l] = d[q];
-                }
-                bt.rsq[l] = rsq;
-                if D {
-                    bt.rj[l] = rj;
-                }
-                n += !(rsq >= radsum * radsum) as usize;
+            bt.rsq[l] = rsq;
+            if D {
+                bt.ri[l] = ri;
+                bt.rj[l] = rj;
             }
-            // Listed only if it touches something (written always, kept conditionally: no
-            // branch). nc <= np < BATCH.
-            let cnt = n - n_first;
-            bt.count[nc & (BATCH - 1)] = cnt as u32;
-            bt.who[nc & (BATCH - 1)] = np as u32;
-            nc += (cnt != 0) as usize;
-            np += 1;
-            i += 1;
+            n += !(rsq >= radsum * radsum) as usize;
         }
-        // The rest of the touching pairs' inputs, particle by particle.
-        let mut l = 0;
-        for e in 0..nc {
-            let i = i0 + bt.who[e] as usize;
-            let end = (l + bt.count[e] as usize).min(BATCH);
-            let vi = v(&get(vel, i));
-            let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
-            while l < end {
-                let (k, j) = (bt.k[l] as usize, bt.j[l] as usize);
-                let vr = fast::sub(vi, v(&get(vel, j)));
+        // The rest of the touching pairs' inputs.
+        for l in 0..n {
+            let (k, ip, j) = (bt.k[l] as usize, bt.i[l] as usize, bt.j[l] as usize);
+            let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
+            for q in 0..3 {
+                bt.vr[q][l] = vr[q];
+            }
+            if T {
+                let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
+                // SAFETY: pair k belongs to particle ip of this slab.
+                let sh = unsafe { v(&*c.shear.0.add(k)) };
                 for q in 0..3 {
-                    bt.vr[q][l] = vr[q];
+                    bt.oi[q][l] = oi[q];
+                    bt.oj[q][l] = oj[q];
+                    bt.shear[q][l] = sh[q];
                 }
-                if T {
-                    let oj = v(&get(omega, j));
-                    // SAFETY: pair k belongs to particle i of this slab.
-                    let sh = unsafe { v(&*c.shear.0.add(k)) };
-                    for q in 0..3 {
-                        bt.oi[q][l] = oi[q];
-                        bt.oj[q][l] = oj[q];
-                        bt.shear[q][l] = sh[q];
-                    }
-                }
-                if D {
-                    bt.ri[l] = get(radius, i);
-                    bt.mi[l] = get(mass, i);
-                    bt.mj[l] = get(mass, j);
-                }
-                if M {
-                    let cs = LawConsts::new(c.mats.pair(get(c.material, i), get(c.material, j)));
-                    bt.kn[l] = cs.kn_coef;
-                    bt.kt[l] = cs.kt_coef;
-                    bt.gn[l] = cs.gn_coef;
-                    bt.gt[l] = cs.gt_coef;
-                    bt.mu[l] = cs.mu;
-                }
-                l += 1;
+            }
+            if D {
+                bt.mi[l] = get(mass, ip);
+                bt.mj[l] = get(mass, j);
+            }
+            if M {
+                let cs = LawConsts::new(c.mats.pair(get(c.material, ip), get(c.material, j)));
+                bt.kn[l] = cs.kn_coef;
+                bt.kt[l] = cs.kt_coef;
+                bt.gn[l] = cs.gn_coef;
+                bt.gt[l] = cs.gt_coef;
+                bt.mu[l] = cs.mu;
             }
         }
-        if T && np > 0 {
+        if T {
             // The history of a pair that does not touch is zero. Rather than a store per such
             // pair (behind the branch avoided above), zero the histories of all the batch's
             // pairs, one contiguous range (they have been read into the batch above); the
             // scatter writes the touching ones back.
-            let (ka, kb) = (get(c.start, i0) as usize, get(c.start, i0 + np) as usize);
-            // SAFETY: pairs ka..kb belong to particles i0..i0 + np of this slab; all-zero bytes
-            // are Vec3::zeros() (+0.0 in every component), the value the history is reset to.
+            // SAFETY: pairs ka..kb belong to particles i0..i1 of this slab; all-zero bytes are
+            // Vec3::zeros() (+0.0 in every component), the value the history is reset to.
             unsafe { c.shear.0.add(ka).write_bytes(0, kb - ka) };
         }
         bt.n = n;
         evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
-        // Scatter in pair order.
+        // Scatter in pair order: the lanes of one particle are consecutive; its own force and
+        // torque are added once, after its partners', as `pairs` does.
         let mut l = 0;
-        for e in 0..nc {
-            let p = i0 + bt.who[e] as usize;
-            // `min`: as in the gather (the counts sum to n <= BATCH).
-            let end = (l + bt.count[e] as usize).min(BATCH);
+        while l < n {
+            let p = bt.i[l] as usize;
             let mut fi = [0.0; 3];
             let mut ti = [0.0; 3];
-            while l < end {
+            while l < n && bt.i[l] as usize == p {
                 let j = bt.j[l] as usize;
                 let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
                 fi = fast::add(fi, force);

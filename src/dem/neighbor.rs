@@ -63,6 +63,9 @@ pub struct NeighborList {
     /// Pairs of particle i: `partner[start[i]..start[i + 1]]`, every partner j > i, sorted.
     pub start: Vec<u32>,
     pub partner: Vec<u32>,
+    /// The particle i of each pair (`owner[k] = i` for k in `start[i]..start[i + 1]`), so that the
+    /// force pass can run over the pairs of many particles in one flat loop.
+    pub owner: Vec<u32>,
     /// Tangential shear displacement per pair (zero when not in contact).
     pub shear: Vec<Vec3>,
     /// Particle-wall candidates (particle, wall), sorted.
@@ -537,6 +540,11 @@ impl NeighborList {
         }
         debug_assert_eq!(self.start.len(), n + 1);
         debug_assert!((0..n).all(|i| self.partner[self.start[i] as usize..self.start[i + 1] as usize].windows(2).all(|w| w[0] < w[1])));
+        self.owner.clear();
+        self.owner.reserve(self.partner.len());
+        for (i, w) in self.start.windows(2).enumerate() {
+            self.owner.extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
+        }
         self.shear.clear();
         self.shear.resize(self.partner.len(), Vec3::zeros());
 
