@@ -199,6 +199,57 @@ fn scan_shifted<const MONO: bool>(out: &mut Vec<u32>, range: std::ops::Range<usi
     unsafe { out.set_len(m) };
 }
 
+/// Candidates a range is tested for at once, whatever its length (`scan_lanes`).
+const LANES: usize = 4;
+
+/// `scan` (or `scan_shifted` when `SHIFT`) of the direct or shifted displacement, for a range of
+/// the cell-sorted particles: the first `LANES` places of the range are tested unconditionally
+/// (places beyond the range, or beyond the last particle, are never kept), the rest, if any, in a
+/// loop. In dilute scenes a range holds 0 - 3 particles, a different number each time, so a loop
+/// over it ends with a mispredicted branch; a fixed count does not. The caller has reserved
+/// `LANES + range.len()` places.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
+    debug_assert!(out.capacity() - out.len() >= LANES + range.len());
+    let (a, b) = (range.start, range.end);
+    if x.is_empty() {
+        return;
+    }
+    let last = x.len() - 1;
+    let cut0 = ri + ri + skin;
+    let cut0_sq = cut0 * cut0;
+    let base = out.as_mut_ptr();
+    let mut m = out.len();
+    for q in 0..LANES {
+        let j = a + q;
+        let jc = j.min(last);
+        let mut d = xi - x[jc];
+        if SHIFT {
+            d += shift;
+        }
+        let cut_sq = if MONO {
+            cut0_sq
+        } else {
+            let cut = ri + radius[jc] + skin;
+            cut * cut
+        };
+        // SAFETY: m < out.len() + LANES <= capacity (reserved by the caller).
+        unsafe { *base.add(m) = j as u32 };
+        m += ((j < b) & (d.norm_squared() < cut_sq)) as usize;
+    }
+    // SAFETY: elements up to m were written above (or were already there).
+    unsafe { out.set_len(m) };
+    if b > a + LANES {
+        if SHIFT {
+            scan_shifted::<MONO>(out, a + LANES..b, xi, ri, x, radius, skin, shift);
+        } else {
+            let g = Geometry::default();
+            scan::<false, MONO>(out, a + LANES..b, xi, ri, x, radius, skin, &g, &Vec3::zeros());
+        }
+    }
+}
+
 /// The forward neighbour cells (index >= the cell's own, sorted) of every boundary cell, with the
 /// periodic image shift of each: derived from the grid alone, so built once per grid and reused
 /// by every build on the same grid. Interior cells take the contiguous-run path instead.
@@ -441,14 +492,22 @@ impl NeighborList {
                         let (up, layer) = (c + nx, c + nx * ny);
                         let rows = [row(up), row(layer - nx), row(layer), row(layer + nx)];
                         let others: usize = rows.iter().map(|r| r.len()).sum();
+                        let zero = Vec3::zeros();
                         for i in first..last {
                             let xi = x[i];
                             let ri = radius[i];
                             let own = i + 1..cs[c + 2] as usize;
-                            partner.reserve(own.len() + others);
-                            scan!(own, &xi, ri, false);
-                            for r in &rows {
-                                scan!(r.clone(), &xi, ri, false);
+                            partner.reserve(own.len() + others + 5 * LANES);
+                            if mono {
+                                scan_lanes::<true, false>(partner, own, &xi, ri, x, radius, skin, &zero);
+                                for r in &rows {
+                                    scan_lanes::<true, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
+                                }
+                            } else {
+                                scan_lanes::<false, false>(partner, own, &xi, ri, x, radius, skin, &zero);
+                                for r in &rows {
+                                    scan_lanes::<false, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
+                                }
                             }
                             self.start.push(partner.len() as u32);
                         }
@@ -467,16 +526,20 @@ impl NeighborList {
                                 let (c0, c1) = (c0 as usize, c1 as usize);
                                 let from = if c0 == c { i + 1 } else { cs[c0] as usize };
                                 let to = cs[c1 + 1] as usize;
-                                partner.reserve(to.saturating_sub(from));
+                                partner.reserve(to.saturating_sub(from) + LANES);
+                                let shift = &st.shifts[code as usize];
                                 if code == 0 {
-                                    scan!(from..to, &xi, ri, false);
+                                    if mono {
+                                        scan_lanes::<true, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    } else {
+                                        scan_lanes::<false, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    }
                                 } else {
                                     let before = partner.len();
-                                    let shift = &st.shifts[code as usize];
                                     if mono {
-                                        scan_shifted::<true>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                        scan_lanes::<true, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
                                     } else {
-                                        scan_shifted::<false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                        scan_lanes::<false, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
                                     }
                                     wrapped |= partner.len() > before;
                                 }
