@@ -413,10 +413,11 @@ struct Batch {
     ratio: [f64; BATCH],
 }
 
-/// Hertz contacts of particles a..b in three passes over batches of touching pairs: gather
-/// (distance test, in pair order), evaluate (lane by lane: the loop vectorises; branches of the
-/// tangential law as selects), scatter (forces and torques added in exactly the order of the
-/// one-contact-at-a-time kernel `pairs`, so the sums and their bits are the same).
+/// Hertz contacts of particles a..b in passes over batches of touching pairs: gather (the distance
+/// test without a branch, in pair order, then the touching lanes' velocities, spins and
+/// histories), evaluate (lane by lane: the loop vectorises; branches of the tangential law as
+/// selects), scatter (forces and torques added in exactly the order of the one-contact-at-a-time
+/// kernel `pairs`, so the sums and their bits are the same).
 #[inline(always)]
 fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut n_contacts = 0usize;
@@ -492,7 +493,11 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 if D {
                     bt.rj[l] = rj;
                 }
-                n += !(rsq >= radsum * radsum) as usize;
+                // The negation of `pairs`' non-touching test, so that a NaN distance counts the
+                // same way there and here.
+                #[allow(clippy::neg_cmp_op_on_partial_ord)]
+                let touching = !(rsq >= radsum * radsum);
+                n += touching as usize;
             }
             bt.count[np] = (n - n_first) as u32;
             np += 1;
@@ -502,6 +507,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         let mut l = 0;
         for q in 0..np {
             let i = i0 + q;
+            // `min`: a no-op (the counts sum to n <= BATCH) that removes the bounds checks.
             let end = (l + bt.count[q] as usize).min(BATCH);
             let vi = v(&get(vel, i));
             let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
@@ -553,7 +559,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         let mut l = 0;
         for q in 0..np {
             let p = i0 + q;
-            // `min`: as in the gather (the counts sum to n <= BATCH).
+            // `min`: a no-op (the counts sum to n <= BATCH) that removes the bounds checks.
             let end = (l + bt.count[q] as usize).min(BATCH);
             let mut fi = [0.0; 3];
             let mut ti = [0.0; 3];
