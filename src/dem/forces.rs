@@ -418,10 +418,11 @@ struct Batch {
     ratio: [f64; BATCH],
 }
 
-/// Hertz contacts of particles a..b in three passes over batches of touching pairs: gather
-/// (distance test, in pair order), evaluate (lane by lane: the loop vectorises; branches of the
-/// tangential law as selects), scatter (forces and torques added in exactly the order of the
-/// one-contact-at-a-time kernel `pairs`, so the sums and their bits are the same).
+/// Hertz contacts of particles a..b in passes over batches of touching pairs: gather (the distance
+/// test without a branch, in pair order, then the touching lanes' velocities, spins and
+/// histories), evaluate (lane by lane: the loop vectorises; branches of the tangential law as
+/// selects), scatter (forces and torques added in exactly the order of the one-contact-at-a-time
+/// kernel `pairs`, so the sums and their bits are the same).
 #[inline(always)]
 fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut n_contacts = 0usize;
@@ -498,7 +499,11 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 bt.ri[l] = ri;
                 bt.rj[l] = rj;
             }
-            n += !(rsq >= radsum * radsum) as usize;
+            // The negation of `pairs`' non-touching test, so that a NaN distance counts the same
+            // way there and here.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let touching = !(rsq >= radsum * radsum);
+            n += touching as usize;
         }
         // The rest of the touching pairs' inputs.
         for l in 0..n {
