@@ -159,7 +159,11 @@ pub use crate::dem::exec::Exec;
 
 /// Compute all forces and torques. `features` selects the kernel.
 #[allow(clippy::too_many_arguments)]
+///
+/// `reset_done`: every force is already `gravity * mass` (or zero without gravity) and every
+/// torque zero, as the fused integrator pass leaves them; else this pass sets them first.
 pub fn compute(
+    reset_done: bool,
     features: Features,
     law: NormalLaw,
     limit: bool,
@@ -175,7 +179,7 @@ pub fn compute(
 ) -> PassStats {
     macro_rules! go {
         ($t:literal, $p:literal, $g:literal, $m:literal, $d:literal) => {
-            run::<$t, $p, $g, $m, $d>(law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
+            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
         };
     }
     macro_rules! d {
@@ -203,6 +207,7 @@ pub fn compute(
 
 #[allow(clippy::too_many_arguments)]
 fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool>(
+    reset_done: bool,
     law: NormalLaw,
     limit: bool,
     gravity: Vec3,
@@ -216,8 +221,9 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
     dt: f64,
 ) -> PassStats {
     let n = p.len();
-    // Gravity (or zero) first, per slab in parallel (independent writes).
-    {
+    // Gravity (or zero) first, per slab in parallel (independent writes), unless the fused
+    // integrator pass has just done it.
+    if !reset_done {
         let f = SharedMut(p.f.as_mut_ptr());
         let t = SharedMut(p.torque.as_mut_ptr());
         let mass = &p.mass;

@@ -137,18 +137,19 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
-    f: &[Vec3],
-    torque: &[Vec3],
+    f: &mut [Vec3],
+    torque: &mut [Vec3],
     inv_mass: &[f64],
     inv_inertia: &[f64],
     mass: &[f64],
     radius: &[f64],
     xb: &[Vec3],
     dt: f64,
+    gravity: Vec3,
 ) -> FusedStats {
     let half = 0.5 * dt;
     let n = x.len();
-    let (v, f, inv_mass, mass, xb) = (&mut v[..n], &f[..n], &inv_mass[..n], &mass[..n], &xb[..n]);
+    let (v, f, inv_mass, mass, xb) = (&mut v[..n], &mut f[..n], &inv_mass[..n], &mass[..n], &xb[..n]);
     let mut max_speed_sq = 0.0f64;
     let mut ke2 = 0.0f64;
     let mut m = 0.0f64;
@@ -156,11 +157,12 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
     #[cfg(target_arch = "x86_64")]
     if SIMD {
         // SAFETY: SIMD is only set where the processor has AVX2 (`fused_par`).
-        (i, max_speed_sq, ke2, m) = unsafe { simd::translational(x, v, f, inv_mass, mass, xb, dt) };
+        (i, max_speed_sq, ke2, m) = unsafe { simd::translational(x, v, f, inv_mass, mass, xb, dt, gravity) };
     }
     while i < n {
         let h = half * inv_mass[i];
-        let (vi, xi, fi, bi) = (&mut v[i], &mut x[i], &f[i], &xb[i]);
+        let fi = f[i];
+        let (vi, xi, bi) = (&mut v[i], &mut x[i], &xb[i]);
         // finalize
         vi.x += fi.x * h;
         vi.y += fi.y * h;
@@ -180,6 +182,8 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
         xi.z += vi.z * dt;
         let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
         m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
+        // The next force pass starts from this (`forces::compute` with `reset_done`).
+        f[i] = gravity * mass[i];
         i += 1;
     }
     if i < n {
@@ -193,7 +197,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
         return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke2 + k2, max_disp_sq: m, stopped: true };
     }
     if ROTATION {
-        let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &torque[..n], &inv_inertia[..n], &radius[..n]);
+        let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &mut torque[..n], &inv_inertia[..n], &radius[..n]);
         let mut i = 0;
         #[cfg(target_arch = "x86_64")]
         if SIMD {
@@ -202,7 +206,8 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
         }
         while i < n {
             let h = half * inv_inertia[i];
-            let (o, t) = (&mut omega[i], &torque[i]);
+            let t = torque[i];
+            let o = &mut omega[i];
             o.x += t.x * h;
             o.y += t.y * h;
             o.z += t.z * h;
@@ -215,6 +220,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
             o.x += t.x * h;
             o.y += t.y * h;
             o.z += t.z * h;
+            torque[i] = Vec3::zeros();
             i += 1;
         }
         if i < n {
@@ -309,7 +315,12 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 /// `fused_range`) over the slabs: (the final half-kick's measurements, the largest squared
 /// displacement since the last build after the drift). Per-slab results are combined in slab order,
 /// as `finalize_par` and `initial_par` do, so the result is theirs bit for bit.
-pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> (KickStats, f64) {
+///
+/// It also leaves every force at `gravity * mass` and every torque (with `ROTATION`) at zero, the
+/// values the next force pass starts from, while they are in the cache: one pass over the arrays
+/// fewer per step. When the pass stopped at a non-finite state (the third value is false) the
+/// forces and torques from that particle on are the step's, for the error report.
+pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3) -> (KickStats, f64, bool) {
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
@@ -320,29 +331,31 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         x: &mut [Vec3],
         v: &mut [Vec3],
         omega: &mut [Vec3],
-        f: &[Vec3],
-        torque: &[Vec3],
+        f: &mut [Vec3],
+        torque: &mut [Vec3],
         inv_mass: &[f64],
         inv_inertia: &[f64],
         mass: &[f64],
         radius: &[f64],
         xb: &[Vec3],
         dt: f64,
+        gravity: Vec3,
     ) -> FusedStats {
         if simd {
-            fused_range::<ROTATION, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt)
+            fused_range::<ROTATION, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
         } else {
-            fused_range::<ROTATION, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt)
+            fused_range::<ROTATION, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
         }
     }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        vec![range::<ROTATION>(simd, &mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt)]
+        vec![range::<ROTATION>(simd, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
-        let (f, t, im, ii, mass, radius) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
+        let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
+        let (im, ii, mass, radius) = (&p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
         let tasks: Vec<usize> = (0..slabs.len()).collect();
         exec.run(&tasks, &|s| {
-            let (x, v, o) = (x, v, o);
+            let (x, v, o, f, t) = (x, v, o, f, t);
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
             // SAFETY: slabs are disjoint particle ranges.
             unsafe {
@@ -351,28 +364,30 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
                     range_mut(x, a, b - a),
                     range_mut(v, a, b - a),
                     range_mut(o, a, b - a),
-                    &f[a..b],
-                    &t[a..b],
+                    range_mut(f, a, b - a),
+                    range_mut(t, a, b - a),
                     &im[a..b],
                     &ii[a..b],
                     &mass[a..b],
                     &radius[a..b],
                     &x_build[a..b],
                     dt,
+                    gravity,
                 )
             }
         })
     };
-    let (mut max_speed_sq, mut ke2, mut disp) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut max_speed_sq, mut ke2, mut disp, mut reset) = (0.0f64, 0.0f64, 0.0f64, true);
     for r in parts {
         max_speed_sq = max_speed_sq.max(r.max_speed_sq);
         ke2 += r.ke2;
         disp = disp.max(r.max_disp_sq);
+        reset &= !r.stopped;
     }
     if ke2.is_nan() {
         max_speed_sq = f64::NAN;
     }
-    (KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }, disp)
+    (KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }, disp, reset)
 }
 
 /// First half-kick and drift. Returns the largest squared displacement since the last neighbour
@@ -486,12 +501,14 @@ mod simd {
     /// Translational part: (particles done, largest |v|^2, 2 x kinetic energy, largest squared
     /// displacement since the build).
     #[target_feature(enable = "avx2")]
-    pub unsafe fn translational(x: &mut [Vec3], v: &mut [Vec3], f: &[Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64) -> (usize, f64, f64, f64) {
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn translational(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3) -> (usize, f64, f64, f64) {
         let n = x.len();
         assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
         let half = _mm256_set1_pd(0.5 * dt);
         let dtv = _mm256_set1_pd(dt);
         let inf = _mm256_set1_pd(f64::INFINITY);
+        let g = [_mm256_set1_pd(gravity.x), _mm256_set1_pd(gravity.y), _mm256_set1_pd(gravity.z)];
         let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
         let mut ke2 = 0.0f64;
         let mut i = 0;
@@ -505,7 +522,8 @@ mod simd {
                 break; // the scalar loop redoes this group and stops at the non-finite speed
             }
             max_sq = max_lanes(max_sq, sq);
-            let e = lanes(_mm256_mul_pd(_mm256_loadu_pd(mass.as_ptr().add(i)), sq));
+            let mi = _mm256_loadu_pd(mass.as_ptr().add(i));
+            let e = lanes(_mm256_mul_pd(mi, sq));
             ke2 += e[0];
             ke2 += e[1];
             ke2 += e[2];
@@ -520,6 +538,8 @@ mod simd {
             max_d = max_lanes(max_d, norm_sq(&d));
             store3(v.as_mut_ptr().add(i), vi);
             store3(x.as_mut_ptr().add(i), xi);
+            // gravity * mass, component by component, as the scalar pass.
+            store3(f.as_mut_ptr().add(i), [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)]);
             i += 4;
         }
         let (mut ms, mut md) = (0.0f64, 0.0f64);
@@ -532,7 +552,7 @@ mod simd {
 
     /// Rotational part: (particles done, 2 x kinetic energy so far).
     #[target_feature(enable = "avx2")]
-    pub unsafe fn rotational(omega: &mut [Vec3], torque: &[Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, mut ke2: f64) -> (usize, f64) {
+    pub unsafe fn rotational(omega: &mut [Vec3], torque: &mut [Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, mut ke2: f64) -> (usize, f64) {
         let n = omega.len();
         assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
         let half = _mm256_set1_pd(0.5 * dt);
@@ -557,6 +577,7 @@ mod simd {
             ke2 += e[3];
             kick(&mut o, &t, h);
             store3(omega.as_mut_ptr().add(i), o);
+            store3(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
             i += 4;
         }
         (i, ke2)
@@ -600,12 +621,18 @@ mod tests {
                     }
                 }
                 let (mut xa, mut va, mut oa) = (x.clone(), v.clone(), o.clone());
-                let a = fused_range::<true, false>(&mut xa, &mut va, &mut oa, &f, &t, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5);
-                let b = fused_range::<true, true>(&mut x, &mut v, &mut o, &f, &t, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5);
+                let (mut fa, mut ta, mut fb, mut tb) = (f.clone(), t.clone(), f.clone(), t.clone());
+                let g = Vec3::new(0.0, -0.5, -9.81);
+                let a = fused_range::<true, false>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let b = fused_range::<true, true>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
                 let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
                 assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
                 let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
                 assert!(eq(&xa, &x) && eq(&va, &v) && eq(&oa, &o), "n = {n}, {poison:?}");
+                assert!(eq(&fa, &fb) && eq(&ta, &tb), "forces and torques left alike: n = {n}, {poison:?}");
+                if poison.is_none() {
+                    assert!(fb.iter().zip(&mass).all(|(fi, &m)| *fi == g * m) && tb.iter().all(|t| *t == Vec3::zeros()), "reset: n = {n}");
+                }
                 assert_eq!(a.stopped, poison.is_some(), "n = {n}");
             }
         }

@@ -106,6 +106,10 @@ pub struct World {
     pub time: f64,
     /// Debug: compare the contacts with an all-pairs search after every step.
     pub check_neighbors: bool,
+    /// The last fused integrator pass left the forces at their starting values (gravity times
+    /// mass, zero torques) and nothing has re-ordered the particles since: the next force pass
+    /// skips setting them. Not state: the values are the same either way.
+    forces_reset: bool,
     pub stats: StepStats,
     /// The kernel's specialisation (what the scene uses).
     pub features: Features,
@@ -182,6 +186,7 @@ impl World {
             wall_input: 0.0,
             time: 0.0,
             check_neighbors: false,
+            forces_reset: false,
             stats: StepStats::default(),
             features: Features::GENERAL,
             slabs: Slabs::default(),
@@ -377,6 +382,8 @@ impl World {
             self.walls[k].advance(self.wall_input, t, dt);
         }
         if self.neighbor.needs_rebuild(max_disp_sq, &self.walls) || max_disp_sq.is_nan() {
+            // Re-orders the particles but not their forces: the force pass resets them itself.
+            self.forces_reset = false;
             self.rebuild();
         }
         self.compute_forces(dt);
@@ -386,11 +393,14 @@ impl World {
     /// same pass also does part 1 of the next step (returned: its largest squared displacement).
     fn finish_step(&mut self, dt: f64, t: f64, fuse_next: bool) -> Result<Option<f64>, StepError> {
         let (kick, next) = if fuse_next {
-            let (kick, disp) = if self.features.tangential {
-                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            // The force pass's starting values, exactly as `forces::compute` writes them.
+            let g = if self.features.gravity { self.gravity } else { Vec3::zeros() };
+            let (kick, disp, reset) = if self.features.tangential {
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g)
             } else {
-                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g)
             };
+            self.forces_reset = reset;
             (kick, Some(disp))
         } else if self.features.tangential {
             (integrator::finalize_par::<true>(&mut self.particles, dt, &self.slabs, &self.exec), None)
@@ -518,7 +528,9 @@ impl World {
     }
 
     fn compute_forces(&mut self, dt: f64) {
+        let reset_done = std::mem::take(&mut self.forces_reset);
         let st = forces::compute(
+            reset_done,
             self.features,
             self.law,
             self.limit_force,
