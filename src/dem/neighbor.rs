@@ -221,6 +221,38 @@ fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: st
     let cut0_sq = cut0 * cut0;
     let base = out.as_mut_ptr();
     let mut m = out.len();
+    if a + LANES <= x.len() {
+        // The usual case: the LANES places all exist (no clamping), as fixed-size arrays so the
+        // loop has no bounds checks.
+        let xs: &[Vec3; LANES] = x[a..a + LANES].try_into().unwrap();
+        let rs: &[f64; LANES] = radius[a..a + LANES].try_into().unwrap();
+        for q in 0..LANES {
+            let mut d = xi - xs[q];
+            if SHIFT {
+                d += shift;
+            }
+            let cut_sq = if MONO {
+                cut0_sq
+            } else {
+                let cut = ri + rs[q] + skin;
+                cut * cut
+            };
+            // SAFETY: as below.
+            unsafe { *base.add(m) = (a + q) as u32 };
+            m += ((a + q < b) & (d.norm_squared() < cut_sq)) as usize;
+        }
+        // SAFETY: as below.
+        unsafe { out.set_len(m) };
+        if b > a + LANES {
+            if SHIFT {
+                scan_shifted::<MONO>(out, a + LANES..b, xi, ri, x, radius, skin, shift);
+            } else {
+                let g = Geometry::default();
+                scan::<false, MONO>(out, a + LANES..b, xi, ri, x, radius, skin, &g, &Vec3::zeros());
+            }
+        }
+        return;
+    }
     for q in 0..LANES {
         let j = a + q;
         let jc = j.min(last);
