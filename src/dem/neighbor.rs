@@ -130,13 +130,24 @@ fn cell_coord(x: f64, lo: f64, inv: f64, n: usize) -> usize {
     }
 }
 
-/// Append to `out` every j in `range` within `ri + r_j + skin` of `xi` (direct displacement, or
-/// the minimum image when `PERIODIC`). The caller has reserved room for the whole range: every
-/// candidate is written and the length advances only for accepted ones, so the accept test is
-/// not a branch (in dilute scenes it is a coin toss for the branch predictor).
+/// The squared cut-off of a pair: `ri + r_j + skin`, squared (r_j = ri when `MONO`).
+#[inline(always)]
+fn cut_sq<const MONO: bool>(ri: f64, rj: f64, skin: f64) -> f64 {
+    let cut = if MONO { ri + ri + skin } else { ri + rj + skin };
+    cut * cut
+}
+
+/// Append to `out` every j in `range` within `ri + r_j + skin` of `xi`: the direct displacement,
+/// the minimum image when `PERIODIC`, or the direct displacement plus `shift` when `SHIFT` (a
+/// neighbour cell seen across periodic boundaries: +L, -L or 0 per axis; for grids of at least 4
+/// cells per periodic axis this is exactly what the minimum image gives for every pair of the two
+/// cells within the cut-off, the same operation `d + L` or `d - L` on the wrapped axes, so the
+/// list is the same). The caller has reserved room for the whole range: every candidate is
+/// written and the length advances only for accepted ones, so the accept test is not a branch
+/// (in dilute scenes it is a coin toss for the branch predictor).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scan<const PERIODIC: bool, const MONO: bool>(
+fn scan<const PERIODIC: bool, const MONO: bool, const SHIFT: bool>(
     out: &mut Vec<u32>,
     range: std::ops::Range<usize>,
     xi: &Vec3,
@@ -146,10 +157,9 @@ fn scan<const PERIODIC: bool, const MONO: bool>(
     skin: f64,
     geo: &Geometry,
     len: &Vec3,
+    shift: &Vec3,
 ) {
     debug_assert!(out.capacity() - out.len() >= range.len());
-    let cut0 = ri + ri + skin;
-    let cut0_sq = cut0 * cut0;
     let base = out.as_mut_ptr();
     let mut m = out.len();
     for j in range {
@@ -157,57 +167,26 @@ fn scan<const PERIODIC: bool, const MONO: bool>(
         if PERIODIC {
             geo.min_image(&mut d, len);
         }
-        let cut_sq = if MONO {
-            cut0_sq
-        } else {
-            let cut = ri + radius[j] + skin;
-            cut * cut
-        };
+        if SHIFT {
+            d += shift;
+        }
         // SAFETY: m < out.len() + range.len() <= capacity (reserved by the caller).
         unsafe { *base.add(m) = j as u32 };
-        m += (d.norm_squared() < cut_sq) as usize;
+        m += (d.norm_squared() < cut_sq::<MONO>(ri, radius[j], skin)) as usize;
     }
     // SAFETY: elements up to m were written above (or were already there).
-    unsafe { out.set_len(m) };
-}
-
-/// `scan` for a neighbour cell seen across periodic boundaries: the image shift (+L, -L or 0 per
-/// axis) is added to the direct displacement. For grids of at least 4 cells per periodic axis this
-/// is exactly what the minimum image gives for every pair of these two cells within the
-/// cut-off (the same operation, `d + L` or `d - L`, on the wrapped axes), so the list is the same.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn scan_shifted<const MONO: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
-    debug_assert!(out.capacity() - out.len() >= range.len());
-    let cut0 = ri + ri + skin;
-    let cut0_sq = cut0 * cut0;
-    let base = out.as_mut_ptr();
-    let mut m = out.len();
-    for j in range {
-        let d = xi - x[j] + shift;
-        let cut_sq = if MONO {
-            cut0_sq
-        } else {
-            let cut = ri + radius[j] + skin;
-            cut * cut
-        };
-        // SAFETY: as in `scan`.
-        unsafe { *base.add(m) = j as u32 };
-        m += (d.norm_squared() < cut_sq) as usize;
-    }
-    // SAFETY: as in `scan`.
     unsafe { out.set_len(m) };
 }
 
 /// Candidates a range is tested for at once, whatever its length (`scan_lanes`).
 const LANES: usize = 4;
 
-/// `scan` (or `scan_shifted` when `SHIFT`) of the direct or shifted displacement, for a range of
-/// the cell-sorted particles: the first `LANES` places of the range are tested unconditionally
-/// (places beyond the range, or beyond the last particle, are never kept), the rest, if any, in a
-/// loop. In dilute scenes a range holds 0 - 3 particles, a different number each time, so a loop
-/// over it ends with a mispredicted branch; a fixed count does not. The caller has reserved
-/// `LANES + range.len()` places.
+/// `scan` (direct or shifted displacement) for a range of the cell-sorted particles: the first
+/// `LANES` places of the range are tested unconditionally (places beyond the range, or beyond
+/// the last particle, are never kept), the rest, if any, in a loop. In dilute scenes a range
+/// holds 0 - 3 particles, a different number each time, so a loop over it ends with a
+/// mispredicted branch; a fixed count does not. The caller has reserved `LANES + range.len()`
+/// places.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
@@ -216,69 +195,37 @@ fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: st
     if x.is_empty() {
         return;
     }
-    let last = x.len() - 1;
-    let cut0 = ri + ri + skin;
-    let cut0_sq = cut0 * cut0;
     let base = out.as_mut_ptr();
     let mut m = out.len();
-    if a + LANES <= x.len() {
-        // The usual case: the LANES places all exist (no clamping), as fixed-size arrays so the
-        // loop has no bounds checks.
-        let xs: &[Vec3; LANES] = x[a..a + LANES].try_into().unwrap();
-        let rs: &[f64; LANES] = radius[a..a + LANES].try_into().unwrap();
-        for q in 0..LANES {
-            let mut d = xi - xs[q];
-            if SHIFT {
-                d += shift;
-            }
-            let cut_sq = if MONO {
-                cut0_sq
-            } else {
-                let cut = ri + rs[q] + skin;
-                cut * cut
-            };
-            // SAFETY: as below.
-            unsafe { *base.add(m) = (a + q) as u32 };
-            m += ((a + q < b) & (d.norm_squared() < cut_sq)) as usize;
-        }
-        // SAFETY: as below.
-        unsafe { out.set_len(m) };
-        if b > a + LANES {
-            if SHIFT {
-                scan_shifted::<MONO>(out, a + LANES..b, xi, ri, x, radius, skin, shift);
-            } else {
-                let g = Geometry::default();
-                scan::<false, MONO>(out, a + LANES..b, xi, ri, x, radius, skin, &g, &Vec3::zeros());
-            }
-        }
-        return;
-    }
-    for q in 0..LANES {
-        let j = a + q;
-        let jc = j.min(last);
-        let mut d = xi - x[jc];
+    // Place j (at j or, past the last particle, at a stand-in that is never kept).
+    let mut test = |j: usize, xj: &Vec3, rj: f64| {
+        let mut d = xi - xj;
         if SHIFT {
             d += shift;
         }
-        let cut_sq = if MONO {
-            cut0_sq
-        } else {
-            let cut = ri + radius[jc] + skin;
-            cut * cut
-        };
         // SAFETY: m < out.len() + LANES <= capacity (reserved by the caller).
         unsafe { *base.add(m) = j as u32 };
-        m += ((j < b) & (d.norm_squared() < cut_sq)) as usize;
+        m += ((j < b) & (d.norm_squared() < cut_sq::<MONO>(ri, rj, skin))) as usize;
+    };
+    if a + LANES <= x.len() {
+        // The usual case: the LANES places all exist, read as fixed-size arrays (no clamping,
+        // no bounds checks).
+        let xs: &[Vec3; LANES] = x[a..a + LANES].try_into().unwrap();
+        let rs: &[f64; LANES] = radius[a..a + LANES].try_into().unwrap();
+        for q in 0..LANES {
+            test(a + q, &xs[q], rs[q]);
+        }
+    } else {
+        let last = x.len() - 1;
+        for q in 0..LANES {
+            let jc = (a + q).min(last);
+            test(a + q, &x[jc], radius[jc]);
+        }
     }
     // SAFETY: elements up to m were written above (or were already there).
     unsafe { out.set_len(m) };
     if b > a + LANES {
-        if SHIFT {
-            scan_shifted::<MONO>(out, a + LANES..b, xi, ri, x, radius, skin, shift);
-        } else {
-            let g = Geometry::default();
-            scan::<false, MONO>(out, a + LANES..b, xi, ri, x, radius, skin, &g, &Vec3::zeros());
-        }
+        scan::<false, MONO, SHIFT>(out, a + LANES..b, xi, ri, x, radius, skin, &Geometry::default(), &Vec3::zeros(), shift);
     }
 }
 
@@ -481,12 +428,13 @@ impl NeighborList {
         let (x, radius) = (&p.x, &p.radius);
         let partner = &mut self.partner;
         self.start.push(0);
+        let zero = Vec3::zeros();
         macro_rules! scan {
             ($range:expr, $xi:expr, $ri:expr, $per:literal) => {
                 if mono {
-                    scan::<$per, true>(partner, $range, $xi, $ri, x, radius, skin, geo, &len)
+                    scan::<$per, true, false>(partner, $range, $xi, $ri, x, radius, skin, geo, &len, &zero)
                 } else {
-                    scan::<$per, false>(partner, $range, $xi, $ri, x, radius, skin, geo, &len)
+                    scan::<$per, false, false>(partner, $range, $xi, $ri, x, radius, skin, geo, &len, &zero)
                 }
             };
         }
@@ -524,7 +472,6 @@ impl NeighborList {
                         let (up, layer) = (c + nx, c + nx * ny);
                         let rows = [row(up), row(layer - nx), row(layer), row(layer + nx)];
                         let others: usize = rows.iter().map(|r| r.len()).sum();
-                        let zero = Vec3::zeros();
                         for i in first..last {
                             let xi = x[i];
                             let ri = radius[i];
