@@ -21,6 +21,27 @@ fn max_nan_ignored(m: f64, x: f64) -> f64 {
     }
 }
 
+/// Twice the kinetic energy of a range, summed in four interleaved partial sums (particle k of the
+/// range into sum k mod 4, translational parts first, then rotational ones), added up as
+/// (s0 + s1) + (s2 + s3). Every pass sums this way, scalar or AVX2 (one vector add per group of
+/// four particles instead of a chain of four dependent adds, which bounded the integrator's
+/// speed), so the result has the same bits on every path and for every thread count (slabs are
+/// fixed ranges whatever the threads).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Ke4(pub(crate) [f64; 4]);
+
+impl Ke4 {
+    #[inline(always)]
+    fn add(&mut self, k: usize, e: f64) {
+        self.0[k & 3] += e;
+    }
+
+    #[inline(always)]
+    fn total(self) -> f64 {
+        (self.0[0] + self.0[1]) + (self.0[2] + self.0[3])
+    }
+}
+
 /// First half-kick and drift of one contiguous range (plain slices, so the loops compile tight);
 /// the largest squared displacement since the last build.
 #[inline(always)]
@@ -84,7 +105,7 @@ fn finalize_range<const ROTATION: bool>(
     let n = v.len();
     let (f, inv_mass, mass) = (&f[..n], &inv_mass[..n], &mass[..n]);
     let mut max_speed_sq = 0.0f64;
-    let mut ke2 = 0.0f64;
+    let mut ke = Ke4::default();
     for i in 0..n {
         let h = half * inv_mass[i];
         let (vi, fi) = (&mut v[i], &f[i]);
@@ -93,7 +114,7 @@ fn finalize_range<const ROTATION: bool>(
         vi.z += fi.z * h;
         let sq = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
         max_speed_sq = max_nan_ignored(max_speed_sq, sq);
-        ke2 += mass[i] * sq;
+        ke.add(i, mass[i] * sq);
     }
     if ROTATION {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &torque[..n], &inv_inertia[..n], &radius[..n]);
@@ -104,10 +125,10 @@ fn finalize_range<const ROTATION: bool>(
             o.y += t.y * h;
             o.z += t.z * h;
             let inertia = INERTIA * mass[i] * radius[i] * radius[i];
-            ke2 += (o.x * o.x + o.y * o.y + o.z * o.z) * inertia;
+            ke.add(i, (o.x * o.x + o.y * o.y + o.z * o.z) * inertia);
         }
     }
-    (max_speed_sq, ke2)
+    (max_speed_sq, ke.total())
 }
 
 /// What `fused_range` measured: the final half-kick's (largest |v|^2, 2 x kinetic energy), the
@@ -133,7 +154,7 @@ pub struct FusedStats {
 /// energy still summed particle by particle), the rest one at a time.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fused_range<const ROTATION: bool, const SIMD: bool>(
+fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -151,13 +172,14 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
     let n = x.len();
     let (v, f, inv_mass, mass, xb) = (&mut v[..n], &mut f[..n], &inv_mass[..n], &mass[..n], &xb[..n]);
     let mut max_speed_sq = 0.0f64;
-    let mut ke2 = 0.0f64;
+    let mut ke = Ke4::default();
     let mut m = 0.0f64;
     let mut i = 0;
     #[cfg(target_arch = "x86_64")]
     if SIMD {
-        // SAFETY: SIMD is only set where the processor has AVX2 (`fused_par`).
-        (i, max_speed_sq, ke2, m) = unsafe { simd::translational(x, v, f, inv_mass, mass, xb, dt, gravity) };
+        // SAFETY: SIMD is only set where the processor has AVX2 (`fused_par`); UNIFORM only where
+        // every particle has the same mass and radius.
+        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke) };
     }
     while i < n {
         let h = half * inv_mass[i];
@@ -169,7 +191,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
         vi.z += fi.z * h;
         let sq = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
         max_speed_sq = max_nan_ignored(max_speed_sq, sq);
-        ke2 += mass[i] * sq;
+        ke.add(i, mass[i] * sq);
         if !(sq < f64::INFINITY) {
             break;
         }
@@ -194,7 +216,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
             ms = ms.max(m0);
             k2 += r0;
         }
-        return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke2 + k2, max_disp_sq: m, stopped: true };
+        return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke.total() + k2, max_disp_sq: m, stopped: true };
     }
     if ROTATION {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &mut torque[..n], &inv_inertia[..n], &radius[..n]);
@@ -202,7 +224,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
         #[cfg(target_arch = "x86_64")]
         if SIMD {
             // SAFETY: as above.
-            (i, ke2) = unsafe { simd::rotational(omega, torque, inv_inertia, mass, radius, dt, ke2) };
+            i = unsafe { simd::rotational::<UNIFORM>(omega, torque, inv_inertia, mass, radius, dt, &mut ke) };
         }
         while i < n {
             let h = half * inv_inertia[i];
@@ -213,7 +235,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
             o.z += t.z * h;
             let inertia = INERTIA * mass[i] * radius[i] * radius[i];
             let e = (o.x * o.x + o.y * o.y + o.z * o.z) * inertia;
-            ke2 += e;
+            ke.add(i, e);
             if !(e < f64::INFINITY) {
                 break;
             }
@@ -225,25 +247,25 @@ fn fused_range<const ROTATION: bool, const SIMD: bool>(
         }
         if i < n {
             let (_, k2) = finalize_rot(&mut omega[i + 1..], &torque[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
-            return FusedStats { max_speed_sq, ke2: ke2 + k2, max_disp_sq: m, stopped: true };
+            return FusedStats { max_speed_sq, ke2: ke.total() + k2, max_disp_sq: m, stopped: true };
         }
     }
-    FusedStats { max_speed_sq, ke2, max_disp_sq: m, stopped: false }
+    FusedStats { max_speed_sq, ke2: ke.total(), max_disp_sq: m, stopped: false }
 }
 
 /// The rotational half-kick of `finalize_range` alone (error path of `fused_range`): (0, its energy).
 fn finalize_rot(omega: &mut [Vec3], torque: &[Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64) -> (f64, f64) {
     let half = 0.5 * dt;
-    let mut ke2 = 0.0;
+    let mut ke = Ke4::default();
     for i in 0..omega.len() {
         let h = half * inv_inertia[i];
         let (o, t) = (&mut omega[i], &torque[i]);
         o.x += t.x * h;
         o.y += t.y * h;
         o.z += t.z * h;
-        ke2 += (o.x * o.x + o.y * o.y + o.z * o.z) * (INERTIA * mass[i] * radius[i] * radius[i]);
+        ke.add(i, (o.x * o.x + o.y * o.y + o.z * o.z) * (INERTIA * mass[i] * radius[i] * radius[i]));
     }
-    (0.0, ke2)
+    (0.0, ke.total())
 }
 
 /// # Safety
@@ -319,8 +341,10 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 /// It also leaves every force at `gravity * mass` and every torque (with `ROTATION`) at zero, the
 /// values the next force pass starts from, while they are in the cache: one pass over the arrays
 /// fewer per step. When the pass stopped at a non-finite state (the third value is false) the
-/// forces and torques from that particle on are the step's, for the error report.
-pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3) -> (KickStats, f64, bool) {
+/// forces and torques from that particle on are the step's, for the error report. `uniform`: every
+/// particle has the same mass and radius (a monodisperse single-density scene), so the AVX2 groups
+/// take the constants once instead of loading them per particle (same values, same bits).
+pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3, uniform: bool) -> (KickStats, f64, bool) {
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
@@ -328,6 +352,7 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
     #[allow(clippy::too_many_arguments)]
     fn range<const ROTATION: bool>(
         simd: bool,
+        uniform: bool,
         x: &mut [Vec3],
         v: &mut [Vec3],
         omega: &mut [Vec3],
@@ -341,14 +366,14 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         dt: f64,
         gravity: Vec3,
     ) -> FusedStats {
-        if simd {
-            fused_range::<ROTATION, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
-        } else {
-            fused_range::<ROTATION, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
+        match (simd, uniform) {
+            (true, true) => fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            (true, false) => fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            _ => fused_range::<ROTATION, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
         }
     }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        vec![range::<ROTATION>(simd, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
+        vec![range::<ROTATION>(simd, uniform, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
@@ -361,6 +386,7 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
             unsafe {
                 range::<ROTATION>(
                     simd,
+                    uniform,
                     range_mut(x, a, b - a),
                     range_mut(v, a, b - a),
                     range_mut(o, a, b - a),
@@ -421,13 +447,16 @@ pub fn finalize<const ROTATION: bool>(p: &mut Particles, dt: f64) -> KickStats {
 /// Kinetic energy and largest squared speed of the current state (no integration).
 pub fn measure(p: &Particles) -> KickStats {
     let mut max_speed_sq = 0.0f64;
-    let mut ke2 = 0.0;
+    let mut ke = Ke4::default();
     for i in 0..p.len() {
         let s = p.v[i].norm_squared();
         max_speed_sq = max_speed_sq.max(s);
-        ke2 += p.mass[i] * s + p.omega[i].norm_squared() * (INERTIA * p.mass[i] * p.radius[i] * p.radius[i]);
+        ke.add(i, p.mass[i] * s);
     }
-    KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }
+    for i in 0..p.len() {
+        ke.add(i, p.omega[i].norm_squared() * (INERTIA * p.mass[i] * p.radius[i] * p.radius[i]));
+    }
+    KickStats { max_speed_sq, kinetic_energy: 0.5 * ke.total() }
 }
 
 /// AVX2 groups of four consecutive particles for `fused_range`: per lane exactly the scalar
@@ -437,7 +466,7 @@ pub fn measure(p: &Particles) -> KickStats {
 #[cfg(target_arch = "x86_64")]
 mod simd {
     #![allow(unused_unsafe)]
-    use super::INERTIA;
+    use super::{Ke4, INERTIA};
     use crate::math::Vec3;
     use std::arch::x86_64::*;
 
@@ -498,11 +527,12 @@ mod simd {
         _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1])), _mm256_mul_pd(a[2], a[2]))
     }
 
-    /// Translational part: (particles done, largest |v|^2, 2 x kinetic energy, largest squared
-    /// displacement since the build).
+    /// Translational part: (particles done, largest |v|^2, largest squared displacement since the
+    /// build); 2 x kinetic energy added to `ke`. `UNIFORM`: every particle has the mass and
+    /// inverse mass of the first, so they are not loaded (the caller guarantees it).
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn translational(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3) -> (usize, f64, f64, f64) {
+    pub unsafe fn translational<const UNIFORM: bool>(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64) {
         let n = x.len();
         assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
         let half = _mm256_set1_pd(0.5 * dt);
@@ -510,10 +540,12 @@ mod simd {
         let inf = _mm256_set1_pd(f64::INFINITY);
         let g = [_mm256_set1_pd(gravity.x), _mm256_set1_pd(gravity.y), _mm256_set1_pd(gravity.z)];
         let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-        let mut ke2 = 0.0f64;
+        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
+        // The same products as per particle (half * inv_mass), so the same bits.
+        let (h_u, m_u) = if UNIFORM && n > 0 { (_mm256_set1_pd(0.5 * dt * inv_mass[0]), _mm256_set1_pd(mass[0])) } else { (half, half) };
         let mut i = 0;
         while i + 4 <= n {
-            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i)));
+            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
             let fi = load3(f.as_ptr().add(i));
             let mut vi = load3(v.as_ptr().add(i));
             kick(&mut vi, &fi, h);
@@ -522,12 +554,8 @@ mod simd {
                 break; // the scalar loop redoes this group and stops at the non-finite speed
             }
             max_sq = max_lanes(max_sq, sq);
-            let mi = _mm256_loadu_pd(mass.as_ptr().add(i));
-            let e = lanes(_mm256_mul_pd(mi, sq));
-            ke2 += e[0];
-            ke2 += e[1];
-            ke2 += e[2];
-            ke2 += e[3];
+            let mi = if UNIFORM { m_u } else { _mm256_loadu_pd(mass.as_ptr().add(i)) };
+            kev = _mm256_add_pd(kev, _mm256_mul_pd(mi, sq));
             kick(&mut vi, &fi, h);
             let mut xi = load3(x.as_ptr().add(i));
             for q in 0..3 {
@@ -547,40 +575,50 @@ mod simd {
             ms = super::max_nan_ignored(ms, a);
             md = super::max_nan_ignored(md, b);
         }
-        (i, ms, ke2, md)
+        ke.0 = lanes(kev);
+        (i, ms, md)
     }
 
-    /// Rotational part: (particles done, 2 x kinetic energy so far).
+    /// Rotational part: particles done; 2 x kinetic energy added to `ke`. `UNIFORM`: as for
+    /// `translational` (mass, radius and inverse moment of inertia of the first particle).
     #[target_feature(enable = "avx2")]
-    pub unsafe fn rotational(omega: &mut [Vec3], torque: &mut [Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, mut ke2: f64) -> (usize, f64) {
+    pub unsafe fn rotational<const UNIFORM: bool>(omega: &mut [Vec3], torque: &mut [Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, ke: &mut Ke4) -> usize {
         let n = omega.len();
         assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
         let half = _mm256_set1_pd(0.5 * dt);
         let inertia_factor = _mm256_set1_pd(INERTIA);
         let inf = _mm256_set1_pd(f64::INFINITY);
+        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
+        // The same products as per particle, so the same bits.
+        let (h_u, inertia_u) = if UNIFORM && n > 0 {
+            (_mm256_set1_pd(0.5 * dt * inv_inertia[0]), _mm256_set1_pd(INERTIA * mass[0] * radius[0] * radius[0]))
+        } else {
+            (half, half)
+        };
         let mut i = 0;
         while i + 4 <= n {
-            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i)));
+            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i))) };
             let t = load3(torque.as_ptr().add(i));
             let mut o = load3(omega.as_ptr().add(i));
             kick(&mut o, &t, h);
-            let r = _mm256_loadu_pd(radius.as_ptr().add(i));
-            let inertia = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r);
+            let inertia = if UNIFORM {
+                inertia_u
+            } else {
+                let r = _mm256_loadu_pd(radius.as_ptr().add(i));
+                _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r)
+            };
             let ev = _mm256_mul_pd(norm_sq(&o), inertia);
             if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
                 break;
             }
-            let e = lanes(ev);
-            ke2 += e[0];
-            ke2 += e[1];
-            ke2 += e[2];
-            ke2 += e[3];
+            kev = _mm256_add_pd(kev, ev);
             kick(&mut o, &t, h);
             store3(omega.as_mut_ptr().add(i), o);
             store3(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
             i += 4;
         }
-        (i, ke2)
+        ke.0 = lanes(kev);
+        i
     }
 }
 
@@ -589,7 +627,8 @@ mod tests {
     use super::*;
 
     /// The AVX2 groups give the bits of the scalar pass, for every length (whole groups and a
-    /// remainder), and stop at the same place when a speed or a spin is not finite.
+    /// remainder), and stop at the same place when a speed or a spin is not finite; with uniform
+    /// masses and radii the constants-once variant gives them too.
     #[test]
     fn fused_simd_same_bits_as_scalar() {
         #[cfg(target_arch = "x86_64")]
@@ -601,13 +640,13 @@ mod tests {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
-        for n in [0usize, 1, 3, 4, 5, 8, 13, 64, 67] {
+        for (n, uniform) in [0usize, 1, 3, 4, 5, 8, 13, 64, 67].into_iter().flat_map(|n| [(n, false), (n, true)]) {
             for poison in [None, Some((n / 2, 0)), Some((n / 2, 1)), Some((n.saturating_sub(1), 0))] {
                 let mut v3 = |s: f64| (0..n).map(|_| Vec3::new(s * rnd(), s * rnd(), s * rnd())).collect::<Vec<_>>();
                 let (mut x, mut v, mut o) = (v3(0.1), v3(1.0), v3(50.0));
                 let (f, t, xb) = (v3(1e-3), v3(1e-7), x.iter().map(|p| p * 0.999).collect::<Vec<_>>());
-                let mass: Vec<f64> = (0..n).map(|k| 1e-4 * (1.5 + 0.5 * ((k * 7) % 5) as f64)).collect();
-                let radius: Vec<f64> = (0..n).map(|k| 0.002 + 1e-4 * (k % 3) as f64).collect();
+                let mass: Vec<f64> = (0..n).map(|k| if uniform { 1.7e-4 } else { 1e-4 * (1.5 + 0.5 * ((k * 7) % 5) as f64) }).collect();
+                let radius: Vec<f64> = (0..n).map(|k| if uniform { 0.0021 } else { 0.002 + 1e-4 * (k % 3) as f64 }).collect();
                 let inv_mass: Vec<f64> = mass.iter().map(|m| 1.0 / m).collect();
                 let inv_inertia: Vec<f64> = (0..n).map(|k| 1.0 / (INERTIA * mass[k] * radius[k] * radius[k])).collect();
                 if let Some((k, what)) = poison {
@@ -622,11 +661,18 @@ mod tests {
                 }
                 let (mut xa, mut va, mut oa) = (x.clone(), v.clone(), o.clone());
                 let (mut fa, mut ta, mut fb, mut tb) = (f.clone(), t.clone(), f.clone(), t.clone());
+                let (mut xc, mut vc, mut oc, mut fc, mut tc) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
                 let g = Vec3::new(0.0, -0.5, -9.81);
-                let a = fused_range::<true, false>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
-                let b = fused_range::<true, true>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let a = fused_range::<true, false, false>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let b = fused_range::<true, true, false>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
                 let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
                 assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
+                if uniform {
+                    let c = fused_range::<true, true, true>(&mut xc, &mut vc, &mut oc, &mut fc, &mut tc, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                    assert_eq!(bits(&a), bits(&c), "uniform: n = {n}, {poison:?}");
+                    let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
+                    assert!(eq(&xa, &xc) && eq(&va, &vc) && eq(&oa, &oc) && eq(&fa, &fc) && eq(&ta, &tc), "uniform: n = {n}, {poison:?}");
+                }
                 let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
                 assert!(eq(&xa, &x) && eq(&va, &v) && eq(&oa, &o), "n = {n}, {poison:?}");
                 assert!(eq(&fa, &fb) && eq(&ta, &tb), "forces and torques left alike: n = {n}, {poison:?}");

@@ -9,6 +9,7 @@ pub mod exec;
 pub mod forces;
 pub mod integrator;
 pub mod material;
+pub mod memory;
 pub mod neighbor;
 pub mod particles;
 pub mod scene;

@@ -5,6 +5,7 @@
 //! memory; the pair list is a flat CSR array holding each pair once (j > i) with its tangential
 //! contact history beside it, and the histories are carried over to the new list by particle id.
 
+use crate::dem::memory;
 use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
 use crate::math::Vec3;
@@ -420,7 +421,11 @@ impl NeighborList {
         // come out sorted.
         self.start.clear();
         self.partner.clear();
-        self.start.reserve(n + 1);
+        memory::reserve(&mut self.start, n + 1);
+        // Room for about as many pairs as last time (4 per particle at the first build), on huge
+        // pages when large; a longer list grows the usual way.
+        let old_pairs = sc.old_partner.len();
+        memory::reserve(&mut self.partner, (old_pairs + old_pairs / 4).max(4 * n));
         let skin = self.skin;
         let periodic = geo.periodic.iter().any(|&b| b);
         let (nx, ny, nz) = (ncell[0], ncell[1], ncell[2]);
@@ -583,11 +588,12 @@ impl NeighborList {
         debug_assert_eq!(self.start.len(), n + 1);
         debug_assert!((0..n).all(|i| self.partner[self.start[i] as usize..self.start[i + 1] as usize].windows(2).all(|w| w[0] < w[1])));
         self.owner.clear();
-        self.owner.reserve(self.partner.len());
+        memory::reserve(&mut self.owner, self.partner.len());
         for (i, w) in self.start.windows(2).enumerate() {
             self.owner.extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
         }
         self.shear.clear();
+        memory::reserve(&mut self.shear, self.partner.len());
         self.shear.resize(self.partner.len(), Vec3::zeros());
 
         // Wall candidates.
@@ -630,6 +636,7 @@ impl NeighborList {
         }
 
         self.x_build.clear();
+        memory::reserve(&mut self.x_build, n);
         self.x_build.extend_from_slice(&p.x);
         self.wall_offset_build.clear();
         self.wall_offset_build.extend(walls.iter().map(|w| w.offset));

@@ -48,12 +48,26 @@ impl Particles {
         self.id.push(id);
     }
 
+    /// Move the large arrays to huge-page-advised allocations (`memory::rehome`; values unchanged).
+    pub fn rehome(&mut self) {
+        use crate::dem::memory::rehome;
+        for a in [&mut self.x, &mut self.v, &mut self.omega, &mut self.f, &mut self.torque] {
+            rehome(a);
+        }
+        for a in [&mut self.radius, &mut self.mass, &mut self.inv_mass, &mut self.inv_inertia] {
+            rehome(a);
+        }
+        rehome(&mut self.material);
+        rehome(&mut self.id);
+    }
+
     /// Reorder as `permute`, through reused buffers (no allocation once warm). Forces and torques
     /// are not carried: every reordering (a neighbour build) is followed by a force pass that
     /// overwrites them.
     pub fn permute_with(&mut self, order: &[u32], b: &mut PermuteBuffers) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32], buf: &mut Vec<T>) {
             buf.clear();
+            crate::dem::memory::reserve(buf, order.len());
             buf.extend(order.iter().map(|&o| v[o as usize]));
             std::mem::swap(v, buf);
         }

@@ -140,6 +140,7 @@ impl World {
             }
             particles.push(s.position, s.velocity, s.omega, s.radius, materials[s.material].density, s.material as u32);
         }
+        particles.rehome();
         let walls: Vec<Wall> = scene.walls.iter().map(Wall::new).collect();
         let driven: Vec<usize> = walls.iter().enumerate().filter(|(_, w)| w.driven).map(|(k, _)| k).collect();
         if driven.len() > 1 {
@@ -395,10 +396,12 @@ impl World {
         let (kick, next) = if fuse_next {
             // The force pass's starting values, exactly as `forces::compute` writes them.
             let g = if self.features.gravity { self.gravity } else { Vec3::zeros() };
+            // Monodisperse, one density: the integrator's per-particle constants are all equal.
+            let uniform = !self.features.polydisperse;
             let (kick, disp, reset) = if self.features.tangential {
-                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g)
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
             } else {
-                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g)
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
             };
             self.forces_reset = reset;
             (kick, Some(disp))
