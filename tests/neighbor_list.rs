@@ -78,9 +78,12 @@ fn the_list_is_exactly_the_pairs_within_the_cutoff() {
     // cell a boundary cell; with wrap-around the same neighbour cell twice).
     for len in [0.034, 0.0126] {
         for periodic in [[true; 3], [false; 3], [true, false, true]] {
-            for poly in [false, true] {
+            for (poly, scalar_only) in [(false, false), (true, false), (false, true), (true, true)] {
                 let n = (len / 0.0042f64).floor().powi(3) as usize;
                 let mut w = World::new(&scene(periodic, poly, len), 0.0005).unwrap();
+                // Both pair searches (four candidates in AVX2 lanes where available, and one at a
+                // time) from the second build on.
+                w.neighbor.scalar_only = scalar_only;
                 let mut t = 0.0;
                 for _ in 0..100 {
                     w.step(1e-5, t).unwrap();
@@ -93,7 +96,7 @@ fn the_list_is_exactly_the_pairs_within_the_cutoff() {
                 at_build.particles.x = w.neighbor.x_build.clone();
                 let want = brute_force(&at_build);
                 assert!(want.len() >= n / 5, "too few pairs to test: {} for {n} particles", want.len());
-                assert_eq!(got, want, "len {len}, periodic {periodic:?}, poly {poly}");
+                assert_eq!(got, want, "len {len}, periodic {periodic:?}, poly {poly}, scalar_only {scalar_only}");
                 // The force pass skips the minimum image for particles not flagged `wrap`: for
                 // every pair of such a particle the direct displacement must be the minimum image,
                 // at the current positions (between builds), and a flagged one must exist when

@@ -82,6 +82,9 @@ pub struct NeighborList {
     pub wall_offset_build: Vec<f64>,
     /// Number of builds so far.
     pub builds: u64,
+    /// Test the candidates one at a time even where AVX2 is available (for tests comparing the two
+    /// pair searches; both give the same list).
+    pub scalar_only: bool,
     /// Bins: counts per axis, and the first particle of each cell (particles are sorted by cell).
     pub ncell: [usize; 3],
     pub cell_start: Vec<u32>,
@@ -190,7 +193,7 @@ const LANES: usize = 4;
 /// places.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
+fn scan_lanes<const AVX2: bool, const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
     debug_assert!(out.capacity() - out.len() >= LANES + range.len());
     let (a, b) = (range.start, range.end);
     if x.is_empty() {
@@ -198,6 +201,31 @@ fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: st
     }
     let base = out.as_mut_ptr();
     let mut m = out.len();
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 && a + LANES <= x.len() {
+        // Groups of four places in vector lanes; a group that would run past the last particle
+        // goes to the scalar loop.
+        let mut c = a;
+        loop {
+            // SAFETY: AVX2 is only set in `search_avx2`; c + LANES <= x.len(); every group writes
+            // 4 places from m, and m - out.len() <= c - a, so within the reserved
+            // LANES + range.len().
+            m = unsafe { lanes4::test4::<MONO, SHIFT>(base, m, c, b, xi, ri, x, radius, skin, shift) };
+            c += LANES;
+            if c >= b {
+                break;
+            }
+            if c + LANES > x.len() {
+                // SAFETY: elements up to m were written.
+                unsafe { out.set_len(m) };
+                scan::<false, MONO, SHIFT>(out, c..b, xi, ri, x, radius, skin, &Geometry::default(), &Vec3::zeros(), shift);
+                return;
+            }
+        }
+        // SAFETY: elements up to m were written.
+        unsafe { out.set_len(m) };
+        return;
+    }
     // Place j (at j or, past the last particle, at a stand-in that is never kept).
     let mut test = |j: usize, xj: &Vec3, rj: f64| {
         let mut d = xi - xj;
@@ -227,6 +255,76 @@ fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: st
     unsafe { out.set_len(m) };
     if b > a + LANES {
         scan::<false, MONO, SHIFT>(out, a + LANES..b, xi, ri, x, radius, skin, &Geometry::default(), &Vec3::zeros(), shift);
+    }
+}
+
+/// Four candidates at once in AVX2 lanes (`scan_lanes` with `AVX2`).
+#[cfg(target_arch = "x86_64")]
+mod lanes4 {
+    use crate::math::Vec3;
+    use std::arch::x86_64::*;
+
+    /// For each 4-bit mask, the positions of its set bits in increasing order (the other entries
+    /// are never kept).
+    const COMPRESS: [[u32; 4]; 16] = {
+        let mut t = [[0u32; 4]; 16];
+        let mut mask = 0;
+        while mask < 16 {
+            let (mut k, mut q) = (0, 0);
+            while q < 4 {
+                if (mask >> q) & 1 == 1 {
+                    t[mask][k] = q as u32;
+                    k += 1;
+                }
+                q += 1;
+            }
+            mask += 1;
+        }
+        t
+    };
+
+    /// Places a, ..., a + 3 (all below `x.len()`): each with j < b and |xi - x_j (+ shift)|^2 below
+    /// (ri + r_j + skin)^2 is appended at `out[m..]` in increasing order; the new length is
+    /// returned. Per lane exactly the scalar test of `scan`: the same subtractions, the same
+    /// (dx dx + dy dy) + dz dz without fused multiply-adds, the same cut-off, so the same pairs.
+    /// All four places are written (`out` has room for them); only kept ones are counted.
+    ///
+    /// # Safety
+    /// AVX2; a + 4 <= x.len() (and radius.len()); `out` has room for m + 4 elements.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn test4<const MONO: bool, const SHIFT: bool>(out: *mut u32, m: usize, a: usize, b: usize, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) -> usize {
+        debug_assert!(a + 4 <= x.len() && a + 4 <= radius.len());
+        let q = x.as_ptr().add(a) as *const f64;
+        let p0 = _mm256_loadu_pd(q); // x0 y0 z0 x1
+        let p1 = _mm256_loadu_pd(q.add(4)); // y1 z1 x2 y2
+        let p2 = _mm256_loadu_pd(q.add(8)); // z2 x3 y3 z3
+        let m1 = _mm256_blend_pd::<0b1100>(p0, p1); // x0 y0 x2 y2
+        let m2 = _mm256_blend_pd::<0b1100>(p1, p2); // y1 z1 y3 z3
+        let m3 = _mm256_permute2f128_pd::<0x21>(p0, p2); // z0 x1 z2 x3
+        let px = _mm256_blend_pd::<0b1010>(m1, m3);
+        let py = _mm256_shuffle_pd::<0b0101>(m1, m2);
+        let pz = _mm256_blend_pd::<0b1010>(m3, m2);
+        let mut dx = _mm256_sub_pd(_mm256_set1_pd(xi.x), px);
+        let mut dy = _mm256_sub_pd(_mm256_set1_pd(xi.y), py);
+        let mut dz = _mm256_sub_pd(_mm256_set1_pd(xi.z), pz);
+        if SHIFT {
+            dx = _mm256_add_pd(dx, _mm256_set1_pd(shift.x));
+            dy = _mm256_add_pd(dy, _mm256_set1_pd(shift.y));
+            dz = _mm256_add_pd(dz, _mm256_set1_pd(shift.z));
+        }
+        let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
+        let cut = if MONO {
+            _mm256_set1_pd(ri + ri + skin)
+        } else {
+            _mm256_add_pd(_mm256_add_pd(_mm256_set1_pd(ri), _mm256_loadu_pd(radius.as_ptr().add(a))), _mm256_set1_pd(skin))
+        };
+        let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut))) as u32;
+        let mask = hit & ((1u32 << b.saturating_sub(a).min(4)) - 1);
+        let idx = _mm_add_epi32(_mm_set1_epi32(a as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
+        _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
+        m + mask.count_ones() as usize
     }
 }
 
@@ -326,6 +424,181 @@ impl Stencil {
         st.offset.push(st.entries.len() as u32);
         st
     }
+}
+
+/// What the pair search reads (`search_pairs`).
+struct Search<'a> {
+    cs: &'a [u32],
+    ncell: [usize; 3],
+    x: &'a [Vec3],
+    radius: &'a [f64],
+    skin: f64,
+    mono: bool,
+    periodic: bool,
+    geo: &'a Geometry,
+    len: Vec3,
+    use_stencil: bool,
+    stencil: &'a Stencil,
+}
+
+/// The pair search of `NeighborList::build` over the cell-sorted particles: for each particle, the
+/// partners j > i in its own and the neighbouring cells with a larger index (cells before c hold
+/// only particles j < i: those pairs are listed from the other side). Cells are visited in
+/// increasing index, so each particle's partners come out sorted. `AVX2`: candidate ranges are
+/// tested four at a time in vector lanes (`scan4_avx2`; only through `search_avx2`), the same
+/// operations per candidate, so the same list.
+#[inline(always)]
+fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mut Vec<u32>, wrap: &mut [bool], neighbor_cells: &mut Vec<usize>) {
+    let Search { cs, ncell, x, radius, skin, mono, periodic, geo, len, use_stencil, stencil } = *s;
+    let (nx, ny, nz) = (ncell[0], ncell[1], ncell[2]);
+    let len = &len;
+    start.push(0);
+    let zero = Vec3::zeros();
+    macro_rules! scan {
+        ($range:expr, $xi:expr, $ri:expr, $per:literal) => {
+            if mono {
+                scan::<$per, true, false>(partner, $range, $xi, $ri, x, radius, skin, geo, len, &zero)
+            } else {
+                scan::<$per, false, false>(partner, $range, $xi, $ri, x, radius, skin, geo, len, &zero)
+            }
+        };
+    }
+    for cz in 0..nz {
+        for cy in 0..ny {
+            for cx in 0..nx {
+                let c = (cz * ny + cy) * nx + cx;
+                let (first, last) = (cs[c] as usize, cs[c + 1] as usize);
+                if first == last {
+                    continue;
+                }
+                let interior = cx >= 1 && cx + 1 < nx && cy >= 1 && cy + 1 < ny && cz >= 1 && cz + 1 < nz;
+                if interior {
+                    // The 13 forward neighbours as 4 runs of 3 consecutive cells, plus the own
+                    // cell and the next one in the row: 5 contiguous particle ranges, in
+                    // increasing order. No wrap-around: the direct displacement is the
+                    // minimum image for every pair within the cut-off (cells >= cut-off wide).
+                    let row = |base: usize| cs[base - 1] as usize..cs[base + 2] as usize;
+                    let (up, layer) = (c + nx, c + nx * ny);
+                    let rows = [row(up), row(layer - nx), row(layer), row(layer + nx)];
+                    let others: usize = rows.iter().map(|r| r.len()).sum();
+                    for i in first..last {
+                        let xi = x[i];
+                        let ri = radius[i];
+                        let own = i + 1..cs[c + 2] as usize;
+                        partner.reserve(own.len() + others + 5 * LANES);
+                        if mono {
+                            scan_lanes::<AVX2, true, false>(partner, own, &xi, ri, x, radius, skin, &zero);
+                            for r in &rows {
+                                scan_lanes::<AVX2, true, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
+                            }
+                        } else {
+                            scan_lanes::<AVX2, false, false>(partner, own, &xi, ri, x, radius, skin, &zero);
+                            for r in &rows {
+                                scan_lanes::<AVX2, false, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
+                            }
+                        }
+                        start.push(partner.len() as u32);
+                    }
+                    continue;
+                }
+                if use_stencil {
+                    // Boundary cell: the precomputed neighbours, each with its image shift.
+                    let st = stencil;
+                    let cells = &st.entries[st.offset[c] as usize..st.offset[c + 1] as usize];
+                    let shifted = cells.iter().any(|&(_, _, code)| code != 0);
+                    for i in first..last {
+                        let xi = x[i];
+                        let ri = radius[i];
+                        let mut wrapped = false;
+                        for &(c0, c1, code) in cells {
+                            let (c0, c1) = (c0 as usize, c1 as usize);
+                            let from = if c0 == c { i + 1 } else { cs[c0] as usize };
+                            let to = cs[c1 + 1] as usize;
+                            partner.reserve(to.saturating_sub(from) + LANES);
+                            let shift = &st.shifts[code as usize];
+                            if code == 0 {
+                                if mono {
+                                    scan_lanes::<AVX2, true, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                } else {
+                                    scan_lanes::<AVX2, false, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                }
+                            } else {
+                                let before = partner.len();
+                                if mono {
+                                    scan_lanes::<AVX2, true, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                } else {
+                                    scan_lanes::<AVX2, false, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                }
+                                wrapped |= partner.len() > before;
+                            }
+                        }
+                        if shifted && wrapped {
+                            wrap[i] = true;
+                        }
+                        start.push(partner.len() as u32);
+                    }
+                    continue;
+                }
+                // Boundary cell of a grid with fewer than 4 cells on a periodic axis: the
+                // neighbour cells with wrap-around (and duplicates removed when an axis has
+                // fewer than 3 cells), the minimum image per candidate.
+                let nb = &mut *neighbor_cells;
+                nb.clear();
+                let coords = |c: usize, na: usize, per: bool| {
+                    let mut q = [usize::MAX; 3];
+                    for (k, d) in [-1i64, 0, 1].iter().enumerate() {
+                        let v = c as i64 + d;
+                        if v >= 0 && v < na as i64 {
+                            q[k] = v as usize;
+                        } else if per {
+                            q[k] = v.rem_euclid(na as i64) as usize;
+                        }
+                    }
+                    q
+                };
+                let qx = coords(cx, nx, geo.periodic[0]);
+                let qy = coords(cy, ny, geo.periodic[1]);
+                let qz = coords(cz, nz, geo.periodic[2]);
+                for &z in qz.iter().filter(|&&v| v != usize::MAX) {
+                    for &y in qy.iter().filter(|&&v| v != usize::MAX) {
+                        for &xx in qx.iter().filter(|&&v| v != usize::MAX) {
+                            let cc = (z * ny + y) * nx + xx;
+                            if cc >= c {
+                                nb.push(cc);
+                            }
+                        }
+                    }
+                }
+                nb.sort_unstable();
+                nb.dedup();
+                for i in first..last {
+                    let xi = x[i];
+                    let ri = radius[i];
+                    for &cc in nb.iter() {
+                        let from = if cc == c { i + 1 } else { cs[cc] as usize };
+                        let to = cs[cc + 1] as usize;
+                        partner.reserve(to.saturating_sub(from));
+                        if periodic {
+                            scan!(from..to, &xi, ri, true);
+                        } else {
+                            scan!(from..to, &xi, ri, false);
+                        }
+                    }
+                    start.push(partner.len() as u32);
+                }
+            }
+        }
+    }
+}
+
+/// `search_pairs` compiled for AVX2.
+///
+/// # Safety
+/// The processor must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn search_avx2(s: &Search, partner: &mut Vec<u32>, start: &mut Vec<u32>, wrap: &mut [bool], neighbor_cells: &mut Vec<usize>) {
+    search_pairs::<true>(s, partner, start, wrap, neighbor_cells)
 }
 
 impl NeighborList {
@@ -428,21 +701,7 @@ impl NeighborList {
         memory::reserve(&mut self.partner, (old_pairs + old_pairs / 4).max(4 * n));
         let skin = self.skin;
         let periodic = geo.periodic.iter().any(|&b| b);
-        let (nx, ny, nz) = (ncell[0], ncell[1], ncell[2]);
-        let cs = &self.cell_start;
-        let (x, radius) = (&p.x, &p.radius);
-        let partner = &mut self.partner;
-        self.start.push(0);
-        let zero = Vec3::zeros();
-        macro_rules! scan {
-            ($range:expr, $xi:expr, $ri:expr, $per:literal) => {
-                if mono {
-                    scan::<$per, true, false>(partner, $range, $xi, $ri, x, radius, skin, geo, &len, &zero)
-                } else {
-                    scan::<$per, false, false>(partner, $range, $xi, $ri, x, radius, skin, geo, &len, &zero)
-                }
-            };
-        }
+
         // The boundary cells' neighbours with their image shifts, once per grid.
         let use_stencil = Stencil::applies(ncell, geo.periodic);
         if use_stencil {
@@ -459,131 +718,19 @@ impl NeighborList {
         let direct_safe = use_stencil && (0..3).all(|a| !geo.periodic[a] || 2.0 * self.cell_size[a] + skin <= 0.5 * len[a]);
         self.wrap.clear();
         self.wrap.resize(n, periodic && !direct_safe);
-        for cz in 0..nz {
-            for cy in 0..ny {
-                for cx in 0..nx {
-                    let c = (cz * ny + cy) * nx + cx;
-                    let (first, last) = (cs[c] as usize, cs[c + 1] as usize);
-                    if first == last {
-                        continue;
-                    }
-                    let interior = cx >= 1 && cx + 1 < nx && cy >= 1 && cy + 1 < ny && cz >= 1 && cz + 1 < nz;
-                    if interior {
-                        // The 13 forward neighbours as 4 runs of 3 consecutive cells, plus the own
-                        // cell and the next one in the row: 5 contiguous particle ranges, in
-                        // increasing order. No wrap-around: the direct displacement is the
-                        // minimum image for every pair within the cut-off (cells >= cut-off wide).
-                        let row = |base: usize| cs[base - 1] as usize..cs[base + 2] as usize;
-                        let (up, layer) = (c + nx, c + nx * ny);
-                        let rows = [row(up), row(layer - nx), row(layer), row(layer + nx)];
-                        let others: usize = rows.iter().map(|r| r.len()).sum();
-                        for i in first..last {
-                            let xi = x[i];
-                            let ri = radius[i];
-                            let own = i + 1..cs[c + 2] as usize;
-                            partner.reserve(own.len() + others + 5 * LANES);
-                            if mono {
-                                scan_lanes::<true, false>(partner, own, &xi, ri, x, radius, skin, &zero);
-                                for r in &rows {
-                                    scan_lanes::<true, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
-                                }
-                            } else {
-                                scan_lanes::<false, false>(partner, own, &xi, ri, x, radius, skin, &zero);
-                                for r in &rows {
-                                    scan_lanes::<false, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
-                                }
-                            }
-                            self.start.push(partner.len() as u32);
-                        }
-                        continue;
-                    }
-                    if use_stencil {
-                        // Boundary cell: the precomputed neighbours, each with its image shift.
-                        let st = &sc.stencil;
-                        let cells = &st.entries[st.offset[c] as usize..st.offset[c + 1] as usize];
-                        let shifted = cells.iter().any(|&(_, _, code)| code != 0);
-                        for i in first..last {
-                            let xi = x[i];
-                            let ri = radius[i];
-                            let mut wrapped = false;
-                            for &(c0, c1, code) in cells {
-                                let (c0, c1) = (c0 as usize, c1 as usize);
-                                let from = if c0 == c { i + 1 } else { cs[c0] as usize };
-                                let to = cs[c1 + 1] as usize;
-                                partner.reserve(to.saturating_sub(from) + LANES);
-                                let shift = &st.shifts[code as usize];
-                                if code == 0 {
-                                    if mono {
-                                        scan_lanes::<true, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
-                                    } else {
-                                        scan_lanes::<false, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
-                                    }
-                                } else {
-                                    let before = partner.len();
-                                    if mono {
-                                        scan_lanes::<true, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
-                                    } else {
-                                        scan_lanes::<false, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
-                                    }
-                                    wrapped |= partner.len() > before;
-                                }
-                            }
-                            if shifted && wrapped {
-                                self.wrap[i] = true;
-                            }
-                            self.start.push(partner.len() as u32);
-                        }
-                        continue;
-                    }
-                    // Boundary cell of a grid with fewer than 4 cells on a periodic axis: the
-                    // neighbour cells with wrap-around (and duplicates removed when an axis has
-                    // fewer than 3 cells), the minimum image per candidate.
-                    let nb = &mut sc.neighbor_cells;
-                    nb.clear();
-                    let coords = |c: usize, na: usize, per: bool| {
-                        let mut q = [usize::MAX; 3];
-                        for (k, d) in [-1i64, 0, 1].iter().enumerate() {
-                            let v = c as i64 + d;
-                            if v >= 0 && v < na as i64 {
-                                q[k] = v as usize;
-                            } else if per {
-                                q[k] = v.rem_euclid(na as i64) as usize;
-                            }
-                        }
-                        q
-                    };
-                    let qx = coords(cx, nx, geo.periodic[0]);
-                    let qy = coords(cy, ny, geo.periodic[1]);
-                    let qz = coords(cz, nz, geo.periodic[2]);
-                    for &z in qz.iter().filter(|&&v| v != usize::MAX) {
-                        for &y in qy.iter().filter(|&&v| v != usize::MAX) {
-                            for &xx in qx.iter().filter(|&&v| v != usize::MAX) {
-                                let cc = (z * ny + y) * nx + xx;
-                                if cc >= c {
-                                    nb.push(cc);
-                                }
-                            }
-                        }
-                    }
-                    nb.sort_unstable();
-                    nb.dedup();
-                    for i in first..last {
-                        let xi = x[i];
-                        let ri = radius[i];
-                        for &cc in nb.iter() {
-                            let from = if cc == c { i + 1 } else { cs[cc] as usize };
-                            let to = cs[cc + 1] as usize;
-                            partner.reserve(to.saturating_sub(from));
-                            if periodic {
-                                scan!(from..to, &xi, ri, true);
-                            } else {
-                                scan!(from..to, &xi, ri, false);
-                            }
-                        }
-                        self.start.push(partner.len() as u32);
-                    }
-                }
-            }
+        let search = Search { cs: &self.cell_start, ncell, x: &p.x, radius: &p.radius, skin, mono, periodic, geo, len, use_stencil, stencil: &sc.stencil };
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = !self.scalar_only && std::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false && !self.scalar_only;
+        if avx2 {
+            // SAFETY: the processor has AVX2.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                search_avx2(&search, &mut self.partner, &mut self.start, &mut self.wrap, &mut sc.neighbor_cells)
+            };
+        } else {
+            search_pairs::<false>(&search, &mut self.partner, &mut self.start, &mut self.wrap, &mut sc.neighbor_cells);
         }
         debug_assert_eq!(self.start.len(), n + 1);
         debug_assert!((0..n).all(|i| self.partner[self.start[i] as usize..self.start[i + 1] as usize].windows(2).all(|w| w[0] < w[1])));
