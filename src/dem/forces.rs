@@ -763,7 +763,10 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             } else {
                 (props0, consts0)
             };
-            let shear = unsafe { &mut *(c.shear.0.add(k) as *mut V) };
+            // Without tangential history the list keeps no histories (`NeighborList::no_history`):
+            // the law does not touch this one.
+            let mut unused: V = [0.0; 3];
+            let shear = if T { unsafe { &mut *(c.shear.0.add(k) as *mut V) } } else { &mut unused };
             let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
             fi = fast::add(fi, cf.force);
             sub_from(unsafe { c.f.0.add(j) }, cf.force);
@@ -838,7 +841,8 @@ fn wall_contacts<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, a: us
         } else {
             (props0, consts0)
         };
-        let shear = unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) };
+        let mut unused: V = [0.0; 3];
+        let shear = if T { unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) } } else { &mut unused };
         let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
         add_to(unsafe { c.f.0.add(i) }, cf.force);
         if T {

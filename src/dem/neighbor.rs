@@ -82,6 +82,12 @@ pub struct NeighborList {
     pub wall_offset_build: Vec<f64>,
     /// Number of builds so far.
     pub builds: u64,
+    /// Every particle has the same radius, mass and material (`Particles::uniform`; set by the
+    /// world): a build re-orders only the arrays that differ between particles.
+    pub uniform: bool,
+    /// Keep no tangential histories (`shear` and `wall_shear` stay empty): set by the world when
+    /// its kernel has no tangential history, whose force pass then never reads them.
+    pub no_history: bool,
     /// Test the candidates one at a time even where AVX2 is available (for tests comparing the two
     /// pair searches; both give the same list).
     pub scalar_only: bool,
@@ -659,8 +665,12 @@ impl NeighborList {
         for &c in &sc.cell_of {
             self.cell_start[c as usize + 1] += 1;
         }
-        for c in 0..total {
-            self.cell_start[c + 1] += self.cell_start[c];
+        // Prefix sum with the running total in a register (not re-read from the array just
+        // written, a store-to-load chain per cell).
+        let mut acc = 0u32;
+        for s in self.cell_start.iter_mut() {
+            acc += *s;
+            *s = acc;
         }
         sc.fill.clear();
         sc.fill.extend_from_slice(&self.cell_start[..total]);
@@ -685,7 +695,7 @@ impl NeighborList {
         std::mem::swap(&mut self.wall_shear, &mut sc.old_wall_shear);
 
         if !identity {
-            p.permute_with(&sc.order, &mut sc.permute);
+            p.permute_with(&sc.order, &mut sc.permute, self.uniform);
         }
 
         // Pair list: for each particle, the partners j > i in its own and the neighbouring cells
@@ -740,8 +750,10 @@ impl NeighborList {
             self.owner.extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
         }
         self.shear.clear();
-        memory::reserve(&mut self.shear, self.partner.len());
-        self.shear.resize(self.partner.len(), Vec3::zeros());
+        if !self.no_history {
+            memory::reserve(&mut self.shear, self.partner.len());
+            self.shear.resize(self.partner.len(), Vec3::zeros());
+        }
 
         // Wall candidates.
         self.wall_pairs.clear();
@@ -755,11 +767,14 @@ impl NeighborList {
             }
         }
         self.wall_shear.clear();
-        self.wall_shear.resize(self.wall_pairs.len(), Vec3::zeros());
+        if !self.no_history {
+            self.wall_shear.resize(self.wall_pairs.len(), Vec3::zeros());
+        }
 
         // Carry the histories over: old pair (a, b) is new pair (new_index[a], new_index[b]).
         let ni = &sc.new_index;
-        for a in 0..sc.old_start.len().saturating_sub(1) {
+        let carry = if self.no_history || sc.old_shear.len() != sc.old_partner.len() { 0 } else { sc.old_start.len().saturating_sub(1) };
+        for a in 0..carry {
             for k in sc.old_start[a] as usize..sc.old_start[a + 1] as usize {
                 let s = sc.old_shear[k];
                 if s == Vec3::zeros() {
@@ -773,7 +788,8 @@ impl NeighborList {
                 }
             }
         }
-        for (k, &(a, w)) in sc.old_wall_pairs.iter().enumerate() {
+        let wall_carry = if self.no_history || sc.old_wall_shear.len() != sc.old_wall_pairs.len() { 0 } else { sc.old_wall_pairs.len() };
+        for (k, &(a, w)) in sc.old_wall_pairs[..wall_carry].iter().enumerate() {
             let s = sc.old_wall_shear[k];
             if s != Vec3::zeros() {
                 if let Ok(pos) = self.wall_pairs.binary_search(&(ni[a as usize], w)) {

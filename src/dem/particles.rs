@@ -61,10 +61,19 @@ impl Particles {
         rehome(&mut self.id);
     }
 
+    /// Every particle has the radius, mass and material of the first.
+    pub fn uniform(&self) -> bool {
+        let same = |a: &[f64]| a.iter().all(|&v| v.to_bits() == a[0].to_bits());
+        self.is_empty()
+            || (same(&self.radius) && same(&self.mass) && same(&self.inv_mass) && same(&self.inv_inertia) && self.material.iter().all(|&m| m == self.material[0]))
+    }
+
     /// Reorder as `permute`, through reused buffers (no allocation once warm). Forces and torques
     /// are not carried: every reordering (a neighbour build) is followed by a force pass that
     /// overwrites them.
-    pub fn permute_with(&mut self, order: &[u32], b: &mut PermuteBuffers) {
+    /// `uniform`: every particle has the same radius, mass and material (so the same inverse
+    /// mass and inertia): those arrays are the same in any order and are left as they are.
+    pub fn permute_with(&mut self, order: &[u32], b: &mut PermuteBuffers, uniform: bool) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32], buf: &mut Vec<T>) {
             buf.clear();
             crate::dem::memory::reserve(buf, order.len());
@@ -74,11 +83,13 @@ impl Particles {
         apply(&mut self.x, order, &mut b.v3);
         apply(&mut self.v, order, &mut b.v3);
         apply(&mut self.omega, order, &mut b.v3);
-        apply(&mut self.radius, order, &mut b.f64);
-        apply(&mut self.mass, order, &mut b.f64);
-        apply(&mut self.inv_mass, order, &mut b.f64);
-        apply(&mut self.inv_inertia, order, &mut b.f64);
-        apply(&mut self.material, order, &mut b.u32);
+        if !uniform {
+            apply(&mut self.radius, order, &mut b.f64);
+            apply(&mut self.mass, order, &mut b.f64);
+            apply(&mut self.inv_mass, order, &mut b.f64);
+            apply(&mut self.inv_inertia, order, &mut b.f64);
+            apply(&mut self.material, order, &mut b.u32);
+        }
         apply(&mut self.id, order, &mut b.u32);
     }
 

@@ -196,6 +196,8 @@ impl World {
             worst: Worst::default(),
         };
         world.features = world.scene_features();
+        world.neighbor.no_history = !world.features.tangential;
+        world.neighbor.uniform = world.particles.uniform();
         world.rebuild();
         if !world.features.tangential {
             world.frozen_rotational_energy = (0..world.particles.len())
@@ -304,7 +306,9 @@ impl World {
                     let m_eff = p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]);
                     let props = self.materials.pair(p.material[i], p.material[j]);
                     elastic += normal_energy(deltan, r_eff, m_eff, props.y_eff);
-                    if self.tangential {
+                    // Without friction anywhere (`features.tangential` false) the histories stay
+                        // zero and are not kept.
+                    if self.tangential && !nl.shear.is_empty() {
                         elastic += 0.5 * tangential_stiffness(deltan, r_eff, m_eff, props) * nl.shear[k].norm_squared();
                     }
                 }
@@ -316,7 +320,7 @@ impl World {
             if deltan > 0.0 {
                 let props = self.materials.pair(p.material[i], wall.material);
                 elastic += normal_energy(deltan, p.radius[i], p.mass[i], props.y_eff);
-                if self.tangential {
+                if self.tangential && !nl.wall_shear.is_empty() {
                     elastic += 0.5 * tangential_stiffness(deltan, p.radius[i], p.mass[i], props) * nl.wall_shear[k].norm_squared();
                 }
             }
@@ -513,6 +517,12 @@ impl World {
     /// Where the physics is the same (a feature unused), positions and velocities stay bit-identical.
     pub fn use_general_kernel(&mut self) {
         self.features = Features::GENERAL;
+        // The general kernel keeps histories: all zero so far (the scene's kernel had none, or
+        // kept them already).
+        let nl = &mut self.neighbor;
+        nl.no_history = false;
+        nl.shear.resize(nl.partner.len(), Vec3::zeros());
+        nl.wall_shear.resize(nl.wall_pairs.len(), Vec3::zeros());
         self.frozen_rotational_energy = 0.0;
     }
 
