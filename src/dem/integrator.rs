@@ -475,9 +475,31 @@ mod simd {
     #[target_feature(enable = "avx2")]
     unsafe fn load3(p: *const Vec3) -> [__m256d; 3] {
         let q = p as *const f64;
-        let a = _mm256_loadu_pd(q); // x0 y0 z0 x1
-        let b = _mm256_loadu_pd(q.add(4)); // y1 z1 x2 y2
-        let c = _mm256_loadu_pd(q.add(8)); // z2 x3 y3 z3
+        transpose(_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)), _mm256_loadu_pd(q.add(8)))
+    }
+
+    /// Four consecutive 3-vectors as stored (x0 y0 z0 x1, y1 z1 x2 y2, z2 x3 y3 z3), unchanged.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load_aos(p: *const Vec3) -> [__m256d; 3] {
+        let q = p as *const f64;
+        [_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)), _mm256_loadu_pd(q.add(8))]
+    }
+
+    /// The inverse of `load_aos`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn store_aos(p: *mut Vec3, v: [__m256d; 3]) {
+        let q = p as *mut f64;
+        _mm256_storeu_pd(q, v[0]);
+        _mm256_storeu_pd(q.add(4), v[1]);
+        _mm256_storeu_pd(q.add(8), v[2]);
+    }
+
+    /// Stored order (x0 y0 z0 x1, y1 z1 x2 y2, z2 x3 y3 z3) to (x, y, z) lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn transpose(a: __m256d, b: __m256d, c: __m256d) -> [__m256d; 3] {
         let m1 = _mm256_blend_pd::<0b1100>(a, b); // x0 y0 x2 y2
         let m2 = _mm256_blend_pd::<0b1100>(b, c); // y1 z1 y3 z3
         let m3 = _mm256_permute2f128_pd::<0x21>(a, c); // z0 x1 z2 x3
@@ -535,17 +557,18 @@ mod simd {
     pub unsafe fn translational<const UNIFORM: bool>(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64) {
         let n = x.len();
         assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
+        if UNIFORM && n > 0 {
+            return translational_uniform(&mut x[..n], &mut v[..n], &mut f[..n], inv_mass[0], mass[0], &xb[..n], dt, gravity, ke);
+        }
         let half = _mm256_set1_pd(0.5 * dt);
         let dtv = _mm256_set1_pd(dt);
         let inf = _mm256_set1_pd(f64::INFINITY);
         let g = [_mm256_set1_pd(gravity.x), _mm256_set1_pd(gravity.y), _mm256_set1_pd(gravity.z)];
         let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        // The same products as per particle (half * inv_mass), so the same bits.
-        let (h_u, m_u) = if UNIFORM && n > 0 { (_mm256_set1_pd(0.5 * dt * inv_mass[0]), _mm256_set1_pd(mass[0])) } else { (half, half) };
         let mut i = 0;
         while i + 4 <= n {
-            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
+            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i)));
             let fi = load3(f.as_ptr().add(i));
             let mut vi = load3(v.as_ptr().add(i));
             kick(&mut vi, &fi, h);
@@ -554,7 +577,7 @@ mod simd {
                 break; // the scalar loop redoes this group and stops at the non-finite speed
             }
             max_sq = max_lanes(max_sq, sq);
-            let mi = if UNIFORM { m_u } else { _mm256_loadu_pd(mass.as_ptr().add(i)) };
+            let mi = _mm256_loadu_pd(mass.as_ptr().add(i));
             kev = _mm256_add_pd(kev, _mm256_mul_pd(mi, sq));
             kick(&mut vi, &fi, h);
             let mut xi = load3(x.as_ptr().add(i));
@@ -579,34 +602,110 @@ mod simd {
         (i, ms, md)
     }
 
+    /// `translational::<true>`: with one inverse mass the kicks, the drift and the force reset are
+    /// the same operation on every component, so they run on the arrays as stored; only |v|^2 and
+    /// |x - x_build|^2 need a particle's components together (one transpose of the squares each,
+    /// instead of seven of the operands). Per component the same operations, so the same bits.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn translational_uniform(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass0: f64, mass0: f64, xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64) {
+        let n = x.len();
+        let h = _mm256_set1_pd(0.5 * dt * inv_mass0);
+        let dtv = _mm256_set1_pd(dt);
+        let m = _mm256_set1_pd(mass0);
+        let inf = _mm256_set1_pd(f64::INFINITY);
+        // gravity * mass as stored: (gx m, gy m, gz m, gx m), (gy m, gz m, gx m, gy m), ...
+        let g = gravity * mass0;
+        let reset = [_mm256_setr_pd(g.x, g.y, g.z, g.x), _mm256_setr_pd(g.y, g.z, g.x, g.y), _mm256_setr_pd(g.z, g.x, g.y, g.z)];
+        let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
+        let mut i = 0;
+        while i + 4 <= n {
+            let fi = load_aos(f.as_ptr().add(i));
+            let mut vi = load_aos(v.as_ptr().add(i));
+            kick(&mut vi, &fi, h);
+            let t = transpose(_mm256_mul_pd(vi[0], vi[0]), _mm256_mul_pd(vi[1], vi[1]), _mm256_mul_pd(vi[2], vi[2]));
+            let sq = _mm256_add_pd(_mm256_add_pd(t[0], t[1]), t[2]);
+            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
+                break; // the scalar loop redoes this group and stops at the non-finite speed
+            }
+            max_sq = max_lanes(max_sq, sq);
+            kev = _mm256_add_pd(kev, _mm256_mul_pd(m, sq));
+            kick(&mut vi, &fi, h);
+            let mut xi = load_aos(x.as_ptr().add(i));
+            for q in 0..3 {
+                xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
+            }
+            let bi = load_aos(xb.as_ptr().add(i));
+            let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
+            let t = transpose(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1]), _mm256_mul_pd(d[2], d[2]));
+            max_d = max_lanes(max_d, _mm256_add_pd(_mm256_add_pd(t[0], t[1]), t[2]));
+            store_aos(v.as_mut_ptr().add(i), vi);
+            store_aos(x.as_mut_ptr().add(i), xi);
+            store_aos(f.as_mut_ptr().add(i), reset);
+            i += 4;
+        }
+        let (mut ms, mut md) = (0.0f64, 0.0f64);
+        for (a, b) in lanes(max_sq).into_iter().zip(lanes(max_d)) {
+            ms = super::max_nan_ignored(ms, a);
+            md = super::max_nan_ignored(md, b);
+        }
+        ke.0 = lanes(kev);
+        (i, ms, md)
+    }
+
+    /// `rotational::<true>` on the arrays as stored (see `translational_uniform`).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn rotational_uniform(omega: &mut [Vec3], torque: &mut [Vec3], h0: f64, inertia0: f64, ke: &mut Ke4) -> usize {
+        let n = omega.len();
+        let h = _mm256_set1_pd(h0);
+        let inertia = _mm256_set1_pd(inertia0);
+        let inf = _mm256_set1_pd(f64::INFINITY);
+        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
+        let mut i = 0;
+        while i + 4 <= n {
+            let t = load_aos(torque.as_ptr().add(i));
+            let mut o = load_aos(omega.as_ptr().add(i));
+            kick(&mut o, &t, h);
+            let s = transpose(_mm256_mul_pd(o[0], o[0]), _mm256_mul_pd(o[1], o[1]), _mm256_mul_pd(o[2], o[2]));
+            let ev = _mm256_mul_pd(_mm256_add_pd(_mm256_add_pd(s[0], s[1]), s[2]), inertia);
+            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
+                break;
+            }
+            kev = _mm256_add_pd(kev, ev);
+            kick(&mut o, &t, h);
+            store_aos(omega.as_mut_ptr().add(i), o);
+            store_aos(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
+            i += 4;
+        }
+        ke.0 = lanes(kev);
+        i
+    }
+
     /// Rotational part: particles done; 2 x kinetic energy added to `ke`. `UNIFORM`: as for
     /// `translational` (mass, radius and inverse moment of inertia of the first particle).
     #[target_feature(enable = "avx2")]
     pub unsafe fn rotational<const UNIFORM: bool>(omega: &mut [Vec3], torque: &mut [Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, ke: &mut Ke4) -> usize {
         let n = omega.len();
         assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
+        if UNIFORM && n > 0 {
+            // The same products as per particle (half * inv_inertia, 0.4 m r r), so the same bits.
+            return rotational_uniform(&mut omega[..n], &mut torque[..n], 0.5 * dt * inv_inertia[0], INERTIA * mass[0] * radius[0] * radius[0], ke);
+        }
         let half = _mm256_set1_pd(0.5 * dt);
         let inertia_factor = _mm256_set1_pd(INERTIA);
         let inf = _mm256_set1_pd(f64::INFINITY);
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        // The same products as per particle, so the same bits.
-        let (h_u, inertia_u) = if UNIFORM && n > 0 {
-            (_mm256_set1_pd(0.5 * dt * inv_inertia[0]), _mm256_set1_pd(INERTIA * mass[0] * radius[0] * radius[0]))
-        } else {
-            (half, half)
-        };
         let mut i = 0;
         while i + 4 <= n {
-            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i))) };
+            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i)));
             let t = load3(torque.as_ptr().add(i));
             let mut o = load3(omega.as_ptr().add(i));
             kick(&mut o, &t, h);
-            let inertia = if UNIFORM {
-                inertia_u
-            } else {
-                let r = _mm256_loadu_pd(radius.as_ptr().add(i));
-                _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r)
-            };
+            let r = _mm256_loadu_pd(radius.as_ptr().add(i));
+            let inertia = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r);
             let ev = _mm256_mul_pd(norm_sq(&o), inertia);
             if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
                 break;
