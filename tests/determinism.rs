@@ -88,10 +88,17 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
     assert!(fast.stats.n_contacts > 0 || fast.neighbor.builds > 1);
     let general = run(&gas, 1, true, 300);
     assert!(same_state(&fast, &general), "specialised and general kernels differ on the frictionless gas");
+    // Without tangential history the lists keep no histories; the general kernel keeps them.
+    assert!(fast.neighbor.no_history && fast.neighbor.shear.is_empty() && !fast.neighbor.partner.is_empty());
+    assert!(!general.neighbor.no_history && general.neighbor.shear.len() == general.neighbor.partner.len());
+    // Monodisperse, one material: builds re-order only what differs between particles.
+    assert!(fast.neighbor.uniform && fast.particles.uniform());
     // A bed with friction, walls, gravity, two materials and polydisperse radii: the general
     // kernel is the specialised one.
     let bed = lattice_scene(10, 10, true, true, false, 0.5, true);
-    assert_eq!(run(&bed, 1, false, 200).features, dem_step_monitor::dem::forces::Features { periodic: false, ..dem_step_monitor::dem::forces::Features::GENERAL });
+    let bed_world = run(&bed, 1, false, 200);
+    assert!(!bed_world.neighbor.uniform && !bed_world.neighbor.no_history);
+    assert_eq!(bed_world.features, dem_step_monitor::dem::forces::Features { periodic: false, ..dem_step_monitor::dem::forces::Features::GENERAL });
 }
 
 #[test]
