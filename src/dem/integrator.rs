@@ -542,6 +542,27 @@ mod simd {
         }
     }
 
+    /// The lane maxima of two running maxima, as the scalar pass folds them (`max_nan_ignored`).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn max_of_lanes(a: __m256d, b: __m256d) -> (f64, f64) {
+        let (mut ma, mut mb) = (0.0f64, 0.0f64);
+        for (x, y) in lanes(a).into_iter().zip(lanes(b)) {
+            ma = super::max_nan_ignored(ma, x);
+            mb = super::max_nan_ignored(mb, y);
+        }
+        (ma, mb)
+    }
+
+    /// Per particle (x x + y y) + z z of four 3-vectors as stored (`load_aos`): the squares
+    /// element-wise, then one transpose.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn norm_sq_aos(a: &[__m256d; 3]) -> __m256d {
+        let t = transpose(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1]), _mm256_mul_pd(a[2], a[2]));
+        _mm256_add_pd(_mm256_add_pd(t[0], t[1]), t[2])
+    }
+
     /// (a0 a0 + a1 a1) + a2 a2.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -593,12 +614,8 @@ mod simd {
             store3(f.as_mut_ptr().add(i), [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)]);
             i += 4;
         }
-        let (mut ms, mut md) = (0.0f64, 0.0f64);
-        for (a, b) in lanes(max_sq).into_iter().zip(lanes(max_d)) {
-            ms = super::max_nan_ignored(ms, a);
-            md = super::max_nan_ignored(md, b);
-        }
         ke.0 = lanes(kev);
+        let (ms, md) = max_of_lanes(max_sq, max_d);
         (i, ms, md)
     }
 
@@ -625,8 +642,7 @@ mod simd {
             let fi = load_aos(f.as_ptr().add(i));
             let mut vi = load_aos(v.as_ptr().add(i));
             kick(&mut vi, &fi, h);
-            let t = transpose(_mm256_mul_pd(vi[0], vi[0]), _mm256_mul_pd(vi[1], vi[1]), _mm256_mul_pd(vi[2], vi[2]));
-            let sq = _mm256_add_pd(_mm256_add_pd(t[0], t[1]), t[2]);
+            let sq = norm_sq_aos(&vi);
             if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
                 break; // the scalar loop redoes this group and stops at the non-finite speed
             }
@@ -639,19 +655,14 @@ mod simd {
             }
             let bi = load_aos(xb.as_ptr().add(i));
             let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
-            let t = transpose(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1]), _mm256_mul_pd(d[2], d[2]));
-            max_d = max_lanes(max_d, _mm256_add_pd(_mm256_add_pd(t[0], t[1]), t[2]));
+            max_d = max_lanes(max_d, norm_sq_aos(&d));
             store_aos(v.as_mut_ptr().add(i), vi);
             store_aos(x.as_mut_ptr().add(i), xi);
             store_aos(f.as_mut_ptr().add(i), reset);
             i += 4;
         }
-        let (mut ms, mut md) = (0.0f64, 0.0f64);
-        for (a, b) in lanes(max_sq).into_iter().zip(lanes(max_d)) {
-            ms = super::max_nan_ignored(ms, a);
-            md = super::max_nan_ignored(md, b);
-        }
         ke.0 = lanes(kev);
+        let (ms, md) = max_of_lanes(max_sq, max_d);
         (i, ms, md)
     }
 
@@ -669,8 +680,7 @@ mod simd {
             let t = load_aos(torque.as_ptr().add(i));
             let mut o = load_aos(omega.as_ptr().add(i));
             kick(&mut o, &t, h);
-            let s = transpose(_mm256_mul_pd(o[0], o[0]), _mm256_mul_pd(o[1], o[1]), _mm256_mul_pd(o[2], o[2]));
-            let ev = _mm256_mul_pd(_mm256_add_pd(_mm256_add_pd(s[0], s[1]), s[2]), inertia);
+            let ev = _mm256_mul_pd(norm_sq_aos(&o), inertia);
             if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
                 break;
             }
