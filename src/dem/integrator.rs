@@ -570,160 +570,141 @@ mod simd {
         _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1])), _mm256_mul_pd(a[2], a[2]))
     }
 
+    /// Four particles' 3-vectors: transposed into (x, y, z) lanes (`load3`), or as stored
+    /// (`load_aos`) when `AOS`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load<const AOS: bool>(p: *const Vec3) -> [__m256d; 3] {
+        if AOS {
+            load_aos(p)
+        } else {
+            load3(p)
+        }
+    }
+
+    /// The inverse of `load`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn store<const AOS: bool>(p: *mut Vec3, v: [__m256d; 3]) {
+        if AOS {
+            store_aos(p, v)
+        } else {
+            store3(p, v)
+        }
+    }
+
+    /// Per particle (x x + y y) + z z of what `load` gave.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn norm<const AOS: bool>(a: &[__m256d; 3]) -> __m256d {
+        if AOS {
+            norm_sq_aos(a)
+        } else {
+            norm_sq(a)
+        }
+    }
+
     /// Translational part: (particles done, largest |v|^2, largest squared displacement since the
     /// build); 2 x kinetic energy added to `ke`. `UNIFORM`: every particle has the mass and
-    /// inverse mass of the first, so they are not loaded (the caller guarantees it).
+    /// inverse mass of the first (the caller guarantees it), so they are taken once, and then the
+    /// kicks, the drift and the force reset are the same operation on every component: the arrays
+    /// are used as stored, and only |v|^2 and |x - x_build|^2 need a particle's components
+    /// together (one transpose of the squares each, instead of seven of the operands). Otherwise
+    /// the operands are transposed into lanes. Per component the same operations either way, so
+    /// the same bits.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn translational<const UNIFORM: bool>(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64) {
         let n = x.len();
         assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
-        if UNIFORM && n > 0 {
-            return translational_uniform(&mut x[..n], &mut v[..n], &mut f[..n], inv_mass[0], mass[0], &xb[..n], dt, gravity, ke);
-        }
         let half = _mm256_set1_pd(0.5 * dt);
         let dtv = _mm256_set1_pd(dt);
         let inf = _mm256_set1_pd(f64::INFINITY);
         let g = [_mm256_set1_pd(gravity.x), _mm256_set1_pd(gravity.y), _mm256_set1_pd(gravity.z)];
+        // UNIFORM: the same products as per particle (half * inv_mass, gravity * mass), once; the
+        // reset as stored: (gx m, gy m, gz m, gx m), (gy m, gz m, gx m, gy m), ...
+        let (h_u, m_u, reset_u) = if UNIFORM && n > 0 {
+            let gm = gravity * mass[0];
+            (
+                _mm256_set1_pd(0.5 * dt * inv_mass[0]),
+                _mm256_set1_pd(mass[0]),
+                [_mm256_setr_pd(gm.x, gm.y, gm.z, gm.x), _mm256_setr_pd(gm.y, gm.z, gm.x, gm.y), _mm256_setr_pd(gm.z, gm.x, gm.y, gm.z)],
+            )
+        } else {
+            (half, half, g)
+        };
         let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
         let mut i = 0;
         while i + 4 <= n {
-            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i)));
-            let fi = load3(f.as_ptr().add(i));
-            let mut vi = load3(v.as_ptr().add(i));
+            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
+            let fi = load::<UNIFORM>(f.as_ptr().add(i));
+            let mut vi = load::<UNIFORM>(v.as_ptr().add(i));
             kick(&mut vi, &fi, h);
-            let sq = norm_sq(&vi);
+            let sq = norm::<UNIFORM>(&vi);
             if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
                 break; // the scalar loop redoes this group and stops at the non-finite speed
             }
             max_sq = max_lanes(max_sq, sq);
-            let mi = _mm256_loadu_pd(mass.as_ptr().add(i));
+            let mi = if UNIFORM { m_u } else { _mm256_loadu_pd(mass.as_ptr().add(i)) };
             kev = _mm256_add_pd(kev, _mm256_mul_pd(mi, sq));
             kick(&mut vi, &fi, h);
-            let mut xi = load3(x.as_ptr().add(i));
+            let mut xi = load::<UNIFORM>(x.as_ptr().add(i));
             for q in 0..3 {
                 xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
             }
-            let bi = load3(xb.as_ptr().add(i));
+            let bi = load::<UNIFORM>(xb.as_ptr().add(i));
             let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
-            max_d = max_lanes(max_d, norm_sq(&d));
-            store3(v.as_mut_ptr().add(i), vi);
-            store3(x.as_mut_ptr().add(i), xi);
+            max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
+            store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
+            store::<UNIFORM>(x.as_mut_ptr().add(i), xi);
             // gravity * mass, component by component, as the scalar pass.
-            store3(f.as_mut_ptr().add(i), [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)]);
+            let reset = if UNIFORM { reset_u } else { [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)] };
+            store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
             i += 4;
         }
         ke.0 = lanes(kev);
         let (ms, md) = max_of_lanes(max_sq, max_d);
         (i, ms, md)
-    }
-
-    /// `translational::<true>`: with one inverse mass the kicks, the drift and the force reset are
-    /// the same operation on every component, so they run on the arrays as stored; only |v|^2 and
-    /// |x - x_build|^2 need a particle's components together (one transpose of the squares each,
-    /// instead of seven of the operands). Per component the same operations, so the same bits.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn translational_uniform(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass0: f64, mass0: f64, xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64) {
-        let n = x.len();
-        let h = _mm256_set1_pd(0.5 * dt * inv_mass0);
-        let dtv = _mm256_set1_pd(dt);
-        let m = _mm256_set1_pd(mass0);
-        let inf = _mm256_set1_pd(f64::INFINITY);
-        // gravity * mass as stored: (gx m, gy m, gz m, gx m), (gy m, gz m, gx m, gy m), ...
-        let g = gravity * mass0;
-        let reset = [_mm256_setr_pd(g.x, g.y, g.z, g.x), _mm256_setr_pd(g.y, g.z, g.x, g.y), _mm256_setr_pd(g.z, g.x, g.y, g.z)];
-        let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let mut i = 0;
-        while i + 4 <= n {
-            let fi = load_aos(f.as_ptr().add(i));
-            let mut vi = load_aos(v.as_ptr().add(i));
-            kick(&mut vi, &fi, h);
-            let sq = norm_sq_aos(&vi);
-            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
-                break; // the scalar loop redoes this group and stops at the non-finite speed
-            }
-            max_sq = max_lanes(max_sq, sq);
-            kev = _mm256_add_pd(kev, _mm256_mul_pd(m, sq));
-            kick(&mut vi, &fi, h);
-            let mut xi = load_aos(x.as_ptr().add(i));
-            for q in 0..3 {
-                xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
-            }
-            let bi = load_aos(xb.as_ptr().add(i));
-            let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
-            max_d = max_lanes(max_d, norm_sq_aos(&d));
-            store_aos(v.as_mut_ptr().add(i), vi);
-            store_aos(x.as_mut_ptr().add(i), xi);
-            store_aos(f.as_mut_ptr().add(i), reset);
-            i += 4;
-        }
-        ke.0 = lanes(kev);
-        let (ms, md) = max_of_lanes(max_sq, max_d);
-        (i, ms, md)
-    }
-
-    /// `rotational::<true>` on the arrays as stored (see `translational_uniform`).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn rotational_uniform(omega: &mut [Vec3], torque: &mut [Vec3], h0: f64, inertia0: f64, ke: &mut Ke4) -> usize {
-        let n = omega.len();
-        let h = _mm256_set1_pd(h0);
-        let inertia = _mm256_set1_pd(inertia0);
-        let inf = _mm256_set1_pd(f64::INFINITY);
-        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let mut i = 0;
-        while i + 4 <= n {
-            let t = load_aos(torque.as_ptr().add(i));
-            let mut o = load_aos(omega.as_ptr().add(i));
-            kick(&mut o, &t, h);
-            let ev = _mm256_mul_pd(norm_sq_aos(&o), inertia);
-            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
-                break;
-            }
-            kev = _mm256_add_pd(kev, ev);
-            kick(&mut o, &t, h);
-            store_aos(omega.as_mut_ptr().add(i), o);
-            store_aos(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
-            i += 4;
-        }
-        ke.0 = lanes(kev);
-        i
     }
 
     /// Rotational part: particles done; 2 x kinetic energy added to `ke`. `UNIFORM`: as for
-    /// `translational` (mass, radius and inverse moment of inertia of the first particle).
+    /// `translational` (mass, radius and inverse moment of inertia of the first particle, taken
+    /// once; the arrays as stored).
     #[target_feature(enable = "avx2")]
     pub unsafe fn rotational<const UNIFORM: bool>(omega: &mut [Vec3], torque: &mut [Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, ke: &mut Ke4) -> usize {
         let n = omega.len();
         assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
-        if UNIFORM && n > 0 {
-            // The same products as per particle (half * inv_inertia, 0.4 m r r), so the same bits.
-            return rotational_uniform(&mut omega[..n], &mut torque[..n], 0.5 * dt * inv_inertia[0], INERTIA * mass[0] * radius[0] * radius[0], ke);
-        }
         let half = _mm256_set1_pd(0.5 * dt);
         let inertia_factor = _mm256_set1_pd(INERTIA);
         let inf = _mm256_set1_pd(f64::INFINITY);
+        // UNIFORM: the same products as per particle (half * inv_inertia, 0.4 m r r), once.
+        let (h_u, inertia_u) = if UNIFORM && n > 0 {
+            (_mm256_set1_pd(0.5 * dt * inv_inertia[0]), _mm256_set1_pd(INERTIA * mass[0] * radius[0] * radius[0]))
+        } else {
+            (half, half)
+        };
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
         let mut i = 0;
         while i + 4 <= n {
-            let h = _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i)));
-            let t = load3(torque.as_ptr().add(i));
-            let mut o = load3(omega.as_ptr().add(i));
+            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i))) };
+            let t = load::<UNIFORM>(torque.as_ptr().add(i));
+            let mut o = load::<UNIFORM>(omega.as_ptr().add(i));
             kick(&mut o, &t, h);
-            let r = _mm256_loadu_pd(radius.as_ptr().add(i));
-            let inertia = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r);
-            let ev = _mm256_mul_pd(norm_sq(&o), inertia);
+            let inertia = if UNIFORM {
+                inertia_u
+            } else {
+                let r = _mm256_loadu_pd(radius.as_ptr().add(i));
+                _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r)
+            };
+            let ev = _mm256_mul_pd(norm::<UNIFORM>(&o), inertia);
             if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
                 break;
             }
             kev = _mm256_add_pd(kev, ev);
             kick(&mut o, &t, h);
-            store3(omega.as_mut_ptr().add(i), o);
-            store3(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
+            store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
+            store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
             i += 4;
         }
         ke.0 = lanes(kev);
