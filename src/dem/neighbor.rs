@@ -115,6 +115,7 @@ struct Scratch {
     permute: crate::dem::particles::PermuteBuffers,
     neighbor_cells: Vec<usize>,
     stencil: Stencil,
+    columns: Columns,
 }
 
 impl PartialEq for Scratch {
@@ -191,6 +192,27 @@ fn scan<const PERIODIC: bool, const MONO: bool, const SHIFT: bool>(
 /// Candidates a range is tested for at once, whatever its length (`scan_lanes`).
 const LANES: usize = 4;
 
+/// The sorted particles' x, y, z and (polydisperse scenes only) radius as columns, each followed
+/// by `LANES` padding places, for the AVX2 pair search: four consecutive places load as one vector
+/// each (no transposition), and a group may start at any place of a range (no special last group).
+type Columns = [Vec<f64>; 4];
+
+/// Fill `cols` from the sorted particles (the radius column only if `with_radius`).
+fn fill_columns(cols: &mut Columns, x: &[Vec3], radius: &[f64], with_radius: bool) {
+    for (q, col) in cols.iter_mut().enumerate().take(3) {
+        col.clear();
+        memory::reserve(col, x.len() + LANES);
+        col.extend(x.iter().map(|p| p[q]));
+        col.extend([0.0; LANES]);
+    }
+    cols[3].clear();
+    if with_radius {
+        memory::reserve(&mut cols[3], radius.len() + LANES);
+        cols[3].extend_from_slice(radius);
+        cols[3].extend([0.0; LANES]);
+    }
+}
+
 /// `scan` (direct or shifted displacement) for a range of the cell-sorted particles: the first
 /// `LANES` places of the range are tested unconditionally (places beyond the range, or beyond
 /// the last particle, are never kept), the rest, if any, in a loop. In dilute scenes a range
@@ -199,7 +221,7 @@ const LANES: usize = 4;
 /// places.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scan_lanes<const AVX2: bool, const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
+fn scan_lanes<const AVX2: bool, const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], soa: &Columns, skin: f64, shift: &Vec3) {
     debug_assert!(out.capacity() - out.len() >= LANES + range.len());
     let (a, b) = (range.start, range.end);
     if x.is_empty() {
@@ -208,30 +230,27 @@ fn scan_lanes<const AVX2: bool, const MONO: bool, const SHIFT: bool>(out: &mut V
     let base = out.as_mut_ptr();
     let mut m = out.len();
     #[cfg(target_arch = "x86_64")]
-    if AVX2 && a + LANES <= x.len() {
-        // Groups of four places in vector lanes; a group that would run past the last particle
-        // goes to the scalar loop.
+    if AVX2 {
+        // Groups of four places in vector lanes, read from the padded coordinate columns (places
+        // past the last particle exist there and are never kept).
+        debug_assert!(soa[..3].iter().all(|col| col.len() >= x.len() + LANES) && (MONO || soa[3].len() >= x.len() + LANES));
         let mut c = a;
         loop {
-            // SAFETY: AVX2 is only set in `search_avx2`; c + LANES <= x.len(); every group writes
-            // 4 places from m, and m - out.len() <= c - a, so within the reserved
-            // LANES + range.len().
-            m = unsafe { lanes4::test4::<MONO, SHIFT>(base, m, c, b, xi, ri, x, radius, skin, shift) };
+            // SAFETY: AVX2 is only set in `search_avx2`; c < b + LANES <= x.len() + LANES, within
+            // the padded columns; every group writes 4 places from m, and m - out.len() <= c - a,
+            // so within the reserved LANES + range.len().
+            m = unsafe { lanes4::test4::<MONO, SHIFT>(base, m, c, b, xi, ri, soa, skin, shift) };
             c += LANES;
             if c >= b {
                 break;
-            }
-            if c + LANES > x.len() {
-                // SAFETY: elements up to m were written.
-                unsafe { out.set_len(m) };
-                scan::<false, MONO, SHIFT>(out, c..b, xi, ri, x, radius, skin, &Geometry::default(), &Vec3::zeros(), shift);
-                return;
             }
         }
         // SAFETY: elements up to m were written.
         unsafe { out.set_len(m) };
         return;
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = soa;
     // Place j (at j or, past the last particle, at a stand-in that is never kept).
     let mut test = |j: usize, xj: &Vec3, rj: f64| {
         let mut d = xi - xj;
@@ -264,11 +283,77 @@ fn scan_lanes<const AVX2: bool, const MONO: bool, const SHIFT: bool>(out: &mut V
     }
 }
 
+/// `scan_lanes` over several ranges for one particle, in order, without a shift (the interior
+/// cells' five ranges). With AVX2 in one call (`lanes4::scan_ranges`), so the particle's broadcast
+/// position and cut-off are set up once rather than per range.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scan_many<const AVX2: bool, const MONO: bool>(out: &mut Vec<u32>, ranges: &[std::ops::Range<usize>], xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], soa: &Columns, skin: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        debug_assert!(out.capacity() - out.len() >= ranges.iter().map(|r| r.len() + LANES).sum::<usize>());
+        debug_assert!(soa[..3].iter().all(|col| col.len() >= x.len() + LANES) && (MONO || soa[3].len() >= x.len() + LANES));
+        // SAFETY: AVX2 is only set in `search_avx2`; the ranges lie within 0..x.len(), so every
+        // group lies within the padded columns; the caller reserved LANES + len places per range.
+        unsafe {
+            let m = lanes4::scan_ranges::<MONO>(out.as_mut_ptr(), out.len(), ranges, xi, ri, soa, skin);
+            out.set_len(m);
+        }
+        return;
+    }
+    let zero = Vec3::zeros();
+    for r in ranges {
+        scan_lanes::<AVX2, MONO, false>(out, r.clone(), xi, ri, x, radius, soa, skin, &zero);
+    }
+}
+
 /// Four candidates at once in AVX2 lanes (`scan_lanes` with `AVX2`).
 #[cfg(target_arch = "x86_64")]
 mod lanes4 {
     use crate::math::Vec3;
     use std::arch::x86_64::*;
+
+    /// `test4` over every group of four places of each range, in order, for one particle and no
+    /// shift: the same per-lane operations, so the same pairs; the broadcasts are made once.
+    ///
+    /// # Safety
+    /// AVX2; every range within the particles, the columns padded by 4; `out` has room for m plus
+    /// len + 4 per range.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn scan_ranges<const MONO: bool>(out: *mut u32, mut m: usize, ranges: &[std::ops::Range<usize>], xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64) -> usize {
+        let (bx, by, bz) = (_mm256_set1_pd(xi.x), _mm256_set1_pd(xi.y), _mm256_set1_pd(xi.z));
+        let cut_mono = _mm256_set1_pd(ri + ri + skin);
+        let cut_sq_mono = _mm256_mul_pd(cut_mono, cut_mono);
+        let (riv, skinv) = (_mm256_set1_pd(ri), _mm256_set1_pd(skin));
+        let (cx, cy, cz, cr) = (soa[0].as_ptr(), soa[1].as_ptr(), soa[2].as_ptr(), soa[3].as_ptr());
+        for r in ranges {
+            let (a, b) = (r.start, r.end);
+            let mut c = a;
+            loop {
+                let dx = _mm256_sub_pd(bx, _mm256_loadu_pd(cx.add(c)));
+                let dy = _mm256_sub_pd(by, _mm256_loadu_pd(cy.add(c)));
+                let dz = _mm256_sub_pd(bz, _mm256_loadu_pd(cz.add(c)));
+                let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
+                let cut_sq = if MONO {
+                    cut_sq_mono
+                } else {
+                    let cut = _mm256_add_pd(_mm256_add_pd(riv, _mm256_loadu_pd(cr.add(c))), skinv);
+                    _mm256_mul_pd(cut, cut)
+                };
+                let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
+                let mask = hit & ((1u32 << b.saturating_sub(c).min(4)) - 1);
+                let idx = _mm_add_epi32(_mm_set1_epi32(c as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
+                _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
+                m += mask.count_ones() as usize;
+                c += 4;
+                if c >= b {
+                    break;
+                }
+            }
+        }
+        m
+    }
 
     /// For each 4-bit mask, the positions of its set bits in increasing order (the other entries
     /// are never kept).
@@ -289,29 +374,23 @@ mod lanes4 {
         t
     };
 
-    /// Places a, ..., a + 3 (all below `x.len()`): each with j < b and |xi - x_j (+ shift)|^2 below
+    /// Places a, ..., a + 3 (all within the padded columns `soa`): each with j < b and |xi - x_j (+ shift)|^2 below
     /// (ri + r_j + skin)^2 is appended at `out[m..]` in increasing order; the new length is
     /// returned. Per lane exactly the scalar test of `scan`: the same subtractions, the same
     /// (dx dx + dy dy) + dz dz without fused multiply-adds, the same cut-off, so the same pairs.
     /// All four places are written (`out` has room for them); only kept ones are counted.
     ///
     /// # Safety
-    /// AVX2; a + 4 <= x.len() (and radius.len()); `out` has room for m + 4 elements.
+    /// AVX2; a + 4 <= the length of every column of `soa` (the radius column only read without
+    /// `MONO`); `out` has room for m + 4 elements.
     #[inline]
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn test4<const MONO: bool, const SHIFT: bool>(out: *mut u32, m: usize, a: usize, b: usize, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) -> usize {
-        debug_assert!(a + 4 <= x.len() && a + 4 <= radius.len());
-        let q = x.as_ptr().add(a) as *const f64;
-        let p0 = _mm256_loadu_pd(q); // x0 y0 z0 x1
-        let p1 = _mm256_loadu_pd(q.add(4)); // y1 z1 x2 y2
-        let p2 = _mm256_loadu_pd(q.add(8)); // z2 x3 y3 z3
-        let m1 = _mm256_blend_pd::<0b1100>(p0, p1); // x0 y0 x2 y2
-        let m2 = _mm256_blend_pd::<0b1100>(p1, p2); // y1 z1 y3 z3
-        let m3 = _mm256_permute2f128_pd::<0x21>(p0, p2); // z0 x1 z2 x3
-        let px = _mm256_blend_pd::<0b1010>(m1, m3);
-        let py = _mm256_shuffle_pd::<0b0101>(m1, m2);
-        let pz = _mm256_blend_pd::<0b1010>(m3, m2);
+    pub unsafe fn test4<const MONO: bool, const SHIFT: bool>(out: *mut u32, m: usize, a: usize, b: usize, xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64, shift: &Vec3) -> usize {
+        debug_assert!(a + 4 <= soa[0].len() && a + 4 <= soa[1].len() && a + 4 <= soa[2].len() && (MONO || a + 4 <= soa[3].len()));
+        let px = _mm256_loadu_pd(soa[0].as_ptr().add(a));
+        let py = _mm256_loadu_pd(soa[1].as_ptr().add(a));
+        let pz = _mm256_loadu_pd(soa[2].as_ptr().add(a));
         let mut dx = _mm256_sub_pd(_mm256_set1_pd(xi.x), px);
         let mut dy = _mm256_sub_pd(_mm256_set1_pd(xi.y), py);
         let mut dz = _mm256_sub_pd(_mm256_set1_pd(xi.z), pz);
@@ -324,7 +403,7 @@ mod lanes4 {
         let cut = if MONO {
             _mm256_set1_pd(ri + ri + skin)
         } else {
-            _mm256_add_pd(_mm256_add_pd(_mm256_set1_pd(ri), _mm256_loadu_pd(radius.as_ptr().add(a))), _mm256_set1_pd(skin))
+            _mm256_add_pd(_mm256_add_pd(_mm256_set1_pd(ri), _mm256_loadu_pd(soa[3].as_ptr().add(a))), _mm256_set1_pd(skin))
         };
         let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut))) as u32;
         let mask = hit & ((1u32 << b.saturating_sub(a).min(4)) - 1);
@@ -438,6 +517,8 @@ struct Search<'a> {
     ncell: [usize; 3],
     x: &'a [Vec3],
     radius: &'a [f64],
+    /// x, y, z and radius of the sorted particles as padded columns (AVX2 search only).
+    soa: &'a Columns,
     skin: f64,
     mono: bool,
     periodic: bool,
@@ -451,11 +532,12 @@ struct Search<'a> {
 /// partners j > i in its own and the neighbouring cells with a larger index (cells before c hold
 /// only particles j < i: those pairs are listed from the other side). Cells are visited in
 /// increasing index, so each particle's partners come out sorted. `AVX2`: candidate ranges are
-/// tested four at a time in vector lanes (`scan4_avx2`; only through `search_avx2`), the same
-/// operations per candidate, so the same list.
+/// tested four at a time in vector lanes (`lanes4`, from the padded coordinate columns; only
+/// through `search_avx2`; an interior particle's five ranges in one call), the same operations
+/// per candidate, so the same list.
 #[inline(always)]
 fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mut Vec<u32>, wrap: &mut [bool], neighbor_cells: &mut Vec<usize>) {
-    let Search { cs, ncell, x, radius, skin, mono, periodic, geo, len, use_stencil, stencil } = *s;
+    let Search { cs, ncell, x, radius, soa, skin, mono, periodic, geo, len, use_stencil, stencil } = *s;
     let (nx, ny, nz) = (ncell[0], ncell[1], ncell[2]);
     let len = &len;
     start.push(0);
@@ -492,16 +574,11 @@ fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mu
                         let ri = radius[i];
                         let own = i + 1..cs[c + 2] as usize;
                         partner.reserve(own.len() + others + 5 * LANES);
+                        let ranges = [own, rows[0].clone(), rows[1].clone(), rows[2].clone(), rows[3].clone()];
                         if mono {
-                            scan_lanes::<AVX2, true, false>(partner, own, &xi, ri, x, radius, skin, &zero);
-                            for r in &rows {
-                                scan_lanes::<AVX2, true, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
-                            }
+                            scan_many::<AVX2, true>(partner, &ranges, &xi, ri, x, radius, soa, skin);
                         } else {
-                            scan_lanes::<AVX2, false, false>(partner, own, &xi, ri, x, radius, skin, &zero);
-                            for r in &rows {
-                                scan_lanes::<AVX2, false, false>(partner, r.clone(), &xi, ri, x, radius, skin, &zero);
-                            }
+                            scan_many::<AVX2, false>(partner, &ranges, &xi, ri, x, radius, soa, skin);
                         }
                         start.push(partner.len() as u32);
                     }
@@ -524,16 +601,16 @@ fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mu
                             let shift = &st.shifts[code as usize];
                             if code == 0 {
                                 if mono {
-                                    scan_lanes::<AVX2, true, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    scan_lanes::<AVX2, true, false>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
                                 } else {
-                                    scan_lanes::<AVX2, false, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    scan_lanes::<AVX2, false, false>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
                                 }
                             } else {
                                 let before = partner.len();
                                 if mono {
-                                    scan_lanes::<AVX2, true, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    scan_lanes::<AVX2, true, true>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
                                 } else {
-                                    scan_lanes::<AVX2, false, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
+                                    scan_lanes::<AVX2, false, true>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
                                 }
                                 wrapped |= partner.len() > before;
                             }
@@ -728,11 +805,14 @@ impl NeighborList {
         let direct_safe = use_stencil && (0..3).all(|a| !geo.periodic[a] || 2.0 * self.cell_size[a] + skin <= 0.5 * len[a]);
         self.wrap.clear();
         self.wrap.resize(n, periodic && !direct_safe);
-        let search = Search { cs: &self.cell_start, ncell, x: &p.x, radius: &p.radius, skin, mono, periodic, geo, len, use_stencil, stencil: &sc.stencil };
         #[cfg(target_arch = "x86_64")]
         let avx2 = !self.scalar_only && std::is_x86_feature_detected!("avx2");
         #[cfg(not(target_arch = "x86_64"))]
         let avx2 = false && !self.scalar_only;
+        if avx2 {
+            fill_columns(&mut sc.columns, &p.x, &p.radius, !mono);
+        }
+        let search = Search { cs: &self.cell_start, ncell, x: &p.x, radius: &p.radius, soa: &sc.columns, skin, mono, periodic, geo, len, use_stencil, stencil: &sc.stencil };
         if avx2 {
             // SAFETY: the processor has AVX2.
             #[cfg(target_arch = "x86_64")]
