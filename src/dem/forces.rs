@@ -473,8 +473,8 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         // iterations each, a different number every time, and their exits are mispredicted.
         // Lanes filled so far, kept in a local (not `bt.n`) so that the raw shear stores below
         // do not force it to be re-read from memory for every contact.
-        let mut n = 0usize;
-        for k in ka..kb {
+        // The displacement of pair k, as `pairs` computes it.
+        let displacement = |k: usize| {
             let ip = get(c.owner, k) as usize;
             let j = get(c.partner, k) as usize;
             let mut d = fast::sub(v(&get(x, ip)), v(&get(x, j)));
@@ -483,28 +483,26 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 c.geo.min_image(&mut dv, &c.len);
                 d = v(&dv);
             }
+            (ip, j, d)
+        };
+        let mut n = 0usize;
+        for k in ka..kb {
+            let (ip, j, d) = displacement(k);
             let rsq = fast::dot(d, d);
             let ri = if D { get(radius, ip) } else { r0 };
             let rj = if D { get(radius, j) } else { ri };
             let radsum = ri + rj;
-            // Without a branch: the candidate is written to the next lane whether or not it
-            // touches, and the lane is kept only if it does (else the next candidate overwrites
-            // it). A branch on touching is mispredicted often (a third of the candidates of a
-            // dense bed do not touch, in no pattern the predictor learns). `n` < BATCH: the
-            // batch's candidates fit (kb - ka <= BATCH); the mask (a no-op, BATCH is a power of
-            // two) tells the compiler so and removes the bounds checks.
+            // Without a branch: the candidate's pair index is written to the next lane whether
+            // or not it touches, and the lane is kept only if it does (else the next candidate
+            // overwrites it). A branch on touching is mispredicted often (a third of the
+            // candidates of a dense bed do not touch, in no pattern the predictor learns). Only
+            // the index is written here, one store per candidate: the touching lanes' particles
+            // and displacements are recomputed below (the same operations, so the same values),
+            // which in dilute scenes, where most candidates do not touch, saves most of the
+            // stores. `n` < BATCH: the batch's candidates fit (kb - ka <= BATCH); the mask (a
+            // no-op, BATCH is a power of two) tells the compiler so and removes the bounds checks.
             let l = n & (BATCH - 1);
             bt.k[l] = k as u32;
-            bt.i[l] = ip as u32;
-            bt.j[l] = j as u32;
-            for q in 0..3 {
-                bt.d[q][l] = d[q];
-            }
-            bt.rsq[l] = rsq;
-            if D {
-                bt.ri[l] = ri;
-                bt.rj[l] = rj;
-            }
             // The negation of `pairs`' non-touching test, so that a NaN distance counts the same
             // way there and here.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -513,7 +511,18 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         }
         // The rest of the touching pairs' inputs.
         for l in 0..n {
-            let (k, ip, j) = (bt.k[l] as usize, bt.i[l] as usize, bt.j[l] as usize);
+            let k = bt.k[l] as usize;
+            let (ip, j, d) = displacement(k);
+            bt.i[l] = ip as u32;
+            bt.j[l] = j as u32;
+            for q in 0..3 {
+                bt.d[q][l] = d[q];
+            }
+            bt.rsq[l] = fast::dot(d, d);
+            if D {
+                bt.ri[l] = get(radius, ip);
+                bt.rj[l] = get(radius, j);
+            }
             let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
             for q in 0..3 {
                 bt.vr[q][l] = vr[q];
