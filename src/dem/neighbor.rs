@@ -355,6 +355,73 @@ mod lanes4 {
         m
     }
 
+    /// A boundary cell's runs `(first cell, last cell, shift code)` for particle i of cell c, in
+    /// order: the candidates j > i of each run (from i + 1 in the own cell), the displacement plus
+    /// the run's image shift for a shifted run, with `test4`'s per-lane operations (so the same
+    /// pairs as `scan_lanes`), the broadcasts made once. Returns the new length and whether a
+    /// shifted run kept a pair.
+    ///
+    /// # Safety
+    /// AVX2; the runs' particles lie within the particles, the columns are padded by 4; `out` has
+    /// room for m plus each run's length + 4.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn scan_runs<const MONO: bool>(out: *mut u32, mut m: usize, runs: &[(u32, u32, u8)], cs: &[u32], c: usize, i: usize, xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64, shifts: &[Vec3]) -> (usize, bool) {
+        let (bx, by, bz) = (_mm256_set1_pd(xi.x), _mm256_set1_pd(xi.y), _mm256_set1_pd(xi.z));
+        let cut_mono = _mm256_set1_pd(ri + ri + skin);
+        let cut_sq_mono = _mm256_mul_pd(cut_mono, cut_mono);
+        let (riv, skinv) = (_mm256_set1_pd(ri), _mm256_set1_pd(skin));
+        let (cx, cy, cz, cr) = (soa[0].as_ptr(), soa[1].as_ptr(), soa[2].as_ptr(), soa[3].as_ptr());
+        let mut wrapped = false;
+        macro_rules! groups {
+            ($a:expr, $b:expr, $shift:expr) => {{
+                let (a, b) = ($a, $b);
+                let mut q = a;
+                loop {
+                    let mut dx = _mm256_sub_pd(bx, _mm256_loadu_pd(cx.add(q)));
+                    let mut dy = _mm256_sub_pd(by, _mm256_loadu_pd(cy.add(q)));
+                    let mut dz = _mm256_sub_pd(bz, _mm256_loadu_pd(cz.add(q)));
+                    if let Some((sx, sy, sz)) = $shift {
+                        dx = _mm256_add_pd(dx, sx);
+                        dy = _mm256_add_pd(dy, sy);
+                        dz = _mm256_add_pd(dz, sz);
+                    }
+                    let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
+                    let cut_sq = if MONO {
+                        cut_sq_mono
+                    } else {
+                        let cut = _mm256_add_pd(_mm256_add_pd(riv, _mm256_loadu_pd(cr.add(q))), skinv);
+                        _mm256_mul_pd(cut, cut)
+                    };
+                    let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
+                    let mask = hit & ((1u32 << b.saturating_sub(q).min(4)) - 1);
+                    let idx = _mm_add_epi32(_mm_set1_epi32(q as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
+                    _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
+                    m += mask.count_ones() as usize;
+                    q += 4;
+                    if q >= b {
+                        break;
+                    }
+                }
+            }};
+        }
+        for &(c0, c1, code) in runs {
+            let (c0, c1) = (c0 as usize, c1 as usize);
+            let from = if c0 == c { i + 1 } else { *cs.get_unchecked(c0) as usize };
+            let to = *cs.get_unchecked(c1 + 1) as usize;
+            if code == 0 {
+                groups!(from, to, None::<(__m256d, __m256d, __m256d)>);
+            } else {
+                let before = m;
+                let sh = shifts.get_unchecked(code as usize);
+                groups!(from, to, Some((_mm256_set1_pd(sh.x), _mm256_set1_pd(sh.y), _mm256_set1_pd(sh.z))));
+                wrapped |= m > before;
+            }
+        }
+        (m, wrapped)
+    }
+
     /// For each 4-bit mask, the positions of its set bits in increasing order (the other entries
     /// are never kept).
     const COMPRESS: [[u32; 4]; 16] = {
@@ -579,6 +646,35 @@ fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mu
                             scan_many::<AVX2, true>(partner, &ranges, &xi, ri, x, radius, soa, skin);
                         } else {
                             scan_many::<AVX2, false>(partner, &ranges, &xi, ri, x, radius, soa, skin);
+                        }
+                        start.push(partner.len() as u32);
+                    }
+                    continue;
+                }
+                #[cfg(target_arch = "x86_64")]
+                if AVX2 && use_stencil {
+                    // Boundary cell, AVX2: each particle's runs in one call (`lanes4::scan_runs`).
+                    let st = stencil;
+                    let cells = &st.entries[st.offset[c] as usize..st.offset[c + 1] as usize];
+                    let shifted = cells.iter().any(|&(_, _, code)| code != 0);
+                    // Room for any particle of the cell: the runs are increasing, disjoint cell
+                    // ranges from c on, so their particles lie in cs[c]..cs[last + 1].
+                    let room = cells.last().map_or(0, |&(_, c1, _)| cs[c1 as usize + 1] as usize - first) + LANES * cells.len();
+                    for i in first..last {
+                        partner.reserve(room);
+                        // SAFETY: AVX2 (`search_avx2`); the runs lie within the particles and the
+                        // columns are padded; `room` places were reserved.
+                        let wrapped = unsafe {
+                            let (m, wrapped) = if mono {
+                                lanes4::scan_runs::<true>(partner.as_mut_ptr(), partner.len(), cells, cs, c, i, &x[i], radius[i], soa, skin, &st.shifts)
+                            } else {
+                                lanes4::scan_runs::<false>(partner.as_mut_ptr(), partner.len(), cells, cs, c, i, &x[i], radius[i], soa, skin, &st.shifts)
+                            };
+                            partner.set_len(m);
+                            wrapped
+                        };
+                        if shifted && wrapped {
+                            wrap[i] = true;
                         }
                         start.push(partner.len() as u32);
                     }
