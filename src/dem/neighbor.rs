@@ -329,6 +329,7 @@ mod lanes4 {
         let (cx, cy, cz, cr) = (soa[0].as_ptr(), soa[1].as_ptr(), soa[2].as_ptr(), soa[3].as_ptr());
         for r in ranges {
             let (a, b) = (r.start, r.end);
+            debug_assert!(a <= b);
             let mut c = a;
             loop {
                 let dx = _mm256_sub_pd(bx, _mm256_loadu_pd(cx.add(c)));
@@ -342,7 +343,7 @@ mod lanes4 {
                     _mm256_mul_pd(cut, cut)
                 };
                 let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
-                let mask = hit & ((1u32 << b.saturating_sub(c).min(4)) - 1);
+                let mask = hit & LOW[(b - c).min(4)];
                 let idx = _mm_add_epi32(_mm_set1_epi32(c as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
                 _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
                 m += mask.count_ones() as usize;
@@ -377,6 +378,7 @@ mod lanes4 {
         macro_rules! groups {
             ($a:expr, $b:expr, $shift:expr) => {{
                 let (a, b) = ($a, $b);
+                debug_assert!(a <= b);
                 let mut q = a;
                 loop {
                     let mut dx = _mm256_sub_pd(bx, _mm256_loadu_pd(cx.add(q)));
@@ -395,7 +397,7 @@ mod lanes4 {
                         _mm256_mul_pd(cut, cut)
                     };
                     let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
-                    let mask = hit & ((1u32 << b.saturating_sub(q).min(4)) - 1);
+                    let mask = hit & LOW[(b - q).min(4)];
                     let idx = _mm_add_epi32(_mm_set1_epi32(q as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
                     _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
                     m += mask.count_ones() as usize;
@@ -421,6 +423,9 @@ mod lanes4 {
         }
         (m, wrapped)
     }
+
+    /// The lanes of a group that lie in its range, by the number of places left (at most 4).
+    const LOW: [u32; 5] = [0, 1, 3, 7, 15];
 
     /// For each 4-bit mask, the positions of its set bits in increasing order (the other entries
     /// are never kept).
@@ -801,11 +806,13 @@ impl NeighborList {
         let n = p.len();
         geo.wrap(&mut p.x);
         let r0 = p.radius.first().copied().unwrap_or(0.0);
-        let mut r_max = 0.0f64;
-        let mut mono = true;
-        for &r in &p.radius {
-            r_max = r_max.max(r);
-            mono &= r == r0;
+        let (mut r_max, mut mono) = (r0.max(0.0), true);
+        if !self.uniform {
+            // (Uniform particles all have radius r0.)
+            for &r in &p.radius {
+                r_max = r_max.max(r);
+                mono &= r == r0;
+            }
         }
         let cut_max = 2.0 * r_max + self.skin;
         let len = geo.length();
