@@ -101,6 +101,28 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
     assert_eq!(bed_world.features, dem_step_monitor::dem::forces::Features { periodic: false, ..dem_step_monitor::dem::forces::Features::GENERAL });
 }
 
+/// The batched Hertz kernel's two candidate loops (all of a candidate stored, or only its pair
+/// index with the touching ones recomputed) give the same bits, alone or mixed per batch as the
+/// kernel chooses them: on a bed with friction and polydisperse radii, and on a frictionless gas.
+#[test]
+fn both_candidate_loops_give_the_same_bits() {
+    use dem_step_monitor::dem::forces::{CandidateLoop, CANDIDATE_LOOP};
+    use std::sync::atomic::Ordering;
+    for scene in [lattice_scene(10, 10, true, true, false, 0.5, true), lattice_scene(12, 12, false, false, true, 0.0, false)] {
+        let mut worlds = vec![];
+        for mode in [CandidateLoop::LEAN, CandidateLoop::FULL, CandidateLoop::ADAPTIVE] {
+            CANDIDATE_LOOP.store(mode, Ordering::Relaxed);
+            worlds.push(run(&scene, 1, false, 200));
+        }
+        CANDIDATE_LOOP.store(CandidateLoop::ADAPTIVE, Ordering::Relaxed);
+        assert!(worlds[0].stats.n_contacts > 0);
+        for w in &worlds[1..] {
+            assert!(same_state(&worlds[0], w), "the candidate loops differ");
+            assert_eq!(worlds[0].neighbor.shear, w.neighbor.shear);
+        }
+    }
+}
+
 #[test]
 fn automatic_thread_count_follows_the_measured_threshold() {
     use dem_step_monitor::dem::world::{auto_threads, AUTO_THREADS_MIN_PARTICLES};

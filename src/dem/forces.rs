@@ -382,6 +382,20 @@ unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: 
     (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
+/// Which candidate loop the batched Hertz kernel runs: `ADAPTIVE` (the default: per batch, by the
+/// previous batch's share of touching candidates), `LEAN` or `FULL` always. Both loops fill a
+/// batch alike, so this changes no result; the setting exists so that tests can show that.
+pub static CANDIDATE_LOOP: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(CandidateLoop::ADAPTIVE);
+
+/// Values of `CANDIDATE_LOOP`.
+pub struct CandidateLoop;
+
+impl CandidateLoop {
+    pub const ADAPTIVE: u8 = 0;
+    pub const LEAN: u8 = 1;
+    pub const FULL: u8 = 2;
+}
+
 /// Contacts gathered per batch (structure of arrays, so the contact loop vectorises).
 const BATCH: usize = 128;
 const _: () = assert!(BATCH.is_power_of_two());
@@ -444,6 +458,8 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
     let (r_eff0, m_eff0) = (c.r_eff0, c.m_eff0);
     // Monodisperse: every radius is this one (`Features::polydisperse` is false only then).
     let r0 = if a < b { get(radius, a) } else { 0.0 };
+    let forced = CANDIDATE_LOOP.load(std::sync::atomic::Ordering::Relaxed);
+    let mut lean = forced == CandidateLoop::LEAN;
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
@@ -486,43 +502,75 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             (ip, j, d)
         };
         let mut n = 0usize;
-        for k in ka..kb {
-            let (ip, j, d) = displacement(k);
-            let rsq = fast::dot(d, d);
-            let ri = if D { get(radius, ip) } else { r0 };
-            let rj = if D { get(radius, j) } else { ri };
-            let radsum = ri + rj;
-            // Without a branch: the candidate's pair index is written to the next lane whether
-            // or not it touches, and the lane is kept only if it does (else the next candidate
-            // overwrites it). A branch on touching is mispredicted often (a third of the
-            // candidates of a dense bed do not touch, in no pattern the predictor learns). Only
-            // the index is written here, one store per candidate: the touching lanes' particles
-            // and displacements are recomputed below (the same operations, so the same values),
-            // which in dilute scenes, where most candidates do not touch, saves most of the
-            // stores. `n` < BATCH: the batch's candidates fit (kb - ka <= BATCH); the mask (a
-            // no-op, BATCH is a power of two) tells the compiler so and removes the bounds checks.
-            let l = n & (BATCH - 1);
-            bt.k[l] = k as u32;
-            // The negation of `pairs`' non-touching test, so that a NaN distance counts the same
-            // way there and here.
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            let touching = !(rsq >= radsum * radsum);
-            n += touching as usize;
+        // Without a branch: the candidate is written to the next lane whether or not it touches,
+        // and the lane is kept only if it does (else the next candidate overwrites it). A branch
+        // on touching is mispredicted often (a third of the candidates of a dense bed do not
+        // touch, in no pattern the predictor learns). `n` < BATCH: the batch's candidates fit
+        // (kb - ka <= BATCH); the mask (a no-op, BATCH is a power of two) tells the compiler so
+        // and removes the bounds checks. The negation of `pairs`' non-touching test, so that a
+        // NaN distance counts the same way there and here.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if lean {
+            // Only the pair index per candidate, one store: the touching lanes' particles and
+            // displacements are recomputed below (the same operations, so the same values).
+            for k in ka..kb {
+                let (ip, j, d) = displacement(k);
+                let rsq = fast::dot(d, d);
+                let ri = if D { get(radius, ip) } else { r0 };
+                let rj = if D { get(radius, j) } else { ri };
+                let radsum = ri + rj;
+                bt.k[n & (BATCH - 1)] = k as u32;
+                n += !(rsq >= radsum * radsum) as usize;
+            }
+        } else {
+            // Everything the evaluation needs of the candidate, kept if it touches.
+            for k in ka..kb {
+                let (ip, j, d) = displacement(k);
+                let rsq = fast::dot(d, d);
+                let ri = if D { get(radius, ip) } else { r0 };
+                let rj = if D { get(radius, j) } else { ri };
+                let radsum = ri + rj;
+                let l = n & (BATCH - 1);
+                bt.k[l] = k as u32;
+                bt.i[l] = ip as u32;
+                bt.j[l] = j as u32;
+                for q in 0..3 {
+                    bt.d[q][l] = d[q];
+                }
+                bt.rsq[l] = rsq;
+                if D {
+                    bt.ri[l] = ri;
+                    bt.rj[l] = rj;
+                }
+                n += !(rsq >= radsum * radsum) as usize;
+            }
+        }
+        // Dilute neighbourhoods (under half of the candidates touching, as in the previous
+        // batch) take the lean candidate loop: most of the full loop's stores would be
+        // overwritten. Either loop fills the batch alike, so the choice changes no result.
+        let recompute = lean;
+        if forced == CandidateLoop::ADAPTIVE {
+            lean = 2 * n < kb - ka;
         }
         // The rest of the touching pairs' inputs.
         for l in 0..n {
-            let k = bt.k[l] as usize;
-            let (ip, j, d) = displacement(k);
-            bt.i[l] = ip as u32;
-            bt.j[l] = j as u32;
-            for q in 0..3 {
-                bt.d[q][l] = d[q];
-            }
-            bt.rsq[l] = fast::dot(d, d);
-            if D {
-                bt.ri[l] = get(radius, ip);
-                bt.rj[l] = get(radius, j);
-            }
+            let (k, ip, j) = if recompute {
+                let k = bt.k[l] as usize;
+                let (ip, j, d) = displacement(k);
+                bt.i[l] = ip as u32;
+                bt.j[l] = j as u32;
+                for q in 0..3 {
+                    bt.d[q][l] = d[q];
+                }
+                bt.rsq[l] = fast::dot(d, d);
+                if D {
+                    bt.ri[l] = get(radius, ip);
+                    bt.rj[l] = get(radius, j);
+                }
+                (k, ip, j)
+            } else {
+                (bt.k[l] as usize, bt.i[l] as usize, bt.j[l] as usize)
+            };
             let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
             for q in 0..3 {
                 bt.vr[q][l] = vr[q];
