@@ -463,12 +463,15 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
-        // fit together: the last i1 with start[i1] - start[i0] <= BATCH. A particle is never
+        // fit together: the last i1 with start[i1] - start[i0] <= BATCH, which is the owner of
+        // pair start[i0] + BATCH (or b, if the slab's pairs end before it). A particle is never
         // split between batches, and batches are processed in order, so every force and torque
         // is summed in pair order whatever the batch boundaries are.
         let i0 = i;
         let ka = get(c.start, i0) as usize;
-        let i1 = i0 + c.start[i0..=b].partition_point(|&s| s as usize - ka <= BATCH) - 1;
+        let t = ka + BATCH;
+        let i1 = if t >= get(c.start, b) as usize { b } else { get(c.owner, t) as usize };
+        debug_assert_eq!(i1, i0 + c.start[i0..=b].partition_point(|&s| s as usize - ka <= BATCH) - 1);
         if i1 == i0 {
             // More candidates than a batch holds (extreme polydispersity): one at a time.
             let st = pairs::<T, P, M, D, true>(c, i0, i0 + 1);
