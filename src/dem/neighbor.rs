@@ -213,7 +213,8 @@ fn fill_columns(cols: &mut Columns, x: &[Vec3], radius: &[f64], with_radius: boo
     }
 }
 
-/// `scan` (direct or shifted displacement) for a range of the cell-sorted particles: the first
+/// `scan` (direct or shifted displacement) for a range of the cell-sorted particles, without AVX2
+/// (with it, `lanes4` tests four places per instruction instead): the first
 /// `LANES` places of the range are tested unconditionally (places beyond the range, or beyond
 /// the last particle, are never kept), the rest, if any, in a loop. In dilute scenes a range
 /// holds 0 - 3 particles, a different number each time, so a loop over it ends with a
@@ -221,7 +222,7 @@ fn fill_columns(cols: &mut Columns, x: &[Vec3], radius: &[f64], with_radius: boo
 /// places.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scan_lanes<const AVX2: bool, const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], soa: &Columns, skin: f64, shift: &Vec3) {
+fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
     debug_assert!(out.capacity() - out.len() >= LANES + range.len());
     let (a, b) = (range.start, range.end);
     if x.is_empty() {
@@ -229,28 +230,6 @@ fn scan_lanes<const AVX2: bool, const MONO: bool, const SHIFT: bool>(out: &mut V
     }
     let base = out.as_mut_ptr();
     let mut m = out.len();
-    #[cfg(target_arch = "x86_64")]
-    if AVX2 {
-        // Groups of four places in vector lanes, read from the padded coordinate columns (places
-        // past the last particle exist there and are never kept).
-        debug_assert!(soa[..3].iter().all(|col| col.len() >= x.len() + LANES) && (MONO || soa[3].len() >= x.len() + LANES));
-        let mut c = a;
-        loop {
-            // SAFETY: AVX2 is only set in `search_avx2`; c < b + LANES <= x.len() + LANES, within
-            // the padded columns; every group writes 4 places from m, and m - out.len() <= c - a,
-            // so within the reserved LANES + range.len().
-            m = unsafe { lanes4::test4::<MONO, SHIFT>(base, m, c, b, xi, ri, soa, skin, shift) };
-            c += LANES;
-            if c >= b {
-                break;
-            }
-        }
-        // SAFETY: elements up to m were written.
-        unsafe { out.set_len(m) };
-        return;
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = soa;
     // Place j (at j or, past the last particle, at a stand-in that is never kept).
     let mut test = |j: usize, xj: &Vec3, rj: f64| {
         let mut d = xi - xj;
@@ -301,20 +280,27 @@ fn scan_many<const AVX2: bool, const MONO: bool>(out: &mut Vec<u32>, ranges: &[s
         }
         return;
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = soa;
     let zero = Vec3::zeros();
     for r in ranges {
-        scan_lanes::<AVX2, MONO, false>(out, r.clone(), xi, ri, x, radius, soa, skin, &zero);
+        scan_lanes::<MONO, false>(out, r.clone(), xi, ri, x, radius, skin, &zero);
     }
 }
 
-/// Four candidates at once in AVX2 lanes (`scan_lanes` with `AVX2`).
+/// The AVX2 pair search: four candidates at once in vector lanes, from the padded coordinate
+/// columns (`Columns`).
 #[cfg(target_arch = "x86_64")]
 mod lanes4 {
     use crate::math::Vec3;
     use std::arch::x86_64::*;
 
-    /// `test4` over every group of four places of each range, in order, for one particle and no
-    /// shift: the same per-lane operations, so the same pairs; the broadcasts are made once.
+    /// Every group of four places of each range, in order, for one particle and no shift: each
+    /// place j < b with |xi - x_j|^2 below (ri + r_j + skin)^2 is appended in increasing order,
+    /// with per lane exactly the scalar test of `scan` (the same subtractions, (dx dx + dy dy) +
+    /// dz dz without fused multiply-adds, the same cut-off), so the same pairs. All four places
+    /// of a group are written and only kept ones counted (a 16-entry compress table and a
+    /// popcount). The particle's broadcasts are made once for all its ranges.
     ///
     /// # Safety
     /// AVX2; every range within the particles, the columns padded by 4; `out` has room for m plus
@@ -358,7 +344,7 @@ mod lanes4 {
 
     /// A boundary cell's runs `(first cell, last cell, shift code)` for particle i of cell c, in
     /// order: the candidates j > i of each run (from i + 1 in the own cell), the displacement plus
-    /// the run's image shift for a shifted run, with `test4`'s per-lane operations (so the same
+    /// the run's image shift for a shifted run, with `scan_ranges`' per-lane operations (so the same
     /// pairs as `scan_lanes`), the broadcasts made once. Returns the new length and whether a
     /// shifted run kept a pair.
     ///
@@ -446,43 +432,6 @@ mod lanes4 {
         t
     };
 
-    /// Places a, ..., a + 3 (all within the padded columns `soa`): each with j < b and |xi - x_j (+ shift)|^2 below
-    /// (ri + r_j + skin)^2 is appended at `out[m..]` in increasing order; the new length is
-    /// returned. Per lane exactly the scalar test of `scan`: the same subtractions, the same
-    /// (dx dx + dy dy) + dz dz without fused multiply-adds, the same cut-off, so the same pairs.
-    /// All four places are written (`out` has room for them); only kept ones are counted.
-    ///
-    /// # Safety
-    /// AVX2; a + 4 <= the length of every column of `soa` (the radius column only read without
-    /// `MONO`); `out` has room for m + 4 elements.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn test4<const MONO: bool, const SHIFT: bool>(out: *mut u32, m: usize, a: usize, b: usize, xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64, shift: &Vec3) -> usize {
-        debug_assert!(a + 4 <= soa[0].len() && a + 4 <= soa[1].len() && a + 4 <= soa[2].len() && (MONO || a + 4 <= soa[3].len()));
-        let px = _mm256_loadu_pd(soa[0].as_ptr().add(a));
-        let py = _mm256_loadu_pd(soa[1].as_ptr().add(a));
-        let pz = _mm256_loadu_pd(soa[2].as_ptr().add(a));
-        let mut dx = _mm256_sub_pd(_mm256_set1_pd(xi.x), px);
-        let mut dy = _mm256_sub_pd(_mm256_set1_pd(xi.y), py);
-        let mut dz = _mm256_sub_pd(_mm256_set1_pd(xi.z), pz);
-        if SHIFT {
-            dx = _mm256_add_pd(dx, _mm256_set1_pd(shift.x));
-            dy = _mm256_add_pd(dy, _mm256_set1_pd(shift.y));
-            dz = _mm256_add_pd(dz, _mm256_set1_pd(shift.z));
-        }
-        let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
-        let cut = if MONO {
-            _mm256_set1_pd(ri + ri + skin)
-        } else {
-            _mm256_add_pd(_mm256_add_pd(_mm256_set1_pd(ri), _mm256_loadu_pd(soa[3].as_ptr().add(a))), _mm256_set1_pd(skin))
-        };
-        let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(cut, cut))) as u32;
-        let mask = hit & ((1u32 << b.saturating_sub(a).min(4)) - 1);
-        let idx = _mm_add_epi32(_mm_set1_epi32(a as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
-        _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
-        m + mask.count_ones() as usize
-    }
 }
 
 /// The forward neighbour cells (index >= the cell's own, sorted) of every boundary cell, with the
@@ -702,16 +651,16 @@ fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mu
                             let shift = &st.shifts[code as usize];
                             if code == 0 {
                                 if mono {
-                                    scan_lanes::<AVX2, true, false>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
+                                    scan_lanes::<true, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
                                 } else {
-                                    scan_lanes::<AVX2, false, false>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
+                                    scan_lanes::<false, false>(partner, from..to, &xi, ri, x, radius, skin, shift);
                                 }
                             } else {
                                 let before = partner.len();
                                 if mono {
-                                    scan_lanes::<AVX2, true, true>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
+                                    scan_lanes::<true, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
                                 } else {
-                                    scan_lanes::<AVX2, false, true>(partner, from..to, &xi, ri, x, radius, soa, skin, shift);
+                                    scan_lanes::<false, true>(partner, from..to, &xi, ri, x, radius, skin, shift);
                                 }
                                 wrapped |= partner.len() > before;
                             }
