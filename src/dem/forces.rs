@@ -512,6 +512,8 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         // (kb - ka <= BATCH); the mask (a no-op, BATCH is a power of two) tells the compiler so
         // and removes the bounds checks. The negation of `pairs`' non-touching test, so that a
         // NaN distance counts the same way there and here.
+        // Two loops rather than one with the full loop's stores under a condition: the compiler
+        // does not unswitch that one, and it cost 2% (gas) to 4% (bed) more instructions.
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if lean {
             // Only the pair index per candidate, one store: the touching lanes' particles and

@@ -295,12 +295,80 @@ mod lanes4 {
     use crate::math::Vec3;
     use std::arch::x86_64::*;
 
-    /// Every group of four places of each range, in order, for one particle and no shift: each
-    /// place j < b with |xi - x_j|^2 below (ri + r_j + skin)^2 is appended in increasing order,
-    /// with per lane exactly the scalar test of `scan` (the same subtractions, (dx dx + dy dy) +
-    /// dz dz without fused multiply-adds, the same cut-off), so the same pairs. All four places
-    /// of a group are written and only kept ones counted (a 16-entry compress table and a
-    /// popcount). The particle's broadcasts are made once for all its ranges.
+    /// One particle's side of the distance tests: its position and cut-off broadcast into vector
+    /// lanes once, and the columns of its candidates.
+    struct Probe {
+        xi: [__m256d; 3],
+        /// (ri + ri + skin)^2, the cut-off of a monodisperse pair.
+        cut_sq_mono: __m256d,
+        ri: __m256d,
+        skin: __m256d,
+        /// x, y, z, radius columns.
+        col: [*const f64; 4],
+    }
+
+    impl Probe {
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn new(xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64) -> Probe {
+            let cut_mono = _mm256_set1_pd(ri + ri + skin);
+            Probe {
+                xi: [_mm256_set1_pd(xi.x), _mm256_set1_pd(xi.y), _mm256_set1_pd(xi.z)],
+                cut_sq_mono: _mm256_mul_pd(cut_mono, cut_mono),
+                ri: _mm256_set1_pd(ri),
+                skin: _mm256_set1_pd(skin),
+                col: [soa[0].as_ptr(), soa[1].as_ptr(), soa[2].as_ptr(), soa[3].as_ptr()],
+            }
+        }
+
+        /// Every group of four places of a..b: each place j < b with |xi - x_j (+ shift)|^2 below
+        /// (ri + r_j + skin)^2 is appended at `out[m..]` in increasing order; the new length is
+        /// returned. Per lane exactly the scalar test of `scan` (the same subtractions, the shift
+        /// added after them, (dx dx + dy dy) + dz dz without fused multiply-adds, the same
+        /// cut-off), so the same pairs. All four places of a group are written and only kept ones
+        /// counted (a 16-entry compress table and a popcount).
+        ///
+        /// # Safety
+        /// AVX2; a <= b, a..b within the particles, the columns padded by 4 (the radius column
+        /// too unless `MONO`); `out` has room for m + (b - a) + 4.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn range<const MONO: bool, const SHIFT: bool>(&self, out: *mut u32, mut m: usize, a: usize, b: usize, shift: [__m256d; 3]) -> usize {
+            debug_assert!(a <= b);
+            let [cx, cy, cz, cr] = self.col;
+            let mut q = a;
+            loop {
+                let mut dx = _mm256_sub_pd(self.xi[0], _mm256_loadu_pd(cx.add(q)));
+                let mut dy = _mm256_sub_pd(self.xi[1], _mm256_loadu_pd(cy.add(q)));
+                let mut dz = _mm256_sub_pd(self.xi[2], _mm256_loadu_pd(cz.add(q)));
+                if SHIFT {
+                    dx = _mm256_add_pd(dx, shift[0]);
+                    dy = _mm256_add_pd(dy, shift[1]);
+                    dz = _mm256_add_pd(dz, shift[2]);
+                }
+                let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
+                let cut_sq = if MONO {
+                    self.cut_sq_mono
+                } else {
+                    let cut = _mm256_add_pd(_mm256_add_pd(self.ri, _mm256_loadu_pd(cr.add(q))), self.skin);
+                    _mm256_mul_pd(cut, cut)
+                };
+                let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
+                let mask = hit & LOW[(b - q).min(4)];
+                let idx = _mm_add_epi32(_mm_set1_epi32(q as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
+                _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
+                m += mask.count_ones() as usize;
+                q += 4;
+                if q >= b {
+                    break;
+                }
+            }
+            m
+        }
+    }
+
+    /// An interior particle's ranges, in order, without a shift (`Probe::range` each, the
+    /// broadcasts made once).
     ///
     /// # Safety
     /// AVX2; every range within the particles, the columns padded by 4; `out` has room for m plus
@@ -308,45 +376,18 @@ mod lanes4 {
     #[inline]
     #[target_feature(enable = "avx2")]
     pub unsafe fn scan_ranges<const MONO: bool>(out: *mut u32, mut m: usize, ranges: &[std::ops::Range<usize>], xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64) -> usize {
-        let (bx, by, bz) = (_mm256_set1_pd(xi.x), _mm256_set1_pd(xi.y), _mm256_set1_pd(xi.z));
-        let cut_mono = _mm256_set1_pd(ri + ri + skin);
-        let cut_sq_mono = _mm256_mul_pd(cut_mono, cut_mono);
-        let (riv, skinv) = (_mm256_set1_pd(ri), _mm256_set1_pd(skin));
-        let (cx, cy, cz, cr) = (soa[0].as_ptr(), soa[1].as_ptr(), soa[2].as_ptr(), soa[3].as_ptr());
+        let probe = Probe::new(xi, ri, soa, skin);
+        let none = [_mm256_setzero_pd(); 3];
         for r in ranges {
-            let (a, b) = (r.start, r.end);
-            debug_assert!(a <= b);
-            let mut c = a;
-            loop {
-                let dx = _mm256_sub_pd(bx, _mm256_loadu_pd(cx.add(c)));
-                let dy = _mm256_sub_pd(by, _mm256_loadu_pd(cy.add(c)));
-                let dz = _mm256_sub_pd(bz, _mm256_loadu_pd(cz.add(c)));
-                let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
-                let cut_sq = if MONO {
-                    cut_sq_mono
-                } else {
-                    let cut = _mm256_add_pd(_mm256_add_pd(riv, _mm256_loadu_pd(cr.add(c))), skinv);
-                    _mm256_mul_pd(cut, cut)
-                };
-                let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
-                let mask = hit & LOW[(b - c).min(4)];
-                let idx = _mm_add_epi32(_mm_set1_epi32(c as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
-                _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
-                m += mask.count_ones() as usize;
-                c += 4;
-                if c >= b {
-                    break;
-                }
-            }
+            m = probe.range::<MONO, false>(out, m, r.start, r.end, none);
         }
         m
     }
 
     /// A boundary cell's runs `(first cell, last cell, shift code)` for particle i of cell c, in
-    /// order: the candidates j > i of each run (from i + 1 in the own cell), the displacement plus
-    /// the run's image shift for a shifted run, with `scan_ranges`' per-lane operations (so the same
-    /// pairs as `scan_lanes`), the broadcasts made once. Returns the new length and whether a
-    /// shifted run kept a pair.
+    /// order: the candidates j > i of each run (from i + 1 in the own cell), a shifted run's
+    /// displacements plus its image shift (`Probe::range`, so the same pairs as `scan_lanes`), the
+    /// broadcasts made once. Returns the new length and whether a shifted run kept a pair.
     ///
     /// # Safety
     /// AVX2; the runs' particles lie within the particles, the columns are padded by 4; `out` has
@@ -355,55 +396,19 @@ mod lanes4 {
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn scan_runs<const MONO: bool>(out: *mut u32, mut m: usize, runs: &[(u32, u32, u8)], cs: &[u32], c: usize, i: usize, xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64, shifts: &[Vec3]) -> (usize, bool) {
-        let (bx, by, bz) = (_mm256_set1_pd(xi.x), _mm256_set1_pd(xi.y), _mm256_set1_pd(xi.z));
-        let cut_mono = _mm256_set1_pd(ri + ri + skin);
-        let cut_sq_mono = _mm256_mul_pd(cut_mono, cut_mono);
-        let (riv, skinv) = (_mm256_set1_pd(ri), _mm256_set1_pd(skin));
-        let (cx, cy, cz, cr) = (soa[0].as_ptr(), soa[1].as_ptr(), soa[2].as_ptr(), soa[3].as_ptr());
+        let probe = Probe::new(xi, ri, soa, skin);
+        let none = [_mm256_setzero_pd(); 3];
         let mut wrapped = false;
-        macro_rules! groups {
-            ($a:expr, $b:expr, $shift:expr) => {{
-                let (a, b) = ($a, $b);
-                debug_assert!(a <= b);
-                let mut q = a;
-                loop {
-                    let mut dx = _mm256_sub_pd(bx, _mm256_loadu_pd(cx.add(q)));
-                    let mut dy = _mm256_sub_pd(by, _mm256_loadu_pd(cy.add(q)));
-                    let mut dz = _mm256_sub_pd(bz, _mm256_loadu_pd(cz.add(q)));
-                    if let Some((sx, sy, sz)) = $shift {
-                        dx = _mm256_add_pd(dx, sx);
-                        dy = _mm256_add_pd(dy, sy);
-                        dz = _mm256_add_pd(dz, sz);
-                    }
-                    let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
-                    let cut_sq = if MONO {
-                        cut_sq_mono
-                    } else {
-                        let cut = _mm256_add_pd(_mm256_add_pd(riv, _mm256_loadu_pd(cr.add(q))), skinv);
-                        _mm256_mul_pd(cut, cut)
-                    };
-                    let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
-                    let mask = hit & LOW[(b - q).min(4)];
-                    let idx = _mm_add_epi32(_mm_set1_epi32(q as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
-                    _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
-                    m += mask.count_ones() as usize;
-                    q += 4;
-                    if q >= b {
-                        break;
-                    }
-                }
-            }};
-        }
         for &(c0, c1, code) in runs {
             let (c0, c1) = (c0 as usize, c1 as usize);
             let from = if c0 == c { i + 1 } else { *cs.get_unchecked(c0) as usize };
             let to = *cs.get_unchecked(c1 + 1) as usize;
             if code == 0 {
-                groups!(from, to, None::<(__m256d, __m256d, __m256d)>);
+                m = probe.range::<MONO, false>(out, m, from, to, none);
             } else {
                 let before = m;
                 let sh = shifts.get_unchecked(code as usize);
-                groups!(from, to, Some((_mm256_set1_pd(sh.x), _mm256_set1_pd(sh.y), _mm256_set1_pd(sh.z))));
+                m = probe.range::<MONO, true>(out, m, from, to, [_mm256_set1_pd(sh.x), _mm256_set1_pd(sh.y), _mm256_set1_pd(sh.z)]);
                 wrapped |= m > before;
             }
         }
