@@ -514,27 +514,30 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         // NaN distance counts the same way there and here.
         // Two loops rather than one with the full loop's stores under a condition: the compiler
         // does not unswitch that one, and it cost 2% (gas) to 4% (bed) more instructions.
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        // Candidate k: its particles, displacement, squared distance, radii, and whether it
+        // touches.
+        let candidate = |k: usize| {
+            let (ip, j, d) = displacement(k);
+            let rsq = fast::dot(d, d);
+            let ri = if D { get(radius, ip) } else { r0 };
+            let rj = if D { get(radius, j) } else { ri };
+            let radsum = ri + rj;
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let touching = !(rsq >= radsum * radsum);
+            (ip, j, d, rsq, ri, rj, touching)
+        };
         if lean {
             // Only the pair index per candidate, one store: the touching lanes' particles and
             // displacements are recomputed below (the same operations, so the same values).
             for k in ka..kb {
-                let (ip, j, d) = displacement(k);
-                let rsq = fast::dot(d, d);
-                let ri = if D { get(radius, ip) } else { r0 };
-                let rj = if D { get(radius, j) } else { ri };
-                let radsum = ri + rj;
+                let touching = candidate(k).6;
                 bt.k[n & (BATCH - 1)] = k as u32;
-                n += !(rsq >= radsum * radsum) as usize;
+                n += touching as usize;
             }
         } else {
             // Everything the evaluation needs of the candidate, kept if it touches.
             for k in ka..kb {
-                let (ip, j, d) = displacement(k);
-                let rsq = fast::dot(d, d);
-                let ri = if D { get(radius, ip) } else { r0 };
-                let rj = if D { get(radius, j) } else { ri };
-                let radsum = ri + rj;
+                let (ip, j, d, rsq, ri, rj, touching) = candidate(k);
                 let l = n & (BATCH - 1);
                 bt.k[l] = k as u32;
                 bt.i[l] = ip as u32;
@@ -547,7 +550,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                     bt.ri[l] = ri;
                     bt.rj[l] = rj;
                 }
-                n += !(rsq >= radsum * radsum) as usize;
+                n += touching as usize;
             }
         }
         // Dilute neighbourhoods (under half of the candidates touching, as in the previous
