@@ -184,54 +184,6 @@ fn fused_steps_give_the_bits_of_single_steps() {
     }
 }
 
-/// The fused integrator pass done inside the force pass (`forces::Inline`, the default of
-/// `step_many`) against the same pass on its own: the same bits after every step (state, kinetic
-/// energy, largest speed, histories, builds), on one and two threads, with six slabs (slab 3's leading
-/// segment waits for slab 2, which runs after it: `Slabs::lead`), walls, periodic
-/// boundaries (slab 0's pairs reach the last slab), several materials and radii, and without
-/// rotation.
-#[test]
-fn integrator_inside_the_force_pass_gives_the_bits_of_its_own_pass() {
-    use dem_step_monitor::dem::world::INLINE_FUSION;
-    use std::sync::atomic::Ordering;
-    let scenes = [
-        ("bed", lattice_scene(20, 32, true, true, false, 0.5, true)),
-        ("periodic gas with friction", lattice_scene(20, 32, false, false, true, 0.5, false)),
-        ("frictionless periodic gas", lattice_scene(20, 32, false, false, true, 0.0, false)),
-    ];
-    for (name, scene) in &scenes {
-        for threads in [1, 2] {
-            let mut runs = Vec::new();
-            for inline in [true, false] {
-                INLINE_FUSION.store(inline, Ordering::Relaxed);
-                let mut w = World::new(scene, 0.0005).unwrap();
-                w.set_threads(threads);
-                let mut seen = Vec::new();
-                let mut t = 0.0;
-                for chunk in [1u64, 60, 140] {
-                    w.step_many(1e-5, t, chunk, true, |w, _| {
-                        seen.push((w.stats.kinetic_energy.to_bits(), w.stats.max_speed_sq.to_bits(), w.stats.n_contacts, w.stats.max_overlap.to_bits()));
-                        std::ops::ControlFlow::Continue(())
-                    })
-                    .unwrap();
-                    t += chunk as f64 * 1e-5;
-                }
-                runs.push((w, seen));
-            }
-            INLINE_FUSION.store(true, Ordering::Relaxed);
-            let ((a, sa), (b, sb)) = (&runs[0], &runs[1]);
-            assert!(a.slabs.len() >= 6, "{name}: the test needs six slabs, got {}", a.slabs.len());
-            assert!(a.slabs.lead_end(3) > a.slabs.bounds[3], "{name}: slab 3 has no leading segment");
-            assert!(a.stats.n_contacts > 0, "{name}");
-            assert_eq!(sa, sb, "{name}, {threads} thread(s): per-step measurements differ");
-            assert!(same_state(a, b), "{name}, {threads} thread(s): states differ");
-            assert_eq!(a.particles.f, b.particles.f, "{name}");
-            assert_eq!(a.neighbor.shear, b.neighbor.shear, "{name}");
-            assert_eq!(a.neighbor.builds, b.neighbor.builds, "{name}");
-        }
-    }
-}
-
 /// A blow-up inside a fused run is reported as by single steps: the same step and the same message
 /// (overlap beyond a radius; a non-finite velocity or spin: the same particle with its full-step
 /// values, although the fused pass had already advanced other particles).

@@ -16,7 +16,6 @@
 
 use crate::dem::contact::fast::{self, Kin, LawConsts, V};
 use crate::dem::contact::NormalLaw;
-use crate::dem::integrator::{self, FusedAcc, FusedStats};
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::{Geometry, NeighborList};
 use crate::dem::particles::Particles;
@@ -76,12 +75,6 @@ pub struct PassStats {
 pub struct Slabs {
     /// Slab s holds particles bounds[s]..bounds[s + 1].
     pub bounds: Vec<usize>,
-    /// Slab s's leading particles bounds[s]..lead[s]: those that pairs of slab s - 1 reach, where
-    /// slab s - 1 runs after slab s (s = 3, 6, ...: colour 2 after colour 0); elsewhere
-    /// lead[s] = bounds[s] (and the vector may be empty). With `Inline` they are integrated after
-    /// all slabs. Every per-slab kinetic-energy sum takes them as a segment of their own, first
-    /// (`lead_end`), so that all the integrator's paths add in the same order.
-    pub lead: Vec<usize>,
 }
 
 /// Particles per slab to aim at: big enough that a slab's work dwarfs a task's overhead.
@@ -95,7 +88,7 @@ impl Slabs {
         let wanted = (n / SLAB_TARGET).min(layers / 2);
         let count = wanted / 3 * 3;
         if count < 3 || nl.cell_start.len() < layers * per_layer + 1 {
-            return Slabs { bounds: vec![0, n], lead: Vec::new() };
+            return Slabs { bounds: vec![0, n] };
         }
         let mut bounds = vec![0usize];
         let mut prev_layer = 0usize;
@@ -111,24 +104,7 @@ impl Slabs {
             prev_layer = l;
         }
         bounds.push(n);
-        let mut lead = bounds[..count].to_vec();
-        for s in (3..count).step_by(3) {
-            let (prev, a, b) = (bounds[s - 1], bounds[s], bounds[s + 1]);
-            let (ka, kb) = (nl.start[prev] as usize, nl.start[a] as usize);
-            for &j in &nl.partner[ka..kb] {
-                let j = j as usize;
-                if j >= a && j < b && j + 1 > lead[s] {
-                    lead[s] = j + 1;
-                }
-            }
-        }
-        Slabs { bounds, lead }
-    }
-
-    /// The end of slab s's leading segment (`lead`).
-    #[inline]
-    pub fn lead_end(&self, s: usize) -> usize {
-        self.lead.get(s).copied().unwrap_or(self.bounds[s])
+        Slabs { bounds }
     }
 
     pub fn len(&self) -> usize {
@@ -155,9 +131,9 @@ struct Ctx<'a> {
     geo: &'a Geometry,
     mats: &'a MaterialTable,
     walls: &'a [Wall],
-    x: Col<Vec3>,
-    v: Col<Vec3>,
-    omega: Col<Vec3>,
+    x: &'a [Vec3],
+    v: &'a [Vec3],
+    omega: &'a [Vec3],
     radius: &'a [f64],
     mass: &'a [f64],
     material: &'a [u32],
@@ -175,92 +151,17 @@ struct Ctx<'a> {
     /// Monodisperse, single-material constants (used when the features say so).
     r_eff0: f64,
     m_eff0: f64,
-    /// The fused integrator pass inside this one (`Inline`), when it runs here.
-    inline: Option<InlineCtx<'a>>,
 }
 
 unsafe impl Sync for Ctx<'_> {}
 
-/// A particle array that the force pass reads while the integrator, run inside the pass
-/// (`Inline`), writes the elements of the particles that are done: a raw pointer rather than a
-/// slice, so that no shared reference to the whole array is alive during those writes.
-#[derive(Clone, Copy)]
-struct Col<T> {
-    p: *const T,
-    len: usize,
-}
-
-impl<T: Copy> Col<T> {
-    fn of(v: &mut [T]) -> Col<T> {
-        Col { p: v.as_mut_ptr(), len: v.len() }
-    }
-
-    #[inline(always)]
-    fn at(self, i: usize) -> T {
-        debug_assert!(i < self.len);
-        // SAFETY: every index the kernel reads is a particle index (< n) from the neighbour list,
-        // and a particle's elements are written (by the inline integrator) only after its last
-        // read in this pass (see `Inline`).
-        unsafe { *self.p.add(i) }
-    }
-}
-
-/// The fused integrator pass (`integrator::fused_par`: the final half-kick of this step, the
-/// initial half-kick and drift of the next) done inside the force pass, particle by particle as
-/// their forces become complete, while their arrays are still in the cache.
-///
-/// A pair (i, j) is stored under i < j, so once a slab's pass has done the pairs of its particles
-/// up to i1 (a batch's end) and their wall contacts, nothing more in that slab adds to the
-/// forces of its particles below i1 or reads their positions, velocities or spins: they can be
-/// integrated (in pieces of at least `INLINE_CHUNK`, whole groups of four). Other slabs reach a
-/// slab's particles only from the slab before it (its first cell layer) and, across a periodic z
-/// boundary, from slab 0 (the last slab's last layer). Slab 0 runs first; slab s - 1 runs before
-/// slab s except for s = 3, 6, ... (colour 0 before colour 2), whose leading particles
-/// (`Slabs::lead`) therefore wait until all slabs are done. The kinetic energy goes into the same
-/// sums in the same order as in the separate pass (`integrator::FusedAcc`, the leading segment
-/// first), so the results are bit-identical to it, on any number of threads.
-#[derive(Clone, Copy, Debug)]
-pub struct Inline {
-    pub dt: f64,
-    /// The next force pass's starting force per unit mass (gravity, or zero).
-    pub gravity: Vec3,
-    /// Monodisperse, one density (`integrator::fused_par`'s `uniform`).
-    pub uniform: bool,
-}
-
-/// Particles integrated at a time inside the force pass (`Inline`), at least: few enough that
-/// their arrays are still in the L1 / L2 cache from the force pass, enough that the integrator's
-/// set-up per call does not count.
-const INLINE_CHUNK: usize = 128;
-
-#[derive(Clone, Copy)]
-struct InlineCtx<'a> {
-    at: Inline,
-    /// Positions at the last neighbour build (for the displacement the rebuild test needs).
-    x_build: &'a [Vec3],
-    simd: bool,
-    x: SharedMut<Vec3>,
-    v: SharedMut<Vec3>,
-    omega: SharedMut<Vec3>,
-    inv_mass: &'a [f64],
-    inv_inertia: &'a [f64],
-}
-
-/// Whether `compute` runs the integrator inside the force pass: with the batched Hertz kernel
-/// (the Hooke law's pass, one contact at a time, leaves it to the separate pass).
-pub fn inline_possible(law: NormalLaw) -> bool {
-    matches!(law, NormalLaw::Hertz)
-}
-
 pub use crate::dem::exec::Exec;
 
 /// Compute all forces and torques. `features` selects the kernel.
+#[allow(clippy::too_many_arguments)]
 ///
 /// `reset_done`: every force is already `gravity * mass` (or zero without gravity) and every
 /// torque zero, as the fused integrator pass leaves them; else this pass sets them first.
-/// `inline`: also run the fused integrator pass, inside this one, where `inline_possible` (its
-/// combined measurements are then returned, as `integrator::fused_par` returns them).
-#[allow(clippy::too_many_arguments)]
 pub fn compute(
     reset_done: bool,
     features: Features,
@@ -275,11 +176,10 @@ pub fn compute(
     slabs: &Slabs,
     exec: &Exec,
     dt: f64,
-    inline: Option<Inline>,
-) -> (PassStats, Option<FusedStats>) {
+) -> PassStats {
     macro_rules! go {
         ($t:literal, $p:literal, $g:literal, $m:literal, $d:literal) => {
-            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt, inline)
+            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
         };
     }
     macro_rules! d {
@@ -319,10 +219,8 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
     slabs: &Slabs,
     exec: &Exec,
     dt: f64,
-    inline: Option<Inline>,
-) -> (PassStats, Option<FusedStats>) {
+) -> PassStats {
     let n = p.len();
-    let inline = inline.filter(|_| inline_possible(law));
     // Gravity (or zero) first, per slab in parallel (independent writes), unless the fused
     // integrator pass has just done it.
     if !reset_done {
@@ -360,9 +258,9 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         geo,
         mats,
         walls,
-        x: Col::of(&mut p.x),
-        v: Col::of(&mut p.v),
-        omega: Col::of(&mut p.omega),
+        x: &p.x,
+        v: &p.v,
+        omega: &p.omega,
         radius: &p.radius,
         mass: &p.mass,
         material: &p.material,
@@ -378,70 +276,29 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         // The same expressions as the polydisperse path computes for two equal particles.
         r_eff0: r0 * r0 / (r0 + r0),
         m_eff0: m0 * m0 / (m0 + m0),
-        inline: inline.map(|at| InlineCtx {
-            at,
-            #[cfg(target_arch = "x86_64")]
-            simd: std::is_x86_feature_detected!("avx2"),
-            #[cfg(not(target_arch = "x86_64"))]
-            simd: false,
-            x: SharedMut(p.x.as_mut_ptr()),
-            v: SharedMut(p.v.as_mut_ptr()),
-            omega: SharedMut(p.omega.as_mut_ptr()),
-            x_build: &nl.x_build,
-            inv_mass: &p.inv_mass,
-            inv_inertia: &p.inv_inertia,
-        }),
     };
     let mut total = PassStats::default();
-    let mut fused = Vec::new();
     let nslab = slabs.len();
     for colour in 0..3usize.min(nslab) {
         let tasks: Vec<usize> = (colour..nslab).step_by(3).collect();
         let results = exec.run(&tasks, &|s| {
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-            let (mut st, w, f) = match law {
-                NormalLaw::Hertz => slab_hertz::<T, P, M, D>(&ctx, a, if ctx.inline.is_some() { slabs.lead_end(s) } else { a }, b),
-                NormalLaw::Hooke { .. } => (pairs::<T, P, M, D, false>(&ctx, a, b), wall_contacts::<T, M, false>(&ctx, a, b), FusedStats::default()),
+            let (mut st, w) = match law {
+                NormalLaw::Hertz => slab_hertz::<T, P, M, D>(&ctx, a, b),
+                NormalLaw::Hooke { .. } => (pairs::<T, P, M, D, false>(&ctx, a, b), wall_contacts::<T, M, false>(&ctx, a, b)),
             };
             st.n_contacts += w.n_contacts;
             st.worst.merge(&w.worst);
             st.wall_force = w.wall_force;
-            (st, f)
+            st
         });
-        for (&s, (r, f)) in tasks.iter().zip(&results) {
+        for r in &results {
             total.n_contacts += r.n_contacts;
             total.worst.merge(&r.worst);
             total.wall_force += r.wall_force;
-            fused.push((s, *f));
         }
     }
-    // With `inline`: the slabs' leading segments, now complete, then every slab's measurements
-    // combined in slab order, as `fused_par` combines them.
-    let fused = ctx.inline.as_ref().map(|inl| {
-        fused.sort_by_key(|&(s, _)| s);
-        let all_slabs: Vec<usize> = (0..nslab).collect();
-        let leads = exec.run(&all_slabs, &|s| {
-            let mut acc = FusedAcc::default();
-            let (a, m) = (slabs.bounds[s], slabs.lead_end(s));
-            if m > a {
-                integrate::<T>(&ctx, inl, a, m, &mut acc);
-            }
-            acc.stats()
-        });
-        let mut all = FusedStats::default();
-        for (lead, (_, rest)) in leads.iter().zip(&fused) {
-            let f = lead.then(rest);
-            all.max_speed_sq = all.max_speed_sq.max(f.max_speed_sq);
-            all.ke2 += f.ke2;
-            all.max_disp_sq = all.max_disp_sq.max(f.max_disp_sq);
-            all.stopped |= f.stopped;
-        }
-        if all.ke2.is_nan() {
-            all.max_speed_sq = f64::NAN;
-        }
-        all
-    });
-    (total, fused)
+    total
 }
 
 #[inline(always)]
@@ -508,47 +365,21 @@ fn add_add(pa: *mut Vec3, a: V, pb: *mut Vec3, b: V) {
 /// One slab's Hertz contacts: with AVX2 where the processor has it (the same operations, so the
 /// same bits: no fused multiply-add is enabled), else the baseline instruction set.
 #[inline(always)]
-fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, m: usize, b: usize) -> (PassStats, PassStats, FusedStats) {
+fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor supports AVX2 (checked above).
-            return unsafe { slab_hertz_avx2::<T, P, M, D>(c, a, m, b) };
+            return unsafe { slab_hertz_avx2::<T, P, M, D>(c, a, b) };
         }
     }
-    batched::<T, P, M, D>(c, a, m, b)
+    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, m: usize, b: usize) -> (PassStats, PassStats, FusedStats) {
-    batched::<T, P, M, D>(c, a, m, b)
-}
-
-/// The fused integrator pass (`Inline`) over particles lo..hi, whose forces are complete.
-fn integrate<const T: bool>(c: &Ctx, inl: &InlineCtx, lo: usize, hi: usize, acc: &mut FusedAcc) {
-    let len = hi - lo;
-    // SAFETY: particles lo..hi are complete and read no more in this pass (`Inline`); this task
-    // alone writes them; the arrays hold n >= hi elements.
-    unsafe {
-        integrator::fused_chunk::<T>(
-            inl.simd,
-            inl.at.uniform,
-            std::slice::from_raw_parts_mut(inl.x.0.add(lo), len),
-            std::slice::from_raw_parts_mut(inl.v.0.add(lo), len),
-            std::slice::from_raw_parts_mut(inl.omega.0.add(lo), len),
-            std::slice::from_raw_parts_mut(c.f.0.add(lo), len),
-            std::slice::from_raw_parts_mut(c.torque.0.add(lo), len),
-            &inl.inv_mass[lo..hi],
-            &inl.inv_inertia[lo..hi],
-            &c.mass[lo..hi],
-            &c.radius[lo..hi],
-            &inl.x_build[lo..hi],
-            inl.at.dt,
-            inl.at.gravity,
-            acc,
-        );
-    }
+unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
+    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
 /// Which candidate loop the batched Hertz kernel runs: `ADAPTIVE` (the default: per batch, by the
@@ -613,28 +444,7 @@ struct Batch {
 /// selects), scatter (forces and torques added in exactly the order of the one-contact-at-a-time
 /// kernel `pairs`, so the sums and their bits are the same).
 #[inline(always)]
-fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, m: usize, b: usize) -> (PassStats, PassStats, FusedStats) {
-    // The wall contacts of each batch's particles follow the batch (after their last pair
-    // contribution, as when they follow the whole slab: the same sums), so that with `Inline`
-    // the batch's particles are complete when the batch is done.
-    let mut walls = PassStats::default();
-    let mut wall_next = c.wall_pairs.partition_point(|&(i, _)| (i as usize) < a);
-    let mut acc = FusedAcc::default();
-    // Particles m..done have been integrated (`Inline`; the slab's leading segment a..m comes
-    // after all slabs, `Slabs::lead`).
-    let mut done = m;
-    // After the pairs of particles up to i: their wall contacts, then (`Inline`) the integration
-    // of the complete groups of four.
-    let mut complete = |i: usize| {
-        wall_next = wall_contacts_from::<T, M, true>(c, wall_next, i, &mut walls);
-        if let Some(inl) = &c.inline {
-            let e = if i == b { b } else { m + i.saturating_sub(m) / 4 * 4 };
-            if e >= done + INLINE_CHUNK || (i == b && e > done) {
-                integrate::<T>(c, inl, done, e, &mut acc);
-                done = e;
-            }
-        }
-    };
+fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut n_contacts = 0usize;
     let mut worst = Worst::default();
     let mut worst_deltan = 0.0f64;
@@ -673,7 +483,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 worst = Worst { ratio: 0.0, ..st.worst };
             }
             i = i0 + 1;
-            complete(i);
             continue;
         }
         i = i1;
@@ -687,7 +496,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         let displacement = |k: usize| {
             let ip = get(c.owner, k) as usize;
             let j = get(c.partner, k) as usize;
-            let mut d = fast::sub(v(&x.at(ip)), v(&x.at(j)));
+            let mut d = fast::sub(v(&get(x, ip)), v(&get(x, j)));
             if P && get(c.wrap, ip) {
                 let mut dv = Vec3::new(d[0], d[1], d[2]);
                 c.geo.min_image(&mut dv, &c.len);
@@ -770,12 +579,12 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             } else {
                 (bt.k[l] as usize, bt.i[l] as usize, bt.j[l] as usize)
             };
-            let vr = fast::sub(v(&vel.at(ip)), v(&vel.at(j)));
+            let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
             for q in 0..3 {
                 bt.vr[q][l] = vr[q];
             }
             if T {
-                let (oi, oj) = (v(&omega.at(ip)), v(&omega.at(j)));
+                let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
                 // SAFETY: pair k belongs to particle ip of this slab.
                 let sh = unsafe { v(&*c.shear.0.add(k)) };
                 for q in 0..3 {
@@ -851,16 +660,12 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             }
         }
         n_contacts += n;
-        complete(i);
-    }
-    if a >= b {
-        complete(b);
     }
     BATCH_BUF.with(|cell| cell.set(Some(bt)));
     if !D && worst_deltan > 0.0 {
         worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
-    (PassStats { n_contacts, worst, wall_force: 0.0 }, walls, acc.stats())
+    PassStats { n_contacts, worst, wall_force: 0.0 }
 }
 
 thread_local! {
@@ -967,9 +772,9 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
     let consts0 = LawConsts::new(props0);
     let (x, vel, omega, radius, mass) = (c.x, c.v, c.omega, c.radius, c.mass);
     for i in a..b {
-        let xi = v(&x.at(i));
-        let vi = v(&vel.at(i));
-        let oi = if T { v(&omega.at(i)) } else { [0.0; 3] };
+        let xi = v(&get(x, i));
+        let vi = v(&get(vel, i));
+        let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
         let ri = get(radius, i);
         let mi = if D { get(mass, i) } else { 0.0 };
         let mat_i = if M { get(c.material, i) } else { 0 };
@@ -979,7 +784,7 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
         let (k0, k1) = (get(c.start, i) as usize, get(c.start, i + 1) as usize);
         for k in k0..k1 {
             let j = get(c.partner, k) as usize;
-            let mut d = fast::sub(xi, v(&x.at(j)));
+            let mut d = fast::sub(xi, v(&get(x, j)));
             if wrap_i {
                 let mut dv = Vec3::new(d[0], d[1], d[2]);
                 c.geo.min_image(&mut dv, &c.len);
@@ -1009,9 +814,9 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             let kin = Kin {
                 en: fast::scale(d, 1.0 / r),
                 deltan,
-                vr: fast::sub(vi, v(&vel.at(j))),
+                vr: fast::sub(vi, v(&get(vel, j))),
                 omega_i: oi,
-                omega_j: if T { v(&omega.at(j)) } else { [0.0; 3] },
+                omega_j: if T { v(&get(omega, j)) } else { [0.0; 3] },
                 cri,
                 crj,
                 r_eff,
@@ -1061,26 +866,21 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
 #[inline(always)]
 fn wall_contacts<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut st = PassStats::default();
+    if c.wall_pairs.is_empty() {
+        return st;
+    }
     let from = c.wall_pairs.partition_point(|&(i, _)| (i as usize) < a);
-    wall_contacts_from::<T, M, HERTZ>(c, from, b, &mut st);
-    st
-}
-
-/// The wall contacts from wall pair `from` on, of particles below `b`, added to `st` (so that a
-/// slab done in pieces sums the wall force in the same order as in one); the next wall pair.
-#[inline(always)]
-fn wall_contacts_from<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, from: usize, b: usize, st: &mut PassStats) -> usize {
     let props0 = c.mats.pair(0, 0);
     let consts0 = LawConsts::new(props0);
     for k in from..c.wall_pairs.len() {
         let (i, w) = c.wall_pairs[k];
         let (i, w) = (i as usize, w as usize);
         if i >= b {
-            return k;
+            break;
         }
         let wall = &c.walls[w];
         let ri = c.radius[i];
-        let deltan = ri - wall.distance(&c.x.at(i));
+        let deltan = ri - wall.distance(&c.x[i]);
         // SAFETY: wall pair k and particle i belong to this slab.
         if deltan <= 0.0 {
             if T {
@@ -1092,8 +892,8 @@ fn wall_contacts_from<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, 
         let kin = Kin {
             en: v(&wall.normal),
             deltan,
-            vr: v(&(c.v.at(i) - wall.velocity_vector())),
-            omega_i: v(&c.omega.at(i)),
+            vr: v(&(c.v[i] - wall.velocity_vector())),
+            omega_i: v(&c.omega[i]),
             omega_j: [0.0; 3],
             cri,
             crj: 0.0,
@@ -1122,5 +922,5 @@ fn wall_contacts_from<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, 
             st.worst = Worst { ratio, i: i as u32, j: WALL_BASE - w as u32, deltan };
         }
     }
-    c.wall_pairs.len()
+    st
 }

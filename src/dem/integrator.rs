@@ -42,22 +42,6 @@ impl Ke4 {
     }
 }
 
-/// Twice the kinetic energy of a range: the translational and the rotational parts in separate
-/// `Ke4` sums (`t`, `r`), added at the end as t + r. Kept apart so that a range may be integrated
-/// in pieces (`fused_chunk`, from the force pass) and still sum each part in index order.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct Ke {
-    pub(crate) t: Ke4,
-    pub(crate) r: Ke4,
-}
-
-impl Ke {
-    #[inline(always)]
-    fn total(self) -> f64 {
-        self.t.total() + self.r.total()
-    }
-}
-
 /// First half-kick and drift of one contiguous range (plain slices, so the loops compile tight);
 /// the largest squared displacement since the last build.
 #[inline(always)]
@@ -121,7 +105,7 @@ fn finalize_range<const ROTATION: bool>(
     let n = v.len();
     let (f, inv_mass, mass) = (&f[..n], &inv_mass[..n], &mass[..n]);
     let mut max_speed_sq = 0.0f64;
-    let mut ke = Ke::default();
+    let mut ke = Ke4::default();
     for i in 0..n {
         let h = half * inv_mass[i];
         let (vi, fi) = (&mut v[i], &f[i]);
@@ -130,7 +114,7 @@ fn finalize_range<const ROTATION: bool>(
         vi.z += fi.z * h;
         let sq = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
         max_speed_sq = max_nan_ignored(max_speed_sq, sq);
-        ke.t.add(i, mass[i] * sq);
+        ke.add(i, mass[i] * sq);
     }
     if ROTATION {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &torque[..n], &inv_inertia[..n], &radius[..n]);
@@ -141,16 +125,10 @@ fn finalize_range<const ROTATION: bool>(
             o.y += t.y * h;
             o.z += t.z * h;
             let inertia = INERTIA * mass[i] * radius[i] * radius[i];
-            ke.r.add(i, (o.x * o.x + o.y * o.y + o.z * o.z) * inertia);
+            ke.add(i, (o.x * o.x + o.y * o.y + o.z * o.z) * inertia);
         }
     }
     (max_speed_sq, ke.total())
-}
-
-/// Slab s as its leading segment and the rest (`Slabs::lead`; the first is empty for most slabs).
-fn segments(slabs: &Slabs, s: usize) -> [(usize, usize); 2] {
-    let (a, m, b) = (slabs.bounds[s], slabs.lead_end(s), slabs.bounds[s + 1]);
-    [(a, m), (m, b)]
 }
 
 /// What `fused_range` measured: the final half-kick's (largest |v|^2, 2 x kinetic energy), the
@@ -166,46 +144,14 @@ pub struct FusedStats {
     pub stopped: bool,
 }
 
-/// The running measurements of a fused pass over one slab, which may be done in consecutive
-/// pieces (`fused_chunk`): the energy sums go on in index order, the maxima are order-free, and
-/// once a piece has stopped at a non-finite speed the later pieces get the final half-kick only.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct FusedAcc {
-    ke: Ke,
-    /// Energies of the pieces after a stop (error path only).
-    extra: f64,
-    max_speed_sq: f64,
-    max_disp_sq: f64,
-    stopped: bool,
-}
-
-impl FusedStats {
-    /// This segment's measurements followed by the next one's (of the same slab).
-    pub fn then(&self, next: &FusedStats) -> FusedStats {
-        FusedStats {
-            max_speed_sq: self.max_speed_sq.max(next.max_speed_sq),
-            ke2: self.ke2 + next.ke2,
-            max_disp_sq: self.max_disp_sq.max(next.max_disp_sq),
-            stopped: self.stopped || next.stopped,
-        }
-    }
-}
-
-impl FusedAcc {
-    pub fn stats(&self) -> FusedStats {
-        FusedStats { max_speed_sq: self.max_speed_sq, ke2: self.ke.total() + self.extra, max_disp_sq: self.max_disp_sq, stopped: self.stopped }
-    }
-}
-
 /// Final half-kick of one step, then the initial half-kick and drift of the next, for one range:
 /// per particle exactly the operations of `finalize_range` followed by `initial_range` (same order,
-/// so the same bits; the translational and rotational kinetic energies in their own sums, as
-/// `finalize_range` keeps them). If a speed after the final half-kick is not finite
+/// so the same bits; the kinetic energy is summed over the translational part first, then the
+/// rotational part, as `finalize_range` does). If a speed after the final half-kick is not finite
 /// (the step has blown up and will be reported), the rest of the range gets the final half-kick
 /// only, so the first non-finite particle is reported with its full-step state. `SIMD`: whole
 /// groups of four particles with AVX2 first (`simd`: the same operations lane by lane, the kinetic
-/// energy still summed particle by particle), the rest one at a time. The range must start at a
-/// multiple of four particles from the start of the slab whose sums `acc` holds.
+/// energy still summed particle by particle), the rest one at a time.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
@@ -221,27 +167,19 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
     xb: &[Vec3],
     dt: f64,
     gravity: Vec3,
-    acc: &mut FusedAcc,
-) {
-    let n = x.len();
-    if acc.stopped {
-        // A piece before this one met a non-finite speed: the full step only.
-        let (ms, k2) = finalize_range::<ROTATION>(v, omega, f, torque, inv_mass, inv_inertia, mass, radius, dt);
-        acc.max_speed_sq = acc.max_speed_sq.max(ms);
-        acc.extra += k2;
-        return;
-    }
+) -> FusedStats {
     let half = 0.5 * dt;
+    let n = x.len();
     let (v, f, inv_mass, mass, xb) = (&mut v[..n], &mut f[..n], &inv_mass[..n], &mass[..n], &xb[..n]);
     let mut max_speed_sq = 0.0f64;
-    let ke = &mut acc.ke;
+    let mut ke = Ke4::default();
     let mut m = 0.0f64;
     let mut i = 0;
     #[cfg(target_arch = "x86_64")]
     if SIMD {
         // SAFETY: SIMD is only set where the processor has AVX2 (`fused_par`); UNIFORM only where
         // every particle has the same mass and radius.
-        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke.t) };
+        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke) };
     }
     while i < n {
         let h = half * inv_mass[i];
@@ -253,7 +191,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
         vi.z += fi.z * h;
         let sq = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
         max_speed_sq = max_nan_ignored(max_speed_sq, sq);
-        ke.t.add(i, mass[i] * sq);
+        ke.add(i, mass[i] * sq);
         if !(sq < f64::INFINITY) {
             break;
         }
@@ -270,27 +208,23 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
         f[i] = gravity * mass[i];
         i += 1;
     }
-    acc.max_disp_sq = max_nan_ignored(acc.max_disp_sq, m);
     if i < n {
         // Blown up at particle i (already kicked and measured): the rest at the full step only.
-        let (ms, mut k2) = finalize_range::<ROTATION>(&mut v[i + 1..], &mut omega[i + 1..], &f[i + 1..], &torque[i + 1..], &inv_mass[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
+        let (mut ms, mut k2) = finalize_range::<ROTATION>(&mut v[i + 1..], &mut omega[i + 1..], &f[i + 1..], &torque[i + 1..], &inv_mass[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
         if ROTATION {
-            let (_, r0) = finalize_rot(&mut omega[..=i], &torque[..=i], &inv_inertia[..=i], mass, radius, dt);
+            let (m0, r0) = finalize_rot(&mut omega[..=i], &torque[..=i], &inv_inertia[..=i], mass, radius, dt);
+            ms = ms.max(m0);
             k2 += r0;
         }
-        acc.max_speed_sq = acc.max_speed_sq.max(max_speed_sq.max(ms));
-        acc.extra += k2;
-        acc.stopped = true;
-        return;
+        return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke.total() + k2, max_disp_sq: m, stopped: true };
     }
-    acc.max_speed_sq = max_nan_ignored(acc.max_speed_sq, max_speed_sq);
     if ROTATION {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &mut torque[..n], &inv_inertia[..n], &radius[..n]);
         let mut i = 0;
         #[cfg(target_arch = "x86_64")]
         if SIMD {
             // SAFETY: as above.
-            i = unsafe { simd::rotational::<UNIFORM>(omega, torque, inv_inertia, mass, radius, dt, &mut ke.r) };
+            i = unsafe { simd::rotational::<UNIFORM>(omega, torque, inv_inertia, mass, radius, dt, &mut ke) };
         }
         while i < n {
             let h = half * inv_inertia[i];
@@ -301,7 +235,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
             o.z += t.z * h;
             let inertia = INERTIA * mass[i] * radius[i] * radius[i];
             let e = (o.x * o.x + o.y * o.y + o.z * o.z) * inertia;
-            ke.r.add(i, e);
+            ke.add(i, e);
             if !(e < f64::INFINITY) {
                 break;
             }
@@ -313,39 +247,10 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
         }
         if i < n {
             let (_, k2) = finalize_rot(&mut omega[i + 1..], &torque[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
-            acc.extra += k2;
-            acc.stopped = true;
+            return FusedStats { max_speed_sq, ke2: ke.total() + k2, max_disp_sq: m, stopped: true };
         }
     }
-}
-
-/// `fused_range` for one piece of a slab, with the kernel chosen at run time (`simd`: the
-/// processor has AVX2; `uniform`: every particle has the same mass and radius). The force pass
-/// calls it for the particles whose forces are complete (`forces::compute` with `Inline`).
-#[inline]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn fused_chunk<const ROTATION: bool>(
-    simd: bool,
-    uniform: bool,
-    x: &mut [Vec3],
-    v: &mut [Vec3],
-    omega: &mut [Vec3],
-    f: &mut [Vec3],
-    torque: &mut [Vec3],
-    inv_mass: &[f64],
-    inv_inertia: &[f64],
-    mass: &[f64],
-    radius: &[f64],
-    xb: &[Vec3],
-    dt: f64,
-    gravity: Vec3,
-    acc: &mut FusedAcc,
-) {
-    match (simd, uniform) {
-        (true, true) => fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity, acc),
-        (true, false) => fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity, acc),
-        _ => fused_range::<ROTATION, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity, acc),
-    }
+    FusedStats { max_speed_sq, ke2: ke.total(), max_disp_sq: m, stopped: false }
 }
 
 /// The rotational half-kick of `finalize_range` alone (error path of `fused_range`): (0, its energy).
@@ -410,17 +315,11 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
     let tasks: Vec<usize> = (0..slabs.len()).collect();
     let parts = exec.run(&tasks, &|s| {
         let (v, o) = (v, o);
-        // The slab's leading segment first, then the rest (`Slabs::lead`).
-        let (mut ms, mut ke2) = (0.0f64, 0.0f64);
-        for (a, b) in segments(slabs, s) {
-            // SAFETY: slabs are disjoint particle ranges.
-            let (m, k) = unsafe {
-                finalize_range::<ROTATION>(range_mut(v, a, b - a), range_mut(o, a, b - a), &f[a..b], &t[a..b], &im[a..b], &ii[a..b], &mass[a..b], &radius[a..b], dt)
-            };
-            ms = ms.max(m);
-            ke2 += k;
+        let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
+        // SAFETY: slabs are disjoint particle ranges.
+        unsafe {
+            finalize_range::<ROTATION>(range_mut(v, a, b - a), range_mut(o, a, b - a), &f[a..b], &t[a..b], &im[a..b], &ii[a..b], &mass[a..b], &radius[a..b], dt)
         }
-        (ms, ke2)
     });
     let mut max_speed_sq = 0.0f64;
     let mut ke2 = 0.0f64;
@@ -467,9 +366,11 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         dt: f64,
         gravity: Vec3,
     ) -> FusedStats {
-        let mut acc = FusedAcc::default();
-        fused_chunk::<ROTATION>(simd, uniform, x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity, &mut acc);
-        acc.stats()
+        match (simd, uniform) {
+            (true, true) => fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            (true, false) => fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            _ => fused_range::<ROTATION, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+        }
     }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
         vec![range::<ROTATION>(simd, uniform, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
@@ -480,9 +381,7 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         let tasks: Vec<usize> = (0..slabs.len()).collect();
         exec.run(&tasks, &|s| {
             let (x, v, o, f, t) = (x, v, o, f, t);
-            // The slab's leading segment first, then the rest (`Slabs::lead`), as the force
-            // pass does them inside (`forces::Inline`).
-            let [lead, rest] = segments(slabs, s).map(|(a, b)|
+            let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
             // SAFETY: slabs are disjoint particle ranges.
             unsafe {
                 range::<ROTATION>(
@@ -501,8 +400,7 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
                     dt,
                     gravity,
                 )
-            });
-            lead.then(&rest)
+            }
         })
     };
     let (mut max_speed_sq, mut ke2, mut disp, mut reset) = (0.0f64, 0.0f64, 0.0f64, true);
@@ -549,14 +447,14 @@ pub fn finalize<const ROTATION: bool>(p: &mut Particles, dt: f64) -> KickStats {
 /// Kinetic energy and largest squared speed of the current state (no integration).
 pub fn measure(p: &Particles) -> KickStats {
     let mut max_speed_sq = 0.0f64;
-    let mut ke = Ke::default();
+    let mut ke = Ke4::default();
     for i in 0..p.len() {
         let s = p.v[i].norm_squared();
         max_speed_sq = max_speed_sq.max(s);
-        ke.t.add(i, p.mass[i] * s);
+        ke.add(i, p.mass[i] * s);
     }
     for i in 0..p.len() {
-        ke.r.add(i, p.omega[i].norm_squared() * (INERTIA * p.mass[i] * p.radius[i] * p.radius[i]));
+        ke.add(i, p.omega[i].norm_squared() * (INERTIA * p.mass[i] * p.radius[i] * p.radius[i]));
     }
     KickStats { max_speed_sq, kinetic_energy: 0.5 * ke.total() }
 }
@@ -818,92 +716,6 @@ mod simd {
 mod tests {
     use super::*;
 
-    /// `fused_range` over a whole range, as `fused_par` runs it.
-    #[allow(clippy::too_many_arguments)]
-    fn fused_whole<const R: bool, const S: bool, const U: bool>(
-        x: &mut [Vec3],
-        v: &mut [Vec3],
-        o: &mut [Vec3],
-        f: &mut [Vec3],
-        t: &mut [Vec3],
-        inv_mass: &[f64],
-        inv_inertia: &[f64],
-        mass: &[f64],
-        radius: &[f64],
-        xb: &[Vec3],
-        dt: f64,
-        g: Vec3,
-    ) -> FusedStats {
-        let mut acc = FusedAcc::default();
-        fused_range::<R, S, U>(x, v, o, f, t, inv_mass, inv_inertia, mass, radius, xb, dt, g, &mut acc);
-        acc.stats()
-    }
-
-    #[test]
-    fn fused_in_pieces_same_bits_as_in_one() {
-        // The force pass integrates a slab in pieces of whole groups of four (forces::Inline):
-        // the same particles, energies and maxima as one pass, on both kernels and both layouts.
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
-        #[cfg(target_arch = "x86_64")]
-        let simd_ok = std::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let simd_ok = false;
-        let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
-        let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
-        let mut cases = 0;
-        for n in [1usize, 7, 64, 203] {
-            for uniform in [false, true] {
-                let mut v3 = |s: f64| (0..n).map(|_| Vec3::new(s * rnd(), s * rnd(), s * rnd())).collect::<Vec<_>>();
-                let (x, v, o) = (v3(0.1), v3(1.0), v3(50.0));
-                let (f, t, xb) = (v3(1e-3), v3(1e-7), x.iter().map(|p| p * 0.999).collect::<Vec<_>>());
-                let mass: Vec<f64> = (0..n).map(|k| if uniform { 1.7e-4 } else { 1e-4 * (1.5 + 0.5 * ((k * 7) % 5) as f64) }).collect();
-                let radius: Vec<f64> = (0..n).map(|k| if uniform { 0.0021 } else { 0.002 + 1e-4 * (k % 3) as f64 }).collect();
-                let inv_mass: Vec<f64> = mass.iter().map(|m| 1.0 / m).collect();
-                let inv_inertia: Vec<f64> = (0..n).map(|k| 1.0 / (INERTIA * mass[k] * radius[k] * radius[k])).collect();
-                let g = Vec3::new(0.0, -0.5, -9.81);
-                for simd in [false, simd_ok] {
-                    let (mut x1, mut v1, mut o1, mut f1, mut t1) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
-                    let mut one = FusedAcc::default();
-                    fused_chunk::<true>(simd, uniform, &mut x1, &mut v1, &mut o1, &mut f1, &mut t1, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g, &mut one);
-                    for piece in [4usize, 8, 12, 128] {
-                        let (mut x2, mut v2, mut o2, mut f2, mut t2) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
-                        let mut acc = FusedAcc::default();
-                        let mut a = 0;
-                        while a < n {
-                            let b = (a + piece).min(n);
-                            fused_chunk::<true>(
-                                simd,
-                                uniform,
-                                &mut x2[a..b],
-                                &mut v2[a..b],
-                                &mut o2[a..b],
-                                &mut f2[a..b],
-                                &mut t2[a..b],
-                                &inv_mass[a..b],
-                                &inv_inertia[a..b],
-                                &mass[a..b],
-                                &radius[a..b],
-                                &xb[a..b],
-                                1e-5,
-                                g,
-                                &mut acc,
-                            );
-                            a = b;
-                        }
-                        assert_eq!(bits(&one.stats()), bits(&acc.stats()), "n = {n}, uniform {uniform}, simd {simd}, pieces of {piece}");
-                        assert!(eq(&x1, &x2) && eq(&v1, &v2) && eq(&o1, &o2) && eq(&f1, &f2) && eq(&t1, &t2), "n = {n}, pieces of {piece}");
-                        cases += 1;
-                    }
-                }
-            }
-        }
-        assert_eq!(cases, 64);
-    }
-
     /// The AVX2 groups give the bits of the scalar pass, for every length (whole groups and a
     /// remainder), and stop at the same place when a speed or a spin is not finite; with uniform
     /// masses and radii the constants-once variant gives them too.
@@ -941,12 +753,12 @@ mod tests {
                 let (mut fa, mut ta, mut fb, mut tb) = (f.clone(), t.clone(), f.clone(), t.clone());
                 let (mut xc, mut vc, mut oc, mut fc, mut tc) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
                 let g = Vec3::new(0.0, -0.5, -9.81);
-                let a = fused_whole::<true, false, false>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
-                let b = fused_whole::<true, true, false>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let a = fused_range::<true, false, false>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let b = fused_range::<true, true, false>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
                 let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
                 assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
                 if uniform {
-                    let c = fused_whole::<true, true, true>(&mut xc, &mut vc, &mut oc, &mut fc, &mut tc, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                    let c = fused_range::<true, true, true>(&mut xc, &mut vc, &mut oc, &mut fc, &mut tc, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
                     assert_eq!(bits(&a), bits(&c), "uniform: n = {n}, {poison:?}");
                     let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
                     assert!(eq(&xa, &xc) && eq(&va, &vc) && eq(&oa, &oc) && eq(&fa, &fc) && eq(&ta, &tc), "uniform: n = {n}, {poison:?}");

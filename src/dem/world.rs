@@ -2,9 +2,7 @@
 //! time step (as LIGGGHTS runs `fix nve/sphere`, neighbour decision, `pair gran`, `fix wall/gran`):
 //!
 //! 1. first half-kick and drift (integrator::initial), tracking the displacement since the last build
-//!    (in `step_many`, done by the previous step's final pass: `integrator::fused_par`, or inside
-//!    the previous step's force pass, particle by particle as their forces are complete:
-//!    `forces::Inline`);
+//!    (in `step_many`, done by the previous step's final pass: `integrator::fused_par`);
 //! 2. the driven wall moves;
 //! 3. neighbour lists are rebuilt if anything moved more than skin/2;
 //! 4. forces: gravity, particle-particle contacts, particle-wall contacts;
@@ -28,11 +26,6 @@ use std::ops::ControlFlow;
 /// (0.8x: three slabs, one per colour, so only the integrator runs in parallel) and win from
 /// about 30,000 on (1.3x at 30,000, 1.6x at 100,000).
 pub const AUTO_THREADS_MIN_PARTICLES: usize = 20_000;
-
-/// Whether fused steps (`World::step_many`) run the integrator inside the force pass where it can
-/// (`forces::Inline`; the default) or always as a pass of its own. Both give the same bits; the
-/// switch exists so that tests and benchmarks can compare them.
-pub static INLINE_FUSION: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
 
 /// The thread count `set_threads(0)` chooses for `n` particles: 1 below
 /// `AUTO_THREADS_MIN_PARTICLES`, else 2 (or 1 on a single-core machine).
@@ -212,7 +205,7 @@ impl World {
                 .sum();
         }
         // Forces at t = 0 (no history update: dt = 0), as LIGGGHTS' setup computes them.
-        world.compute_forces(0.0, false);
+        world.compute_forces(0.0);
         let m = integrator::measure(&world.particles);
         world.stats.max_speed_sq = m.max_speed_sq;
         world.stats.kinetic_energy = m.kinetic_energy;
@@ -339,8 +332,8 @@ impl World {
     /// One time step of size dt starting at time t.
     pub fn step(&mut self, dt: f64, t: f64) -> Result<(), StepError> {
         let max_disp_sq = self.initial(dt);
-        let fused = self.forces_of_step(dt, t, max_disp_sq, false);
-        self.finish_step(dt, t, false, fused)?;
+        self.forces_of_step(dt, t, max_disp_sq);
+        self.finish_step(dt, t, false)?;
         Ok(())
     }
 
@@ -367,11 +360,10 @@ impl World {
                 Some(d) => d,
                 None => self.initial(dt),
             };
-            let fuse_next = fuse && k + 1 < n;
-            // 2. - 4. (and, fused, 5. and 1. of the next step inside the force pass where it can)
-            let fused = self.forces_of_step(dt, t, max_disp_sq, fuse_next && INLINE_FUSION.load(std::sync::atomic::Ordering::Relaxed));
+            // 2. - 4.
+            self.forces_of_step(dt, t, max_disp_sq);
             // 5. - 6. (and 1. of the next step when fused)
-            next = self.finish_step(dt, t, fuse_next, fused)?;
+            next = self.finish_step(dt, t, fuse && k + 1 < n)?;
             if on_step(self, k).is_break() {
                 debug_assert!(next.is_none(), "step_many: on_step broke while fused (pass fuse = false)");
                 return Ok(k + 1);
@@ -390,9 +382,7 @@ impl World {
     }
 
     /// Step parts 2 - 4: the driven wall moves, the neighbour lists are rebuilt if due, forces.
-    /// With `fuse_inside`, the force pass also does the fused integrator pass where it can
-    /// (`forces::Inline`), and returns its measurements.
-    fn forces_of_step(&mut self, dt: f64, t: f64, max_disp_sq: f64, fuse_inside: bool) -> Option<integrator::FusedStats> {
+    fn forces_of_step(&mut self, dt: f64, t: f64, max_disp_sq: f64) {
         if let Some(k) = self.driven_wall {
             self.walls[k].advance(self.wall_input, t, dt);
         }
@@ -401,18 +391,13 @@ impl World {
             self.forces_reset = false;
             self.rebuild();
         }
-        self.compute_forces(dt, fuse_inside)
+        self.compute_forces(dt);
     }
 
     /// Step parts 5 - 6: second half-kick with its measurements, time, checks. With `fuse_next`, the
     /// same pass also does part 1 of the next step (returned: its largest squared displacement).
-    fn finish_step(&mut self, dt: f64, t: f64, fuse_next: bool, fused: Option<integrator::FusedStats>) -> Result<Option<f64>, StepError> {
-        let (kick, next) = if let Some(fs) = fused {
-            // Done inside the force pass: the same measurements as `fused_par`'s.
-            debug_assert!(fuse_next);
-            self.forces_reset = !fs.stopped;
-            (integrator::KickStats { max_speed_sq: fs.max_speed_sq, kinetic_energy: 0.5 * fs.ke2 }, Some(fs.max_disp_sq))
-        } else if fuse_next {
+    fn finish_step(&mut self, dt: f64, t: f64, fuse_next: bool) -> Result<Option<f64>, StepError> {
+        let (kick, next) = if fuse_next {
             // The force pass's starting values, exactly as `forces::compute` writes them.
             let g = if self.features.gravity { self.gravity } else { Vec3::zeros() };
             // Monodisperse, one density: the integrator's per-particle constants are all equal.
@@ -555,15 +540,9 @@ impl World {
         self.slabs = Slabs::new(&self.neighbor, self.particles.len());
     }
 
-    fn compute_forces(&mut self, dt: f64, fuse_inside: bool) -> Option<integrator::FusedStats> {
+    fn compute_forces(&mut self, dt: f64) {
         let reset_done = std::mem::take(&mut self.forces_reset);
-        let inline = fuse_inside.then(|| forces::Inline {
-            dt,
-            // As `finish_step` gives them to `fused_par`.
-            gravity: if self.features.gravity { self.gravity } else { Vec3::zeros() },
-            uniform: !self.features.polydisperse,
-        });
-        let (st, fused) = forces::compute(
+        let st = forces::compute(
             reset_done,
             self.features,
             self.law,
@@ -577,12 +556,10 @@ impl World {
             &self.slabs,
             &self.exec,
             dt,
-            inline,
         );
         self.worst = st.worst;
         self.stats.n_contacts = st.n_contacts;
         self.stats.max_overlap = st.worst.ratio;
         self.stats.wall_force = st.wall_force;
-        fused
     }
 }

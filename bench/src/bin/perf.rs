@@ -87,9 +87,6 @@ enum Cmd {
         steps: u64,
         #[arg(long, default_value_t = 1)]
         threads: usize,
-        /// As `run --separate-integrator`.
-        #[arg(long)]
-        separate_integrator: bool,
     },
     /// Run one scene in this project only (for profiling: perf record, valgrind --tool=callgrind).
     Run {
@@ -102,10 +99,6 @@ enum Cmd {
         /// Force the general kernel (every feature on).
         #[arg(long)]
         general: bool,
-        /// Run the fused integrator pass on its own, not inside the force pass (for comparisons;
-        /// the same results).
-        #[arg(long)]
-        separate_integrator: bool,
     },
 }
 
@@ -167,14 +160,10 @@ fn main() {
                 eprintln!("  could not draw docs/perf_scaling.png (python3 with matplotlib needed): {status:?}");
             }
         }
-        Cmd::ScalingChild { n, steps, threads, separate_integrator } => {
-            dem_step_monitor::dem::world::INLINE_FUSION.store(!separate_integrator, std::sync::atomic::Ordering::Relaxed);
-            scaling::child(n, steps, threads)
-        }
-        Cmd::Run { scene, steps_scale, threads, general, separate_integrator } => {
+        Cmd::ScalingChild { n, steps, threads } => scaling::child(n, steps, threads),
+        Cmd::Run { scene, steps_scale, threads, general } => {
             let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
             let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
-            dem_step_monitor::dem::world::INLINE_FUSION.store(!separate_integrator, std::sync::atomic::Ordering::Relaxed);
             w.set_threads(threads);
             if general {
                 w.use_general_kernel();
