@@ -391,3 +391,52 @@ fn sphere_sphere_frictionless_limit_force() {
     let steps = ((gap / vrel.dot(&n) + 2.0 * tc) / dt).ceil() as u64;
     side_by_side("impact_frictionless_limitforce", &s, dt, steps, 0.2 * r2);
 }
+
+/// Why issue 3's 1e-6 (point 15) and issue 6's 1e-5 (point 6) for the elastic gas are out of reach
+/// of velocity Verlet, ours and LIGGGHTS' alike: every elastic Hertz collision leaves a small
+/// energy error behind, whose size and sign depend on where the steps fall in the contact, and
+/// LIGGGHTS 3.8 leaves the same one. Identical spheres, e = 1, no tangential force, head-on, dt =
+/// t_c/50, the first touch at five places within a step: both codes give the same rebound, so the
+/// same energy error (to 1e-6 of it), errors of order 1e-5 of the collision's energy, of both signs
+/// (measured: +6.8e-6, -8.2e-5, -4.0e-5, +3.6e-5, +8.2e-5).
+#[test]
+fn elastic_impact_leaves_the_same_energy_error_in_liggghts() {
+    let m = vec![mat(5e6, 0.45, 2500.0)];
+    let r = 0.002;
+    let vrel = 2.0;
+    let mut s = scene("elastic head-on", m.clone(), vec![vec![1.0]], vec![vec![0.0]], NormalModel::Hertz);
+    s.contact.tangential = TangentialModel::None;
+    let m1 = mass(r, m[0].density);
+    let p = dem_step_monitor::dem::material::PairProps::new(&m[0], &m[0], 1.0, 0.0);
+    let tc = hertz::contact_time(0.5 * m1, 0.5 * r, p.y_eff, vrel);
+    let dt = tc / 50.0;
+    let ke0 = 2.0 * 0.5 * m1 * (0.5 * vrel) * (0.5 * vrel);
+    let mut errors = vec![];
+    for (k, phase) in [0.0, 0.2, 0.4, 0.6, 0.8].into_iter().enumerate() {
+        let gap = vrel * dt * (3.0 + phase);
+        s.particles = vec![
+            sphere(r, 0, v3(-(r + 0.5 * gap), 0.0, 0.0), v3(0.5 * vrel, 0.0, 0.0), Vec3::zeros()),
+            sphere(r, 0, v3(r + 0.5 * gap, 0.0, 0.0), v3(-0.5 * vrel, 0.0, 0.0), Vec3::zeros()),
+        ];
+        let steps = ((gap / vrel + 1.5 * tc) / dt).ceil() as u64;
+        let mut world = World::new(&s, 0.2 * r).expect("world");
+        let mut t = 0.0;
+        for _ in 0..steps {
+            world.step(dt, t).expect("step");
+            t += dt;
+        }
+        assert_eq!(world.stats.n_contacts, 0, "the contact must have ended");
+        let ours: f64 = world.particles.v.iter().map(|v| 0.5 * m1 * v.norm_squared()).sum::<f64>() / ke0 - 1.0;
+        let mut setup = Setup::new(dt, 0.2 * r, steps);
+        setup.dump_every = steps;
+        setup.thermo_every = steps;
+        let out = liggghts::run(&format!("elastic_phase_{k}"), &s, &setup);
+        let theirs: f64 = out.frame(steps).atoms().iter().map(|a| 0.5 * m1 * a.v.norm_squared()).sum::<f64>() / ke0 - 1.0;
+        eprintln!("elastic impact, first touch {phase:.1} into a step: energy error ours {ours:+.6e}, LIGGGHTS {theirs:+.6e} (they differ by {:.1e})", (ours - theirs).abs());
+        assert!((ours - theirs).abs() <= 1e-6 * theirs.abs(), "phase {phase}: energy errors differ: ours {ours:e}, LIGGGHTS {theirs:e}");
+        errors.push(theirs);
+    }
+    let largest = errors.iter().fold(0.0f64, |a, e| a.max(e.abs()));
+    assert!(largest > 1e-6 && largest < 1e-3, "energy errors {errors:?}");
+    assert!(errors.iter().any(|&e| e > 0.0) && errors.iter().any(|&e| e < 0.0), "energy errors of one sign only: {errors:?}");
+}

@@ -67,8 +67,10 @@ fn gas_energy_error(steps_per_th: f64) -> (f64, f64, usize) {
 /// O(dt^2) error in the pair's energy. Measured on this gas (343 spheres, 9% solid fraction,
 /// 10^5 steps): at t_h/50 the total energy deviates by at most 2.6e-5 relative (1.9e-6 at the end),
 /// at t_h/100 6.4e-6, at t_h/200 1.5e-6: second order, no secular drift. The 1e-6 at t_h/50
-/// is therefore not met by the algorithm (LIGGGHTS' nve/sphere is the same algorithm); this test
-/// holds the measured figures and the convergence order.
+/// is therefore not met by the algorithm (LIGGGHTS' nve/sphere is the same algorithm, and leaves
+/// the same energy error in each collision to rounding: tests/liggghts_impact.rs,
+/// `elastic_impact_leaves_the_same_energy_error_in_liggghts`); this test holds the measured figures
+/// and the convergence order.
 #[test]
 fn elastic_gas_energy_error_is_bounded_and_second_order() {
     let (w50, e50, contacts) = gas_energy_error(50.0);
