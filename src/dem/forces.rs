@@ -382,6 +382,91 @@ unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: 
     (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
+/// With the feature `phase-timing`: time-stamp-counter ticks per phase of `batched` (candidate
+/// test, gather, history zeroing, evaluation, scatter) and counts of sliding lanes, per thread,
+/// for the phase profile of docs/performance.md. Without it nothing of this is compiled in.
+#[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
+pub mod phases {
+    use std::cell::Cell;
+
+    thread_local! {
+        static TICKS: Cell<[u64; 6]> = const { Cell::new([0; 6]) };
+        static LANES: Cell<[u64; 4]> = const { Cell::new([0; 4]) };
+    }
+
+    /// The phases, in the order `Profile::ticks` holds them.
+    pub const NAMES: [&str; 5] = ["candidate test", "gather", "history zeroing", "evaluation", "scatter"];
+
+    #[derive(Clone, Copy, Debug, Default)]
+    pub struct Profile {
+        pub ticks: [u64; 5],
+        /// Lanes evaluated, lanes sliding, four-lane groups, groups with a sliding lane.
+        pub lanes: [u64; 4],
+    }
+
+    #[inline(always)]
+    fn now() -> u64 {
+        // SAFETY: rdtsc has no preconditions on x86_64.
+        unsafe { core::arch::x86_64::_rdtsc() }
+    }
+
+    /// A phase starts.
+    #[inline(always)]
+    pub(super) fn start() {
+        TICKS.with(|c| {
+            let mut a = c.get();
+            a[5] = now();
+            c.set(a)
+        });
+    }
+
+    /// Phase k ends (and the next one starts).
+    #[inline(always)]
+    pub(super) fn end(k: usize) {
+        TICKS.with(|c| {
+            let mut a = c.get();
+            let t = now();
+            a[k] += t - a[5];
+            a[5] = t;
+            c.set(a)
+        });
+    }
+
+    /// Count a batch's sliding lanes (flags: 1.0 where the lane slides).
+    pub(super) fn count_sliding(flags: &[f64]) {
+        LANES.with(|c| {
+            let mut a = c.get();
+            for g in flags.chunks(4) {
+                let s = g.iter().filter(|&&f| f != 0.0).count() as u64;
+                a[0] += g.len() as u64;
+                a[1] += s;
+                a[2] += 1;
+                a[3] += (s > 0) as u64;
+            }
+            c.set(a)
+        });
+    }
+
+    /// This thread's totals since the last call; resets them.
+    pub fn take() -> Profile {
+        let t = TICKS.with(|c| c.replace([0; 6]));
+        let l = LANES.with(|c| c.replace([0; 4]));
+        Profile { ticks: [t[0], t[1], t[2], t[3], t[4]], lanes: l }
+    }
+}
+
+/// Marks of the phase profile (`phases`); nothing without the feature.
+macro_rules! phase {
+    (start) => {
+        #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
+        phases::start();
+    };
+    ($k:expr) => {
+        #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
+        phases::end($k);
+    };
+}
+
 /// Which candidate loop the batched Hertz kernel runs: `ADAPTIVE` (the default: per batch, by the
 /// previous batch's share of touching candidates), `LEAN` or `FULL` always. Both loops fill a
 /// batch alike, so this changes no result; the setting exists so that tests can show that.
@@ -434,6 +519,9 @@ struct Batch {
     /// The torque on j, tor * -crj (T and D; without D, crj = cri and this is tor_i).
     tor_j: [[f64; BATCH]; 3],
     deltan: [f64; BATCH],
+    /// 1.0 where the lane slides (feature `phase-timing` only).
+    #[cfg(feature = "phase-timing")]
+    slide: [f64; BATCH],
     /// deltan / min(ri, rj) (D only; monodisperse scenes compare deltan).
     ratio: [f64; BATCH],
 }
@@ -504,6 +592,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             }
             (ip, j, d)
         };
+        phase!(start);
         let mut n = 0usize;
         // Without a branch: the candidate is written to the next lane whether or not it touches,
         // and the lane is kept only if it does (else the next candidate overwrites it). A branch
@@ -560,6 +649,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         if forced == CandidateLoop::ADAPTIVE {
             lean = 2 * n < kb - ka;
         }
+        phase!(0);
         // The rest of the touching pairs' inputs.
         for l in 0..n {
             let (k, ip, j) = if recompute {
@@ -606,6 +696,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 bt.mu[l] = cs.mu;
             }
         }
+        phase!(1);
         if T {
             // The history of a pair that does not touch is zero. Rather than a store per such
             // pair (behind the branch avoided above), zero the histories of all the batch's
@@ -615,8 +706,14 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             // Vec3::zeros() (+0.0 in every component), the value the history is reset to.
             unsafe { c.shear.0.add(ka).write_bytes(0, kb - ka) };
         }
+        phase!(2);
         bt.n = n;
         evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
+        #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
+        if T {
+            phases::count_sliding(&bt.slide[..n]);
+        }
+        phase!(3);
         // Scatter in pair order: the lanes of one particle are consecutive; its own force and
         // torque are added once, after its partners', as `pairs` does.
         let mut l = 0;
@@ -659,6 +756,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 add_to(unsafe { c.f.0.add(p) }, fi);
             }
         }
+        phase!(4);
         n_contacts += n;
     }
     BATCH_BUF.with(|cell| cell.set(Some(bt)));
@@ -723,6 +821,10 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
             let ft_shear = kt * shrmag;
             let ft_friction = mu * fn_.abs();
             let slide = ft_shear > ft_friction;
+            #[cfg(feature = "phase-timing")]
+            {
+                bt.slide[l] = if slide { 1.0 } else { 0.0 };
+            }
             let nonzero = shrmag != 0.0;
             // Sliding: ft scaled to the Coulomb limit (zero if there is no shear), the shear
             // rescaled to match; sticking: the damping term.

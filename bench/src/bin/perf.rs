@@ -169,7 +169,7 @@ fn main() {
                 w.use_general_kernel();
             }
             let t0 = std::time::Instant::now();
-            common::advance(&mut w, steps, scenes::DT, &name);
+            common::advance_profiled(&mut w, steps, scenes::DT, &name);
             let secs = t0.elapsed().as_secs_f64();
             let c = common::Contacts::of(&w);
             println!(

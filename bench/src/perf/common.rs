@@ -93,6 +93,35 @@ pub const STEPS_PER_CALL: u64 = 100;
 
 /// Advance `w` by `steps` steps of `dt` from t = 0, as the FMU would in DoSteps of
 /// `STEPS_PER_CALL` steps (no monitor). Panics on a step error.
+/// `advance`, and with the feature `phase-timing` the force pass's phase profile of those steps
+/// on stderr (time-stamp-counter ticks per particle-step; docs/performance.md, sixth round).
+pub fn advance_profiled(w: &mut World, steps: u64, dt: f64, label: &str) {
+    #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
+    {
+        use dem_step_monitor::dem::forces::phases;
+        phases::take();
+        // SAFETY: rdtsc has no preconditions on x86_64.
+        let t0 = unsafe { core::arch::x86_64::_rdtsc() };
+        advance(w, steps, dt, label);
+        let total = unsafe { core::arch::x86_64::_rdtsc() } - t0;
+        let p = phases::take();
+        let per = |t: u64| t as f64 / (w.n_particles() as f64 * steps as f64);
+        let parts: Vec<String> = phases::NAMES.iter().zip(p.ticks).map(|(name, t)| format!("{name} {:.1}", per(t))).collect();
+        let rest = total - p.ticks.iter().sum::<u64>();
+        eprintln!("{label}: ticks per particle-step (one thread): whole step {:.1}; {}; rest {:.1}", per(total), parts.join(", "), per(rest));
+        if p.lanes[0] > 0 {
+            eprintln!(
+                "{label}: sliding lanes {:.4} of {}, four-lane groups with a sliding lane {:.4}",
+                p.lanes[1] as f64 / p.lanes[0] as f64,
+                p.lanes[0],
+                p.lanes[3] as f64 / p.lanes[2] as f64
+            );
+        }
+    }
+    #[cfg(not(all(feature = "phase-timing", target_arch = "x86_64")))]
+    advance(w, steps, dt, label);
+}
+
 pub fn advance(w: &mut World, steps: u64, dt: f64, label: &str) {
     let mut done = 0u64;
     while done < steps {

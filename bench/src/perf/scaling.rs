@@ -49,7 +49,7 @@ pub fn child(n: usize, steps: u64, threads: usize) {
     w.set_threads(threads);
     let c0 = thread_cpu_seconds();
     let t0 = Instant::now();
-    crate::common::advance(&mut w, steps, DT, "scaling bed");
+    crate::common::advance_profiled(&mut w, steps, DT, "scaling bed");
     let wall = t0.elapsed().as_secs_f64();
     let cpu = thread_cpu_seconds() - c0;
     let z = Contacts::of(&w).coordination(w.n_particles());
