@@ -368,10 +368,6 @@ fn add_add(pa: *mut Vec3, a: V, pb: *mut Vec3, b: V) {
 fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq") && std::is_x86_feature_detected!("avx512vl") {
-            // SAFETY: the processor supports these (checked above).
-            return unsafe { slab_hertz_avx512::<T, P, M, D>(c, a, b) };
-        }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor supports AVX2 (checked above).
             return unsafe { slab_hertz_avx2::<T, P, M, D>(c, a, b) };
@@ -469,12 +465,6 @@ macro_rules! phase {
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
         phases::end($k);
     };
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
-unsafe fn slab_hertz_avx512<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
-    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
 /// Which candidate loop the batched Hertz kernel runs: `ADAPTIVE` (the default: per batch, by the
