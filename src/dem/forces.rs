@@ -519,8 +519,6 @@ struct Batch {
     /// The torque on j, tor * -crj (T and D; without D, crj = cri and this is tor_i).
     tor_j: [[f64; BATCH]; 3],
     deltan: [f64; BATCH],
-    /// Lanes that may slide (`evaluate` with `split`): 1.0, else 0.0.
-    flag: [f64; BATCH],
     /// 1.0 where the lane slides (feature `phase-timing` only).
     #[cfg(feature = "phase-timing")]
     slide: [f64; BATCH],
@@ -550,7 +548,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
     let r0 = if a < b { get(radius, a) } else { 0.0 };
     let forced = CANDIDATE_LOOP.load(std::sync::atomic::Ordering::Relaxed);
     let mut lean = forced == CandidateLoop::LEAN;
-    let mut split_next = true;
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
@@ -711,8 +708,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         }
         phase!(2);
         bt.n = n;
-        let sliding = evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt, split_next);
-        split_next = 8 * sliding < n;
+        evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
         if T {
             phases::count_sliding(&bt.slide[..n]);
@@ -777,139 +773,93 @@ thread_local! {
 
 /// The Hertz contact (`fast::contact::<T, true>`) for every lane of the batch: the same operations
 /// in the same order, the branches as selects. `r0` is the radius of a monodisperse scene (D =
-/// false; the batch then holds no radii). Returns the number of lanes that may slide.
-///
-/// With `split` (and the tangential law), the lanes go through twice: first all of them in the
-/// sticking form, which skips the square root of |shear|^2 and the two divisions that only a
-/// sliding contact needs and flags any lane that may slide (kt^2 |s|^2 not clearly below
-/// (mu fn)^2; NaN, infinite or tiny values are flagged too); then the flagged lanes one at a time
-/// in the full form. A lane that is not flagged does not slide in the full form either, so every
-/// lane ends with exactly the full form's values.
+/// false; the batch then holds no radii).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64, split: bool) -> usize {
+fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
     let n = bt.n.min(BATCH);
-    if !(T && split) {
-        let mut sliding = 0usize;
-        for l in 0..n {
-            sliding += lane::<T, M, D, false>(bt, l, c0, r0, r_eff0, m_eff0, limit, dt) as usize;
-        }
-        return sliding;
-    }
     for l in 0..n {
-        let f = lane::<T, M, D, true>(bt, l, c0, r0, r_eff0, m_eff0, limit, dt);
-        bt.flag[l] = if f { 1.0 } else { 0.0 };
-    }
-    let mut flagged = 0usize;
-    for l in 0..n {
-        flagged += (bt.flag[l] != 0.0) as usize;
-    }
-    if flagged > 0 {
-        for l in 0..n {
-            if bt.flag[l] != 0.0 {
-                lane::<T, M, D, false>(bt, l, c0, r0, r_eff0, m_eff0, limit, dt);
-            }
-        }
-    }
-    flagged
-}
-
-/// Below this (mu fn)^2 the sticking test is left to the full form.
-const STICK_TEST_MIN: f64 = 1e-280;
-
-/// One lane of `evaluate`: `STICK`, the sticking form (returns whether the lane may slide, and
-/// then leaves its shear history as read); else the full form (returns whether it slides).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn lane<const T: bool, const M: bool, const D: bool, const STICK: bool>(bt: &mut Batch, l: usize, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) -> bool {
-    let rsq = bt.rsq[l];
-    let (ri, rj) = if D { (bt.ri[l], bt.rj[l]) } else { (r0, r0) };
-    let radsum = ri + rj;
-    let r = rsq.sqrt();
-    let deltan = radsum - r;
-    let (r_eff, m_eff) = if D {
-        let (mi, mj) = (bt.mi[l], bt.mj[l]);
-        (ri * rj / radsum, mi * mj / (mi + mj))
-    } else {
-        (r_eff0, m_eff0)
-    };
-    let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M { (bt.kn[l], bt.kt[l], bt.gn[l], bt.gt[l], bt.mu[l]) } else { (c0.kn_coef, c0.kt_coef, c0.gn_coef, c0.gt_coef, c0.mu) };
-    let inv_r = 1.0 / r;
-    let en = [bt.d[0][l] * inv_r, bt.d[1][l] * inv_r, bt.d[2][l] * inv_r];
-    let vr = [bt.vr[0][l], bt.vr[1][l], bt.vr[2][l]];
-    let vn = fast::dot(vr, en);
-    let sqrtval = (r_eff * deltan).sqrt();
-    let kn = kn_coef * sqrtval;
-    let kt = kt_coef * sqrtval;
-    let root = (m_eff * sqrtval).sqrt();
-    let gamman = gn_coef * root;
-    let gammat = gt_coef * root;
-    let fn_raw = kn * deltan - gamman * vn;
-    let fn_ = if limit && fn_raw < 0.0 { 0.0 } else { fn_raw };
-    let mut force = fast::scale(en, fn_);
-    let cri = ri - 0.5 * deltan;
-    let crj = if D { rj - 0.5 * deltan } else { cri };
-    let mut result = false;
-    if T {
-        let oi = [bt.oi[0][l], bt.oi[1][l], bt.oi[2][l]];
-        let oj = [bt.oj[0][l], bt.oj[1][l], bt.oj[2][l]];
-        let vt = fast::sub(vr, fast::scale(en, vn));
-        let wr = fast::add(fast::scale(oi, cri), fast::scale(oj, crj));
-        let vtr = fast::add(vt, fast::cross(en, wr));
-        let sh = [bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]];
-        let mut s = fast::add(sh, fast::scale(vtr, dt));
-        let rsht = fast::dot(s, en);
-        s = fast::sub(s, fast::scale(en, rsht));
-        let ss = fast::dot(s, s);
-        let ft0 = fast::scale(s, -kt);
-        let ft_friction = mu * fn_.abs();
-        let ft_stick = fast::sub(ft0, fast::scale(vtr, gammat));
-        let ft = if STICK {
-            let ff2 = ft_friction * ft_friction;
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            let may_slide = !(kt * kt * ss < ff2 * (1.0 - 1e-12)) || !(ff2 >= STICK_TEST_MIN);
-            for q in 0..3 {
-                bt.shear[q][l] = if may_slide { sh[q] } else { s[q] };
-            }
-            result = may_slide;
-            ft_stick
+        let rsq = bt.rsq[l];
+        let (ri, rj) = if D { (bt.ri[l], bt.rj[l]) } else { (r0, r0) };
+        let radsum = ri + rj;
+        let r = rsq.sqrt();
+        let deltan = radsum - r;
+        let (r_eff, m_eff) = if D {
+            let (mi, mj) = (bt.mi[l], bt.mj[l]);
+            (ri * rj / radsum, mi * mj / (mi + mj))
         } else {
-            let shrmag = ss.sqrt();
+            (r_eff0, m_eff0)
+        };
+        let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M { (bt.kn[l], bt.kt[l], bt.gn[l], bt.gt[l], bt.mu[l]) } else { (c0.kn_coef, c0.kt_coef, c0.gn_coef, c0.gt_coef, c0.mu) };
+        let inv_r = 1.0 / r;
+        let en = [bt.d[0][l] * inv_r, bt.d[1][l] * inv_r, bt.d[2][l] * inv_r];
+        let vr = [bt.vr[0][l], bt.vr[1][l], bt.vr[2][l]];
+        let vn = fast::dot(vr, en);
+        let sqrtval = (r_eff * deltan).sqrt();
+        let kn = kn_coef * sqrtval;
+        let kt = kt_coef * sqrtval;
+        let root = (m_eff * sqrtval).sqrt();
+        let gamman = gn_coef * root;
+        let gammat = gt_coef * root;
+        let fn_raw = kn * deltan - gamman * vn;
+        let fn_ = if limit && fn_raw < 0.0 { 0.0 } else { fn_raw };
+        let mut force = fast::scale(en, fn_);
+        let cri = ri - 0.5 * deltan;
+        let crj = if D { rj - 0.5 * deltan } else { cri };
+        if T {
+            let oi = [bt.oi[0][l], bt.oi[1][l], bt.oi[2][l]];
+            let oj = [bt.oj[0][l], bt.oj[1][l], bt.oj[2][l]];
+            let vt = fast::sub(vr, fast::scale(en, vn));
+            let wr = fast::add(fast::scale(oi, cri), fast::scale(oj, crj));
+            let vtr = fast::add(vt, fast::cross(en, wr));
+            let sh = [bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]];
+            let mut s = fast::add(sh, fast::scale(vtr, dt));
+            let rsht = fast::dot(s, en);
+            s = fast::sub(s, fast::scale(en, rsht));
+            let shrmag = fast::dot(s, s).sqrt();
+            let ft0 = fast::scale(s, -kt);
             let ft_shear = kt * shrmag;
+            let ft_friction = mu * fn_.abs();
             let slide = ft_shear > ft_friction;
+            #[cfg(feature = "phase-timing")]
+            {
+                bt.slide[l] = if slide { 1.0 } else { 0.0 };
+            }
             let nonzero = shrmag != 0.0;
+            // Sliding: ft scaled to the Coulomb limit (zero if there is no shear), the shear
+            // rescaled to match; sticking: the damping term.
             let ft_slide = fast::scale(ft0, ft_friction / ft_shear);
             let s_slide = fast::scale(ft_slide, -1.0 / kt);
+            let ft_stick = fast::sub(ft0, fast::scale(vtr, gammat));
             let mut ft = [0.0; 3];
             for q in 0..3 {
                 ft[q] = if slide { if nonzero { ft_slide[q] } else { 0.0 } } else { ft_stick[q] };
                 let sq = if slide && nonzero { s_slide[q] } else { s[q] };
                 bt.shear[q][l] = sq;
             }
-            result = slide;
-            ft
-        };
-        force = fast::add(force, ft);
-        let tor = fast::cross(en, ft);
-        let tor_i = fast::scale(tor, -cri);
-        for q in 0..3 {
-            bt.tor_i[q][l] = tor_i[q];
-        }
-        if D {
-            let tor_j = fast::scale(tor, -crj);
+            force = fast::add(force, ft);
+            // The torques on i and j as `pairs` computes them (tor * -cri, tor * -crj), here
+            // where they vectorise rather than lane by lane in the scatter.
+            let tor = fast::cross(en, ft);
+            let tor_i = fast::scale(tor, -cri);
             for q in 0..3 {
-                bt.tor_j[q][l] = tor_j[q];
+                bt.tor_i[q][l] = tor_i[q];
+            }
+            if D {
+                let tor_j = fast::scale(tor, -crj);
+                for q in 0..3 {
+                    bt.tor_j[q][l] = tor_j[q];
+                }
             }
         }
+        for q in 0..3 {
+            bt.force[q][l] = force[q];
+        }
+        bt.deltan[l] = deltan;
+        if D {
+            bt.ratio[l] = deltan / ri.min(rj);
+        }
     }
-    for q in 0..3 {
-        bt.force[q][l] = force[q];
-    }
-    bt.deltan[l] = deltan;
-    if D {
-        bt.ratio[l] = deltan / ri.min(rj);
-    }
-    result
 }
 
 /// Particle-particle contacts of particles a..b.
