@@ -716,35 +716,12 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         phase!(3);
         // Scatter in pair order: the lanes of one particle are consecutive; its own force and
         // torque are added once, after its partners', as `pairs` does.
-        // One loop over the lanes, without a branch on the owner changing: at every lane the
-        // previous lanes' owner p is flushed, f[p] += fi, into f[p] if the owner changes here
-        // and into a sink otherwise (f[p] is not written while p's lanes run).
-        if n > 0 {
-            let mut sink = [Vec3::zeros(); 2];
-            let (sink_f, sink_t) = (&mut sink[0] as *mut Vec3 as usize, &mut sink[1] as *mut Vec3 as usize);
-            let mut p = bt.i[0] as usize;
+        let mut l = 0;
+        while l < n {
+            let p = bt.i[l] as usize;
             let mut fi = [0.0; 3];
             let mut ti = [0.0; 3];
-            for l in 0..n {
-                let q = bt.i[l] as usize;
-                // All ones where the owner changes at this lane.
-                let flush = ((q == p) as u64).wrapping_sub(1);
-                let (fp, tp) = unsafe { (c.f.0.add(p), c.torque.0.add(p)) };
-                let pick = |to: *mut Vec3, sink: usize| (sink ^ ((to as usize ^ sink) & flush as usize)) as *mut Vec3;
-                // SAFETY: p belongs to this slab (or the sink, which nothing reads).
-                unsafe {
-                    let of = *fp;
-                    *pick(fp, sink_f) = Vec3::new(of.x + fi[0], of.y + fi[1], of.z + fi[2]);
-                    if T {
-                        let ot = *tp;
-                        *pick(tp, sink_t) = Vec3::new(ot.x + ti[0], ot.y + ti[1], ot.z + ti[2]);
-                    }
-                }
-                for q in 0..3 {
-                    fi[q] = f64::from_bits(fi[q].to_bits() & !flush);
-                    ti[q] = f64::from_bits(ti[q].to_bits() & !flush);
-                }
-                p = q;
+            while l < n && bt.i[l] as usize == p {
                 let j = bt.j[l] as usize;
                 let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
                 fi = fast::add(fi, force);
@@ -771,6 +748,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                         worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
                     }
                 }
+                l += 1;
             }
             if T {
                 add_add(unsafe { c.f.0.add(p) }, fi, unsafe { c.torque.0.add(p) }, ti);
