@@ -481,9 +481,6 @@ impl CandidateLoop {
     pub const FULL: u8 = 2;
 }
 
-/// Pairs ahead whose partners the candidate loop prefetches.
-const PREFETCH: usize = 128;
-
 /// Contacts gathered per batch (structure of arrays, so the contact loop vectorises).
 const BATCH: usize = 128;
 const _: () = assert!(BATCH.is_power_of_two());
@@ -618,25 +615,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             let touching = !(rsq >= radsum * radsum);
             (ip, j, d, rsq, ri, rj, touching)
         };
-        // Prefetch the next batch's partners (position, velocity, spin, force, torque).
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            let hi = (kb + PREFETCH).min(c.partner.len());
-            for k in (ka + PREFETCH).min(hi)..hi {
-                let j = get(c.partner, k) as usize;
-                // SAFETY: a prefetch never faults.
-                unsafe {
-                    _mm_prefetch::<_MM_HINT_T0>(c.x.as_ptr().wrapping_add(j) as *const i8);
-                    _mm_prefetch::<_MM_HINT_T0>(c.v.as_ptr().wrapping_add(j) as *const i8);
-                    if T {
-                        _mm_prefetch::<_MM_HINT_T0>(c.omega.as_ptr().wrapping_add(j) as *const i8);
-                        _mm_prefetch::<_MM_HINT_T0>(c.torque.0.wrapping_add(j) as *const i8);
-                    }
-                    _mm_prefetch::<_MM_HINT_T0>(c.f.0.wrapping_add(j) as *const i8);
-                }
-            }
-        }
         if lean {
             // Only the pair index per candidate, one store: the touching lanes' particles and
             // displacements are recomputed below (the same operations, so the same values).
