@@ -520,7 +520,7 @@ struct Batch {
     tor_j: [[f64; BATCH]; 3],
     deltan: [f64; BATCH],
     /// 1.0 where the lane slides (feature `phase-timing` only).
-    #[cfg(feature = "phase-timing")]
+    #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
     slide: [f64; BATCH],
     /// deltan / min(ri, rj) (D only; monodisperse scenes compare deltan).
     ratio: [f64; BATCH],
@@ -821,7 +821,7 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
             let ft_shear = kt * shrmag;
             let ft_friction = mu * fn_.abs();
             let slide = ft_shear > ft_friction;
-            #[cfg(feature = "phase-timing")]
+            #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
             {
                 bt.slide[l] = if slide { 1.0 } else { 0.0 };
             }

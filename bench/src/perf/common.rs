@@ -91,8 +91,6 @@ pub fn children_cpu_seconds() -> f64 {
 /// final integrator pass with the next step's first).
 pub const STEPS_PER_CALL: u64 = 100;
 
-/// Advance `w` by `steps` steps of `dt` from t = 0, as the FMU would in DoSteps of
-/// `STEPS_PER_CALL` steps (no monitor). Panics on a step error.
 /// `advance`, and with the feature `phase-timing` the force pass's phase profile of those steps
 /// on stderr (time-stamp-counter ticks per particle-step; docs/performance.md, sixth round).
 pub fn advance_profiled(w: &mut World, steps: u64, dt: f64, label: &str) {
@@ -122,6 +120,8 @@ pub fn advance_profiled(w: &mut World, steps: u64, dt: f64, label: &str) {
     advance(w, steps, dt, label);
 }
 
+/// Advance `w` by `steps` steps of `dt` from t = 0, as the FMU would in DoSteps of
+/// `STEPS_PER_CALL` steps (no monitor). Panics on a step error.
 pub fn advance(w: &mut World, steps: u64, dt: f64, label: &str) {
     let mut done = 0u64;
     while done < steps {
