@@ -146,8 +146,6 @@ struct Ctx<'a> {
     wall_pairs: &'a [(u32, u32)],
     f: SharedMut<Vec3>,
     torque: SharedMut<Vec3>,
-    vw: &'a [Rec],
-    ft: SharedMut<Rec>,
     shear: SharedMut<Vec3>,
     wall_shear: SharedMut<Vec3>,
     /// Monodisperse, single-material constants (used when the features say so).
@@ -156,36 +154,6 @@ struct Ctx<'a> {
 }
 
 unsafe impl Sync for Ctx<'_> {}
-
-/// Trial: a particle's two vectors in one cache line.
-#[repr(C)]
-#[derive(Clone, Copy, Default)]
-pub struct Rec {
-    a: Vec3,
-    b: Vec3,
-    pad: [f64; 0],
-}
-
-impl Ctx<'_> {
-    #[inline(always)]
-    fn vel(&self, i: usize) -> Vec3 {
-        get(self.vw, i).a
-    }
-    #[inline(always)]
-    fn om(&self, i: usize) -> Vec3 {
-        get(self.vw, i).b
-    }
-    #[inline(always)]
-    fn fp(&self, i: usize) -> *mut Vec3 {
-        unsafe { std::ptr::addr_of_mut!((*self.ft.0.add(i)).a) }
-    }
-    #[inline(always)]
-    fn tp(&self, i: usize) -> *mut Vec3 {
-        unsafe { std::ptr::addr_of_mut!((*self.ft.0.add(i)).b) }
-    }
-}
-
-static PACK: std::sync::Mutex<(Vec<Rec>, Vec<Rec>)> = std::sync::Mutex::new((Vec::new(), Vec::new()));
 
 pub use crate::dem::exec::Exec;
 
@@ -282,17 +250,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         });
     }
     let (r0, m0) = if n > 0 { (p.radius[0], p.mass[0]) } else { (0.0, 0.0) };
-    let mut pack = PACK.lock().unwrap();
-    let (vwb, ftb) = &mut *pack;
-    vwb.clear();
-    crate::dem::memory::reserve(vwb, n);
-    vwb.extend(p.v.iter().zip(&p.omega).map(|(a, b)| Rec { a: *a, b: *b, pad: [] }));
-    ftb.clear();
-    crate::dem::memory::reserve(ftb, n);
-    ftb.extend(p.f.iter().zip(&p.torque).map(|(a, b)| Rec { a: *a, b: *b, pad: [] }));
     let ctx = Ctx {
-        vw: vwb,
-        ft: SharedMut(ftb.as_mut_ptr()),
         law,
         limit,
         dt,
@@ -339,11 +297,6 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
             total.worst.merge(&r.worst);
             total.wall_force += r.wall_force;
         }
-    }
-    drop(ctx);
-    for ((f, t), r) in p.f.iter_mut().zip(p.torque.iter_mut()).zip(ftb.iter()) {
-        *f = r.a;
-        *t = r.b;
     }
     total
 }
@@ -716,12 +669,12 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             } else {
                 (bt.k[l] as usize, bt.i[l] as usize, bt.j[l] as usize)
             };
-            let vr = fast::sub(v(&c.vel(ip)), v(&c.vel(j)));
+            let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
             for q in 0..3 {
                 bt.vr[q][l] = vr[q];
             }
             if T {
-                let (oi, oj) = (v(&c.om(ip)), v(&c.om(j)));
+                let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
                 // SAFETY: pair k belongs to particle ip of this slab.
                 let sh = unsafe { v(&*c.shear.0.add(k)) };
                 for q in 0..3 {
@@ -775,13 +728,13 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 if T {
                     let tor_i = [bt.tor_i[0][l], bt.tor_i[1][l], bt.tor_i[2][l]];
                     let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
-                    sub_add(c.fp(j), force, c.tp(j), tor_j);
+                    sub_add(unsafe { c.f.0.add(j) }, force, unsafe { c.torque.0.add(j) }, tor_j);
                     ti = fast::add(ti, tor_i);
                     let k = bt.k[l] as usize;
                     // SAFETY: pair k belongs to particle p of this slab.
                     unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
                 } else {
-                    sub_from(c.fp(j), force);
+                    sub_from(unsafe { c.f.0.add(j) }, force);
                 }
                 if D {
                     let ratio = bt.ratio[l];
@@ -798,9 +751,9 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 l += 1;
             }
             if T {
-                add_add(c.fp(p), fi, c.tp(p), ti);
+                add_add(unsafe { c.f.0.add(p) }, fi, unsafe { c.torque.0.add(p) }, ti);
             } else {
-                add_to(c.fp(p), fi);
+                add_to(unsafe { c.f.0.add(p) }, fi);
             }
         }
         phase!(4);
@@ -922,8 +875,8 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
     let (x, vel, omega, radius, mass) = (c.x, c.v, c.omega, c.radius, c.mass);
     for i in a..b {
         let xi = v(&get(x, i));
-        let vi = v(&c.vel(i));
-        let oi = if T { v(&c.om(i)) } else { [0.0; 3] };
+        let vi = v(&get(vel, i));
+        let oi = if T { v(&get(omega, i)) } else { [0.0; 3] };
         let ri = get(radius, i);
         let mi = if D { get(mass, i) } else { 0.0 };
         let mat_i = if M { get(c.material, i) } else { 0 };
@@ -963,9 +916,9 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             let kin = Kin {
                 en: fast::scale(d, 1.0 / r),
                 deltan,
-                vr: fast::sub(vi, v(&c.vel(j))),
+                vr: fast::sub(vi, v(&get(vel, j))),
                 omega_i: oi,
-                omega_j: if T { v(&c.om(j)) } else { [0.0; 3] },
+                omega_j: if T { v(&get(omega, j)) } else { [0.0; 3] },
                 cri,
                 crj,
                 r_eff,
@@ -983,10 +936,10 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             let shear = if T { unsafe { &mut *(c.shear.0.add(k) as *mut V) } } else { &mut unused };
             let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
             fi = fast::add(fi, cf.force);
-            sub_from(c.fp(j), cf.force);
+            sub_from(unsafe { c.f.0.add(j) }, cf.force);
             if T {
                 let tor_j = fast::scale(cf.tor, -crj);
-                add_to(c.tp(j), tor_j);
+                add_to(unsafe { c.torque.0.add(j) }, tor_j);
                 ti = fast::add(ti, fast::scale(cf.tor, -cri));
             }
             n_contacts += 1;
@@ -1000,9 +953,9 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
                 worst = Worst { ratio: 0.0, i: i as u32, j: j as u32, deltan };
             }
         }
-        add_to(c.fp(i), fi);
+        add_to(unsafe { c.f.0.add(i) }, fi);
         if T {
-            add_to(c.tp(i), ti);
+            add_to(unsafe { c.torque.0.add(i) }, ti);
         }
     }
     if !D && worst_deltan > 0.0 {
@@ -1041,8 +994,8 @@ fn wall_contacts<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, a: us
         let kin = Kin {
             en: v(&wall.normal),
             deltan,
-            vr: v(&(c.vel(i) - wall.velocity_vector())),
-            omega_i: v(&c.om(i)),
+            vr: v(&(c.v[i] - wall.velocity_vector())),
+            omega_i: v(&c.omega[i]),
             omega_j: [0.0; 3],
             cri,
             crj: 0.0,
@@ -1058,9 +1011,9 @@ fn wall_contacts<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, a: us
         let mut unused: V = [0.0; 3];
         let shear = if T { unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) } } else { &mut unused };
         let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
-        add_to(c.fp(i), cf.force);
+        add_to(unsafe { c.f.0.add(i) }, cf.force);
         if T {
-            add_to(c.tp(i), fast::scale(cf.tor, -cri));
+            add_to(unsafe { c.torque.0.add(i) }, fast::scale(cf.tor, -cri));
         }
         if wall.driven {
             st.wall_force += cf.fn_;
