@@ -495,8 +495,6 @@ struct Batch {
     /// The particle (i < j) of each lane.
     i: [u32; BATCH],
     k: [u32; BATCH],
-    /// The candidates that do not touch (T only).
-    nk: [u32; BATCH],
     j: [u32; BATCH],
     d: [[f64; BATCH]; 3],
     rsq: [f64; BATCH],
@@ -596,7 +594,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         };
         phase!(start);
         let mut n = 0usize;
-        let mut m = 0usize;
         // Without a branch: the candidate is written to the next lane whether or not it touches,
         // and the lane is kept only if it does (else the next candidate overwrites it). A branch
         // on touching is mispredicted often (a third of the candidates of a dense bed do not
@@ -624,10 +621,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             for k in ka..kb {
                 let touching = candidate(k).6;
                 bt.k[n & (BATCH - 1)] = k as u32;
-                if T {
-                    bt.nk[m & (BATCH - 1)] = k as u32;
-                    m += !touching as usize;
-                }
                 n += touching as usize;
             }
         } else {
@@ -645,10 +638,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 if D {
                     bt.ri[l] = ri;
                     bt.rj[l] = rj;
-                }
-                if T {
-                    bt.nk[m & (BATCH - 1)] = k as u32;
-                    m += !touching as usize;
                 }
                 n += touching as usize;
             }
@@ -715,13 +704,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             // scatter writes the touching ones back.
             // SAFETY: pairs ka..kb belong to particles i0..i1 of this slab; all-zero bytes are
             // Vec3::zeros() (+0.0 in every component), the value the history is reset to.
-            for &k in &bt.nk[..m.min(BATCH)] {
-                // SAFETY: as below.
-                let s = unsafe { &mut *c.shear.0.add(k as usize) };
-                if (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) != 0 {
-                    *s = Vec3::zeros();
-                }
-            }
+            unsafe { c.shear.0.add(ka).write_bytes(0, kb - ka) };
         }
         phase!(2);
         bt.n = n;
