@@ -843,6 +843,7 @@ impl NeighborList {
         // pages when large; a longer list grows the usual way.
         let old_pairs = sc.old_partner.len();
         memory::reserve(&mut self.partner, (old_pairs + old_pairs / 4).max(4 * n));
+        let reserved = self.partner.as_ptr();
         let skin = self.skin;
         let periodic = geo.periodic.iter().any(|&b| b);
 
@@ -878,6 +879,12 @@ impl NeighborList {
             };
         } else {
             search_pairs::<false>(&search, &mut self.partner, &mut self.start, &mut self.wrap, &mut sc.neighbor_cells);
+        }
+        if self.partner.as_ptr() != reserved {
+            // The list outgrew the room reserved above and was grown the usual way, on small
+            // pages (at the first build, whose room is a guess, or when the pairs grew by more than
+            // a quarter): move it to an advised allocation, as the arrays read every step are.
+            memory::rehome(&mut self.partner);
         }
         debug_assert_eq!(self.start.len(), n + 1);
         debug_assert!((0..n).all(|i| self.partner[self.start[i] as usize..self.start[i + 1] as usize].windows(2).all(|w| w[0] < w[1])));
