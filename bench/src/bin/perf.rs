@@ -119,7 +119,7 @@ fn main() {
             let csv = scaling::print(&pts);
             common::write_csv(
                 &scenes::out_dir().join("scaling.csv"),
-                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle",
+                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle,paired_ratio_to_smallest",
                 &csv,
             );
         }
@@ -145,7 +145,7 @@ fn main() {
             let csv = scaling::print(&pts);
             common::write_csv(
                 &scenes::out_dir().join("scaling.csv"),
-                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle",
+                "particles,steps,cpu_ns,wall_ns,z,peak_rss_per_particle,rss_per_particle,world_bytes_per_particle,paired_ratio_to_smallest",
                 &csv,
             );
             print_overheads(&o);

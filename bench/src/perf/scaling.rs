@@ -73,14 +73,17 @@ pub fn steps_for(n: usize) -> u64 {
     (2e7 / n as f64).round().clamp(20.0, 20_000.0) as u64
 }
 
+/// `runs` rounds, each running every size once in turn (so that the machine's load, which drifts
+/// over minutes on a shared machine, falls on all sizes alike and the sizes of one round can be
+/// compared pairwise).
 pub fn run(sizes: &[usize], runs: usize, threads: usize) -> Vec<Point> {
     let _ = tile(); // settle and cache before the children start
     let exe = std::env::current_exe().expect("the perf executable");
-    let mut out = Vec::new();
-    for &n in sizes {
-        let steps = steps_for(n);
-        let mut p = Point { n, steps, cpu_ns: vec![], wall_ns: vec![], peak_rss: 0, rss: 0, heap: 0, z: 0.0 };
-        for r in 0..runs {
+    let mut out: Vec<Point> =
+        sizes.iter().map(|&n| Point { n, steps: steps_for(n), cpu_ns: vec![], wall_ns: vec![], peak_rss: 0, rss: 0, heap: 0, z: 0.0 }).collect();
+    for r in 0..runs {
+        for p in out.iter_mut() {
+            let (n, steps) = (p.n, p.steps);
             let o = Command::new(&exe)
                 .args(["scaling-child", "--n", &n.to_string(), "--steps", &steps.to_string(), "--threads", &threads.to_string()])
                 .output()
@@ -103,33 +106,40 @@ pub fn run(sizes: &[usize], runs: usize, threads: usize) -> Vec<Point> {
                 f[4] / nn as f64
             );
         }
-        out.push(p);
     }
     out
 }
 
+/// Median over the rounds of the ratio of `p`'s time to `base`'s in the same round.
+pub fn paired_ratio(p: &Point, base: &Point) -> f64 {
+    let r: Vec<f64> = p.cpu_ns.iter().zip(&base.cpu_ns).map(|(a, b)| a / b).collect();
+    median(&r)
+}
+
 pub fn print(points: &[Point]) -> Vec<String> {
-    println!("scaling: settled bed (periodic in x and y, floor), one thread; CPU time per particle-step, median");
-    println!("| particles | steps | ns per particle-step | vs smallest | Z | peak RSS per particle (B) | RSS while running per particle (B) | world arrays per particle (B) |");
-    println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("scaling: settled bed (periodic in x and y, floor), one thread; CPU time per particle-step, median over the rounds");
+    println!("(each round runs every size once; \"vs smallest, paired\": the median over the rounds of the ratio within a round)");
+    println!("| particles | steps | ns per particle-step | vs smallest | vs smallest, paired | Z | peak RSS per particle (B) | RSS while running per particle (B) | world arrays per particle (B) |");
+    println!("|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let base = median(&points[0].cpu_ns);
     let mut csv = Vec::new();
     for p in points {
         let m = median(&p.cpu_ns);
         let nf = p.n as f64;
         println!(
-            "| {} | {} | {:.1} | {:.2}x | {:.2} | {:.0} | {:.0} | {:.0} |",
+            "| {} | {} | {:.1} | {:.2}x | {:.2}x | {:.2} | {:.0} | {:.0} | {:.0} |",
             p.n,
             p.steps,
             m,
             m / base,
+            paired_ratio(p, &points[0]),
             p.z,
             p.peak_rss as f64 / nf,
             p.rss as f64 / nf,
             p.heap as f64 / nf
         );
         csv.push(format!(
-            "{},{},{:.3},{:.3},{:.3},{:.1},{:.1},{:.1}",
+            "{},{},{:.3},{:.3},{:.3},{:.1},{:.1},{:.1},{:.4}",
             p.n,
             p.steps,
             m,
@@ -137,7 +147,8 @@ pub fn print(points: &[Point]) -> Vec<String> {
             p.z,
             p.peak_rss as f64 / nf,
             p.rss as f64 / nf,
-            p.heap as f64 / nf
+            p.heap as f64 / nf,
+            paired_ratio(p, &points[0])
         ));
     }
     csv
