@@ -87,6 +87,12 @@ enum Cmd {
         steps: u64,
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// Diagnosis: the bed without tangential history and rotation.
+        #[arg(long)]
+        frictionless: bool,
+        /// Diagnosis: the bed turned so that its shallow axis is the fastest of the cell order.
+        #[arg(long)]
+        rotate: bool,
     },
     /// Run one scene in this project only (for profiling: perf record, valgrind --tool=callgrind).
     Run {
@@ -160,7 +166,7 @@ fn main() {
                 eprintln!("  could not draw docs/perf_scaling.png (python3 with matplotlib needed): {status:?}");
             }
         }
-        Cmd::ScalingChild { n, steps, threads } => scaling::child(n, steps, threads),
+        Cmd::ScalingChild { n, steps, threads, frictionless, rotate } => scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate }),
         Cmd::Run { scene, steps_scale, threads, general } => {
             let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
             let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();

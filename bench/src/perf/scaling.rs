@@ -40,9 +40,40 @@ pub fn world_heap(w: &World) -> usize {
         + b(&nl.start) + b(&nl.partner) + b(&nl.shear) + b(&nl.wall_pairs) + b(&nl.wall_shear) + b(&nl.x_build) + b(&nl.cell_start)
 }
 
-pub fn child(n: usize, steps: u64, threads: usize) {
+/// Variants of the scaling bed for diagnosis (`perf scaling-child --frictionless / --rotate`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Variant {
+    /// Tangential model "none": no histories, no rotation (the same positions, not the same physics).
+    pub frictionless: bool,
+    /// The scene turned (x, y, z) -> (z, x, y): the bed's shallow axis becomes the fastest of the
+    /// cell order and its longest the slowest (the same physics, a different particle order).
+    pub rotate: bool,
+}
+
+pub fn child(n: usize, steps: u64, threads: usize, variant: Variant) {
     let w = {
-        let scene = scenes::tiled_bed(&tile(), n);
+        let mut scene = scenes::tiled_bed(&tile(), n);
+        if variant.frictionless {
+            scene.contact.tangential = dem_step_monitor::dem::scene::TangentialModel::None;
+        }
+        if variant.rotate {
+            use dem_step_monitor::math::Vec3;
+            let r = |v: Vec3| Vec3::new(v.z, v.x, v.y);
+            scene.gravity = r(scene.gravity);
+            scene.domain.lo = r(scene.domain.lo);
+            scene.domain.hi = r(scene.domain.hi);
+            let p = scene.domain.periodic;
+            scene.domain.periodic = [p[2], p[0], p[1]];
+            for w in &mut scene.walls {
+                w.point = r(w.point);
+                w.normal = r(w.normal);
+            }
+            for q in &mut scene.particles {
+                q.position = r(q.position);
+                q.velocity = r(q.velocity);
+                q.omega = r(q.omega);
+            }
+        }
         World::new(&scene, SKIN).unwrap_or_else(|e| panic!("{}: {e}", scene.source))
     };
     let mut w = w;
