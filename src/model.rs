@@ -77,11 +77,19 @@ pub struct Outcome {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelError {
     pub message: String,
+    /// The call was refused before anything was computed: the model is as it was, and the
+    /// instance may go on (with other arguments or parameters).
+    pub refused: bool,
 }
 
 impl ModelError {
     pub fn new(message: impl Into<String>) -> Self {
-        ModelError { message: message.into() }
+        ModelError { message: message.into(), refused: false }
+    }
+
+    /// A refusal: nothing was computed (`refused`).
+    pub fn refusal(message: impl Into<String>) -> Self {
+        ModelError { message: message.into(), refused: true }
     }
 }
 
@@ -115,18 +123,43 @@ pub struct Model {
 /// a tolerance that noise would add a DEM step now and then and make `dt_used` jitter.
 pub const STEP_TOLERANCE: f64 = 1e-12;
 
+/// Most DEM steps one fmi2DoStep may take. A call beyond it (a tiny dt, or a huge h) would run
+/// for hours without returning to the master; it is refused with a message instead.
+pub const MAX_STEPS_PER_CALL: u64 = 1_000_000_000;
+
 /// Number of equal DEM steps for a communication step h with largest step dt: the smallest n with
 /// h/n <= dt (1 + STEP_TOLERANCE), so the step actually used never exceeds dt beyond rounding.
-pub fn steps_for(h: f64, dt: f64) -> u64 {
+/// None when that is more than `MAX_STEPS_PER_CALL` (or h / dt is not a finite number).
+pub fn steps_for(h: f64, dt: f64) -> Option<u64> {
     let limit = dt * (1.0 + STEP_TOLERANCE);
-    let mut n = (h / limit).ceil().max(1.0) as u64;
+    let estimate = (h / limit).ceil().max(1.0);
+    // Checked before the conversion: beyond 2^53 the loops below could not move n at all.
+    if !(estimate <= MAX_STEPS_PER_CALL as f64) {
+        return None;
+    }
+    let mut n = estimate as u64;
     while n > 1 && h / ((n - 1) as f64) <= limit {
         n -= 1;
     }
     while h / (n as f64) > limit {
         n += 1;
     }
-    n
+    (n <= MAX_STEPS_PER_CALL).then_some(n)
+}
+
+/// The check's figures that the outputs carry, if any is not a number or infinite (extreme
+/// material values, radii or vmax; the DEM state itself is checked by the world).
+fn non_finite(c: &Check) -> Option<String> {
+    let figures = [
+        ("fraction_rayleigh", c.fraction_rayleigh),
+        ("fraction_hertz", c.fraction_hertz),
+        ("rayleigh_time", c.rayleigh_time),
+        ("hertz_time", c.hertz_time),
+        ("v_rel_max", c.v_rel),
+        ("dt_limit", c.dt_limit),
+    ];
+    let bad: Vec<String> = figures.iter().filter(|(_, v)| !v.is_finite()).map(|(n, v)| format!("{n} = {v}")).collect();
+    (!bad.is_empty()).then(|| bad.join(", "))
 }
 
 impl Model {
@@ -160,6 +193,12 @@ impl Model {
         world.set_wall_velocity(self.inputs.wall_velocity);
         let monitor = Monitor::new(&world, self.params.liggghts_compatible);
         let check = monitor.check(&world, self.params.dt, &self.monitor_settings());
+        if let Some(bad) = non_finite(&check) {
+            return Err(ModelError::new(format!(
+                "{}: the time-step check is not finite ({bad}; dt = {:e} s, vmax = {:e} m/s): the scene's materials, radii or speeds, or vmax, are outside what double precision can hold",
+                scene.source, self.params.dt, self.params.vmax
+            )));
+        }
         let mut outcome = Outcome::default();
         outcome.messages.push(Message {
             warning: false,
@@ -191,10 +230,22 @@ impl Model {
         let settings = self.monitor_settings();
         let nevery = self.params.nevery.max(1) as u64;
         let (warn, stop_on_error) = (self.params.warn, self.params.error);
-        let n = steps_for(h, self.params.dt);
+        let n = steps_for(h, self.params.dt).ok_or_else(|| {
+            ModelError::refusal(format!(
+                "communicationStepSize = {h:e} s needs more than {MAX_STEPS_PER_CALL} DEM steps of dt = {:e} s in one fmi2DoStep: call fmi2DoStep with shorter steps or set a larger dt",
+                self.params.dt
+            ))
+        })?;
         let dt = h / n as f64;
         let wall_velocity = self.inputs.wall_velocity;
         let sim = self.sim.as_mut().ok_or_else(|| ModelError::new("the model is not initialized"))?;
+        // dt and vmax are tunable: a value that makes the check overflow is refused before any step.
+        if let Some(bad) = non_finite(&sim.monitor.check(&sim.world, dt, &settings)) {
+            return Err(ModelError::refusal(format!(
+                "the time-step check is not finite at dt = {dt:e} s, vmax = {:e} m/s ({bad}): nothing was computed",
+                settings.vmax
+            )));
+        }
         sim.world.set_wall_velocity(wall_velocity);
         let mut latched = 0u32;
         // For each criterion, the first violating check of this communication step (for the log).
@@ -206,11 +257,19 @@ impl Model {
         // early (error = true), which needs the full-step particle state at the stop.
         let (world, monitor, steps, last_check) = (&mut sim.world, &sim.monitor, &mut sim.steps, &mut sim.last_check);
         let mut stop: Option<Vec<Message>> = None;
+        let mut not_finite: Option<(String, f64)> = None;
         let result = world.step_many(dt, t, n, !stop_on_error, |world, k| {
             let t_k = t + k as f64 * dt;
             *steps += 1;
             if *steps % nevery == 0 {
                 let check = monitor.check(world, dt, &settings);
+                if let Some(bad) = non_finite(&check) {
+                    // Checked before the steps (below the pre-check only a speed near the largest
+                    // double gets here, and the world reports that state first): kept out of the
+                    // outputs, reported after the steps (no early stop, which fused passes forbid).
+                    not_finite.get_or_insert((bad, t_k + dt));
+                    return std::ops::ControlFlow::Continue(());
+                }
                 if check.flags != 0 {
                     new_violations = new_violations.saturating_add(1);
                     latched |= check.flags;
@@ -232,6 +291,9 @@ impl Model {
         if let Err(e) = result {
             let t_k = t + (*steps - steps_before) as f64 * dt;
             return Err(ModelError::new(format!("at t = {:.9e} s (DEM step {}): {}", t_k, *steps + 1, e)));
+        }
+        if let Some((bad, at)) = not_finite {
+            return Err(ModelError::new(format!("at t = {at:.9e} s: the time-step check is not finite ({bad})")));
         }
         if let Some(msgs) = stop {
             self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
@@ -328,18 +390,23 @@ mod tests {
         // fmpy's communication step from t = 8e-3 to 9e-3 (points k * 1e-3) is 1e-3 + 4 ulp.
         let h = 9.0 * 1e-3 - 8.0 * 1e-3;
         assert!(h > 1e-3);
-        assert_eq!(steps_for(h, 1e-5), 100);
+        assert_eq!(steps_for(h, 1e-5), Some(100));
         // libcosim: h = 1.0000000000000026e-4 for a 1e-4 step.
-        assert_eq!(steps_for(1.0000000000000026e-4, 1e-5), 10);
+        assert_eq!(steps_for(1.0000000000000026e-4, 1e-5), Some(10));
         // A real excess is not absorbed.
-        assert_eq!(steps_for(1e-3 * (1.0 + 1e-9), 1e-5), 101);
-        assert_eq!(steps_for(1e-5, 1e-5), 1);
-        assert_eq!(steps_for(1e-9, 1e-5), 1);
-        assert_eq!(steps_for(3.7e-5, 2e-6), 19);
+        assert_eq!(steps_for(1e-3 * (1.0 + 1e-9), 1e-5), Some(101));
+        assert_eq!(steps_for(1e-5, 1e-5), Some(1));
+        assert_eq!(steps_for(1e-9, 1e-5), Some(1));
+        assert_eq!(steps_for(3.7e-5, 2e-6), Some(19));
         for (h, dt) in [(1e-3, 1e-5), (0.1, 3e-6), (7.3e-4, 1.1e-5)] {
-            let n = steps_for(h, dt);
+            let n = steps_for(h, dt).unwrap();
             assert!(h / n as f64 <= dt * (1.0 + STEP_TOLERANCE));
             assert!(n == 1 || h / (n - 1) as f64 > dt * (1.0 + STEP_TOLERANCE), "n = {n} is not the smallest");
         }
+        // At the cap and beyond it; steps that f64 cannot count (the loops would not end).
+        assert_eq!(steps_for(1.0, 1.0 / MAX_STEPS_PER_CALL as f64), Some(MAX_STEPS_PER_CALL));
+        assert_eq!(steps_for(1e-3, 1e-300), None);
+        assert_eq!(steps_for(1e300, 1e-5), None);
+        assert_eq!(steps_for(1e-3, 1e-13), None);
     }
 }

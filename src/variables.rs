@@ -260,8 +260,11 @@ pub fn validate(var: Var, value: &Value<'_>) -> Result<(), String> {
     }
     // Constraints the XML's inclusive min/max cannot express.
     match (var, value) {
-        (Var::Dt | Var::FractionR | Var::FractionH, Value::Real(v)) if *v <= 0.0 => {
+        (Var::Dt | Var::FractionR | Var::FractionH | Var::Skin, Value::Real(v)) if *v <= 0.0 => {
             Err(format!("{var}: value {value} must be greater than 0"))
+        }
+        (Var::Vmax, Value::Real(v)) if !(2.0 * v).is_finite() => {
+            Err(format!("{var}: value {value} is too large (the relative speed 2 vmax would overflow)"))
         }
         (Var::Scene, Value::String(s)) if s.trim().is_empty() => {
             Err(format!("{var}: must not be empty (a built-in scene name or the path of a scene file)"))
@@ -500,7 +503,9 @@ mod tests {
             (Var::FractionR, Value::Real(0.0), "greater than 0"),
             (Var::FractionH, Value::Real(0.0), "greater than 0"),
             (Var::Skin, Value::Real(-1e-9), "min"),
+            (Var::Skin, Value::Real(0.0), "greater than 0"),
             (Var::Vmax, Value::Real(-1.0), "min"),
+            (Var::Vmax, Value::Real(1e308), "overflow"),
             (Var::Nevery, Value::Integer(0), "min"),
             (Var::Scene, Value::String(""), "empty"),
             (Var::Scene, Value::String("  "), "empty"),
@@ -511,11 +516,12 @@ mod tests {
             assert!(e.contains(var.name()), "{e}");
         }
         // Boundaries that are allowed.
-        set(&mut m, Var::Skin, Value::Real(0.0)).unwrap();
+        set(&mut m, Var::Skin, Value::Real(1e-12)).unwrap();
         set(&mut m, Var::Vmax, Value::Real(0.0)).unwrap();
+        set(&mut m, Var::Vmax, Value::Real(1e300)).unwrap();
         set(&mut m, Var::Nevery, Value::Integer(1)).unwrap();
         set(&mut m, Var::WallVelocity, Value::Real(-3.0)).unwrap();
-        assert_eq!(m.params.skin, 0.0);
+        assert_eq!(m.params.skin, 1e-12);
         assert_eq!(m.inputs.wall_velocity, -3.0);
     }
 

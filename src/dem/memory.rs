@@ -63,6 +63,46 @@ pub fn rehome<T: Copy>(v: &mut Vec<T>) {
     *v = fresh;
 }
 
+/// Memory a simulation needs per particle, as measured (`perf scaling`: 513 B of peak RSS per
+/// particle for the settled bed of 10^6 spheres, the pair list and its histories included).
+/// Used only to refuse scenes that cannot fit (`available_bytes`) with a message, rather than
+/// let an allocation fail, which aborts the process (and the master with it).
+pub const BYTES_PER_PARTICLE: u64 = 512;
+
+/// What this process can still allocate, as far as the system tells: the smallest of the
+/// memory available (MemAvailable + SwapFree) and what the address-space and data-segment
+/// limits leave. None where nothing is known (not Linux, or nothing readable).
+pub fn available_bytes() -> Option<u64> {
+    #[cfg(target_os = "linux")]
+    {
+        fn kb_field(text: &str, key: &str) -> Option<u64> {
+            let line = text.lines().find(|l| l.starts_with(key))?;
+            line[key.len()..].split_whitespace().next()?.parse::<u64>().ok().map(|k| k * 1024)
+        }
+        let mut best: Option<u64> = None;
+        let mut take = |b: u64| best = Some(best.map_or(b, |x: u64| x.min(b)));
+        if let Ok(mi) = std::fs::read_to_string("/proc/meminfo") {
+            if let Some(avail) = kb_field(&mi, "MemAvailable:") {
+                take(avail + kb_field(&mi, "SwapFree:").unwrap_or(0));
+            }
+        }
+        let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        for (resource, used) in [(libc::RLIMIT_AS, "VmSize:"), (libc::RLIMIT_DATA, "VmData:")] {
+            let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+            // SAFETY: getrlimit writes into the struct we own.
+            if unsafe { libc::getrlimit(resource, &mut lim) } == 0 && lim.rlim_cur != libc::RLIM_INFINITY {
+                let used = kb_field(&status, used).unwrap_or(0);
+                take((lim.rlim_cur as u64).saturating_sub(used));
+            }
+        }
+        best
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -80,5 +120,13 @@ mod tests {
         super::reserve(&mut small, 10);
         assert_eq!(small, [1, 2, 3]);
         assert!(small.capacity() >= 10);
+    }
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn available_memory_is_known_and_plausible() {
+        let a = super::available_bytes().expect("Linux reports available memory");
+        // More than this test process holds, less than an exabyte.
+        assert!(a > 1 << 20 && a < 1 << 60, "{a}");
     }
 }

@@ -51,9 +51,10 @@ pub struct Instance {
     pub resource_dir: Option<PathBuf>,
     /// Parameters or inputs changed since the model was last initialized (initialization mode).
     dirty: bool,
-    /// Warning status of the last initialization, returned again by fmi2ExitInitializationMode if
-    /// the model was already initialized by a Get in initialization mode.
-    init_warning: bool,
+    /// Warnings of the last initialization, logged and returned again by
+    /// fmi2ExitInitializationMode if the model was already initialized by a Get in
+    /// initialization mode (empty: none).
+    init_warnings: Vec<String>,
     /// The strings of the last fmi2GetString: valid until the next fmi2GetString or Reset/Free.
     strings: Vec<CString>,
 }
@@ -137,7 +138,7 @@ impl Instance {
             stop_time: None,
             resource_dir,
             dirty: false,
-            init_warning: false,
+            init_warnings: Vec::new(),
             strings: Vec::new(),
         });
         inst.logger.event(&format!(
@@ -193,7 +194,12 @@ impl Instance {
     pub fn exit_initialization_mode(&mut self) -> CallResult {
         let status = if self.model.sim.is_none() || self.dirty {
             self.initialize_model(Function::ExitInitializationMode)?
-        } else if self.init_warning {
+        } else if !self.init_warnings.is_empty() {
+            // Initialized by an earlier fmi2Get (which logged these): the same status, and the
+            // same reasons, so that this call's warning has its message too.
+            for w in &self.init_warnings {
+                self.logger.warning(&format!("{} (as at initialization): {w}", Function::ExitInitializationMode.name()));
+            }
             ffi::fmi2Warning
         } else {
             ffi::fmi2OK
@@ -207,7 +213,10 @@ impl Instance {
         match self.model.initialize(self.resource_dir.as_deref()) {
             Ok(outcome) => {
                 self.dirty = false;
-                self.init_warning = outcome.warning;
+                self.init_warnings = if outcome.warning { outcome.messages.iter().filter(|m| m.warning).map(|m| m.text.clone()).collect() } else { Vec::new() };
+                if outcome.warning && self.init_warnings.is_empty() {
+                    self.init_warnings.push("the initialization returned fmi2Warning".into());
+                }
                 Ok(self.report(f, &outcome))
             }
             Err(e) => {
@@ -248,7 +257,7 @@ impl Instance {
         self.start_time = 0.0;
         self.stop_time = None;
         self.dirty = false;
-        self.init_warning = false;
+        self.init_warnings.clear();
         self.strings.clear();
         Ok(ffi::fmi2OK)
     }
@@ -335,6 +344,17 @@ impl Instance {
                 t - self.time
             )));
         }
+        if let Some(stop) = self.stop_time {
+            // FMI 2.0, fmi2SetupExperiment: computing past a defined stopTime is an error. A last
+            // point within the master's rounding of it counts as on it (fmpy: math.isclose,
+            // relative 1e-9).
+            if t + h > stop + tol.max(1e-9 * stop.abs()) {
+                return Err(Failure::error(format!(
+                    "the step from {t:e} s to {:e} s would end after stopTime = {stop:e} s (set in fmi2SetupExperiment)",
+                    t + h
+                )));
+            }
+        }
         match self.model.do_step(t, h) {
             Ok(outcome) => {
                 // Adopt the master's point: no drift between master and FMU.
@@ -342,7 +362,9 @@ impl Instance {
                 Ok(self.report(Function::DoStep, &outcome))
             }
             Err(e) => {
-                self.state = State::Error;
+                if !e.refused {
+                    self.state = State::Error;
+                }
                 Err(Failure::error(e.message))
             }
         }
@@ -418,6 +440,22 @@ mod tests {
         let t = 0.1 + 3.0 * f64::EPSILON;
         let e = i.do_step(t, 1e-3).unwrap_err();
         assert!(!e.message.contains("does not match"), "{}", e.message);
+    }
+
+    #[test]
+    fn do_step_refuses_to_go_past_stop_time() {
+        let mut i = inst();
+        i.set_values(&[(Var::Scene, Value::String("impact"))]).unwrap();
+        i.setup_experiment(None, 0.0, Some(2e-3)).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i.do_step(0.0, 1e-3).unwrap();
+        // Ending on stopTime within rounding (fmpy's isclose) is fine.
+        i.do_step(1e-3, 1e-3 * (1.0 + 1e-12)).unwrap();
+        let time = i.time;
+        let e = i.do_step(time, 1e-3).unwrap_err();
+        assert!(e.message.contains("stopTime"), "{}", e.message);
+        assert_eq!((i.time, i.state), (time, State::StepComplete), "a refused step changes nothing");
     }
 
     #[test]

@@ -349,6 +349,8 @@ def test_bad_values_are_refused_with_a_logged_message(model_description, unzippe
         (lambda: fmu.setString([vr(md, "scene")], [""]), "'scene' (String vr 1): must not be empty"),
         (lambda: fmu.setReal([vr(md, "fraction_rayleigh")], [0.5]), "fmi2SetReal: 'fraction_rayleigh' (Real vr 200) is an output: only parameters and inputs can be set"),
         (lambda: fmu.setReal([9999], [1.0]), "fmi2SetReal: unknown value reference 9999"),
+        (lambda: fmu.setReal([vr(md, "skin")], [0.0]), "'skin' (Real vr 3): value 0e0 must be greater than 0"),
+        (lambda: fmu.setReal([vr(md, "vmax")], [1e308]), "'vmax' (Real vr 9): value 1e308 is too large (the relative speed 2 vmax would overflow)"),
     ]
     for call, text in cases:
         with pytest.raises(FMICallException):
@@ -364,6 +366,131 @@ def test_bad_values_are_refused_with_a_logged_message(model_description, unzippe
     assert fmu.getReal([vr(md, "dt")]) == [1e-5], "nothing bad was written"
     fmu.terminate()
     fmu.freeInstance()
+
+
+def initialized(md, unzipped, log, name, start=(), stop=None):
+    """A slave through initialization, with (vr name, value) Real start values."""
+    fmu, _ = slave(md, unzipped, log, name=name)
+    fmu.instantiate(callbacks=fmu._test_callbacks)
+    fmu.setString([vr(md, "scene")], [SMALL])
+    for k, v in start:
+        fmu.setReal([vr(md, k)], [v])
+    fmu.setupExperiment(startTime=0.0, stopTime=stop)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu
+
+
+def test_a_step_past_stop_time_is_refused(model_description, unzipped, log):
+    fmu = initialized(model_description, unzipped, log, "stop", stop=2e-3)
+    fmu.doStep(0.0, 1e-3)
+    fmu.doStep(1e-3, 1e-3)
+    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 3"):
+        fmu.doStep(2e-3, 1e-3)
+    assert log.matching(fmi2Error, "fmi2DoStep: the step from 2e-3 s to 3e-3 s would end after stopTime = 2e-3 s"), log.dump()
+    # Refused before anything was computed: the outputs are those of t = 2e-3.
+    assert fmu.getInteger([vr(model_description, "n_steps")])[0] == 200
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_a_step_of_too_many_dem_steps_is_refused_at_once(model_description, unzipped, log):
+    import time
+    fmu = initialized(model_description, unzipped, log, "tiny-dt", start=[("dt", 1e-300)])
+    t0 = time.monotonic()
+    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 3"):
+        fmu.doStep(0.0, 1e-3)
+    assert time.monotonic() - t0 < 5.0, "refused, not run"
+    assert log.matching(fmi2Error, "communicationStepSize = 1e-3 s needs more than 1000000000 DEM steps of dt = 1e-300 s"), log.dump()
+    # Refused before anything was computed: with a usable dt (tunable) the run goes on.
+    fmu.setReal([vr(model_description, "dt")], [1e-5])
+    fmu.doStep(0.0, 1e-3)
+    assert fmu.getInteger([vr(model_description, "n_steps")])[0] == 100
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_exit_initialization_mode_repeats_the_warning_it_returns(model_description, unzipped, log):
+    md = model_description
+    fmu, _ = slave(md, unzipped, log, name="init-warning")
+    fmu.instantiate(callbacks=fmu._test_callbacks)
+    fmu.setString([vr(md, "scene")], [SMALL])
+    fmu.setReal([vr(md, "dt")], [1e-4])  # far above the impact's limits: a violation at t = 0
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.getReal([vr(md, "fraction_rayleigh")])  # initializes the model (and warns)
+    assert log.matching(1, "fmi2GetReal: t = 0", "Rayleigh time"), log.dump()
+    status = fmu.fmi2ExitInitializationMode(fmu.component)
+    assert status == 1, status  # fmi2Warning
+    assert log.matching(1, "fmi2ExitInitializationMode (as at initialization): t = 0", "Rayleigh time"), log.dump()
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_a_check_beyond_double_precision_is_an_error_not_an_infinite_output(fmu_path, tmp_path, log):
+    scene = tmp_path / "extreme.toml"
+    scene.write_text("""
+gravity = [0.0, 0.0, 0.0]
+domain = { lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }
+[[material]]
+youngs_modulus = 1e308
+poisson_ratio = 0.3
+density = 1e-300
+[pair]
+restitution = [[0.9]]
+friction = [[0.5]]
+[[particles]]
+count = 2
+radius = 0.005
+material = 1
+region = { lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }
+seed = 1
+""")
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        simulate(fmu_path, start_values={"scene": str(scene)}, stop_time=1e-3, logger=log)
+    assert log.matching(fmi2Error, "the time-step check is not finite", "fraction_rayleigh = inf", "extreme.toml"), log.dump()
+
+
+def test_a_scene_beyond_the_memory_left_is_refused_not_aborted(fmu_path, tmp_path):
+    """The process keeps running (an allocation failure would abort it, master and all): under a
+    3 GB address-space limit, 10^8 particles (about 51 GB) are refused at initialization."""
+    import subprocess
+    import sys
+    scene = tmp_path / "huge.toml"
+    scene.write_text("""
+domain = { lo = [0.0, 0.0, 0.0], hi = [10.0, 10.0, 10.0] }
+[[material]]
+youngs_modulus = 5e6
+poisson_ratio = 0.45
+density = 2500.0
+[pair]
+restitution = [[0.9]]
+friction = [[0.5]]
+[[particles]]
+count = 100000000
+radius = 0.001
+material = 1
+region = { lo = [0.0, 0.0, 0.0], hi = [10.0, 10.0, 10.0] }
+""")
+    script = f"""
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+from fmpy import simulate_fmu
+from fmpy.fmi1 import FMICallException
+messages = []
+def logger(env, instance, status, category, message):
+    messages.append(message.decode(errors="replace"))
+try:
+    simulate_fmu({fmu_path!r}, start_values={{"scene": {str(scene)!r}}}, stop_time=1e-3, logger=logger)
+    print("NO ERROR")
+except FMICallException as e:
+    print("REFUSED", e)
+print("\\n".join(messages))
+"""
+    r = subprocess.run([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=120)
+    assert r.returncode == 0, f"the master process died (status {r.returncode}):\n{r.stdout}"
+    assert "REFUSED" in r.stdout and "fmi2ExitInitializationMode" in r.stdout, r.stdout
+    assert "the scene's 100000000 particles need about 51.20 GB" in r.stdout, r.stdout
 
 
 def test_wrong_guid_is_refused_at_instantiation(model_description, unzipped, log):

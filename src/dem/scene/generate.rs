@@ -318,7 +318,9 @@ pub fn generate(
     let mut place_rng = rng(g.seed, 4 * block as u64);
     let mut vel_rng = rng(g.seed, 4 * block as u64 + 1);
     let mut omega_rng = rng(g.seed, 4 * block as u64 + 2);
-    out.reserve(g.count);
+    // Grown as particles are placed beyond this (never the whole count at once: a count that
+    // cannot be placed fails without its memory having been taken).
+    out.reserve(g.count.min(1 << 20));
     for k in 0..g.count {
         let r = if g.r_max > g.r_min { g.r_min + (g.r_max - g.r_min) * place_rng.gen::<f64>() } else { g.r_min };
         let mut lo = [0.0; 3];

@@ -512,6 +512,21 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         )));
     }
 
+    // A scene far beyond the memory left would fail in an allocation, which aborts the process
+    // (and the master that loaded the FMU): refuse it here, with the figures.
+    if let Some(avail) = crate::dem::memory::available_bytes() {
+        let need = total.saturating_mul(crate::dem::memory::BYTES_PER_PARTICLE);
+        if need > avail {
+            return Err(SceneError::new(format!(
+                "{}: the scene's {total} particles need about {:.2} GB to simulate ({} B per particle), more than the {:.2} GB this process can still allocate",
+                o.label,
+                need as f64 / 1e9,
+                crate::dem::memory::BYTES_PER_PARTICLE,
+                avail as f64 / 1e9
+            )));
+        }
+    }
+
     // Second pass: everything whose position is given goes into the grid first, then the generated
     // blocks are placed in order, each avoiding all particles before it.
     let r_max = blocks
