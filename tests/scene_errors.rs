@@ -237,10 +237,14 @@ fn particles_cannot_be_placed() {
     has(&e, &["[[particles]] 1: could not place particle 1 of 99999999 without overlap: region too small"]);
     let e = error_of("too_many", &BASE.replace("count = 20\n", "count = 1000000000000\n"));
     has(&e, &["[[particles]] 1 count: 1000000000000 particles is more than the 100000000 a scene may have"]);
-    // Dense but not hopeless: placement runs until a particle fails its attempts.
-    let dense = BASE.replace("count = 20\n", "count = 110\n").replace("hi = [0.05, 0.05, 0.1] }\nvelocity", "hi = [0.02, 0.02, 0.02] }\nvelocity");
+    // Above random placement's jamming limit (0.38) but below HOPELESS_FRACTION (0.45): placement
+    // runs until a particle fails its attempts.
+    let dense = BASE.replace("count = 20\n", "count = 100\n").replace("hi = [0.05, 0.05, 0.1] }\nvelocity", "hi = [0.02, 0.02, 0.02] }\nvelocity");
     let e = error_of("dense", &dense);
-    has(&e, &["[[particles]] 1: could not place particle ", " of 110 without overlap after 100000 attempts: region too small; the packing fraction asked is 0.4"]);
+    has(&e, &["[[particles]] 1: could not place particle ", " of 100 without overlap after 100000 attempts: region too small; the packing fraction asked is 0.4"]);
+    // Just above HOPELESS_FRACTION: at once.
+    let e = error_of("dense2", &dense.replace("count = 100\n", "count = 110\n"));
+    has(&e, &["[[particles]] 1: could not place particle 1 of 110 without overlap: region too small; the packing fraction asked is 0.462"]);
     // Region behind a wall.
     let behind = BASE.replace("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, -1.0]");
     let e = error_of("behind", &behind);
@@ -353,4 +357,91 @@ fn model_initialization_reports_scene_errors() {
         assert!(e.message.contains(&want), "{}", e.message);
         assert!(!m.is_initialized());
     }
+}
+
+/// Values that pass their own checks but overflow or underflow together are scene errors naming
+/// the key (or the data-file line), not a blown-up state at the first step.
+#[test]
+fn derived_quantities_out_of_double_range() {
+    let e = error_of("tiny_radius", &BASE.replace("radius = [0.0019, 0.0021]", "radius = 1e-200"));
+    has(&e, &["[[particles]] 1: particle 1 of the block: radius 1e-200 m and density 2500 kg/m^3 give a mass of 0 kg, beyond what double precision can simulate"]);
+    let e = error_of("tiny_density", &BASE.replace("density = 2500.0", "density = 1e-300"));
+    has(&e, &["[[particles]] 1: particle 1 of the block: radius ", "density 1e-300 kg/m^3 give a"]);
+    let e = error_of("fast", &BASE.replace("mean = [0.0, 0.0, 0.0], sigma = 0.0", "mean = [1e200, 0.0, 0.0], sigma = 0.0"));
+    has(&e, &["[[particles]] 1: particle 1 of the block: velocity [1e200, 0, 0] m/s and angular velocity [0, 0, 0] rad/s give a kinetic energy that is not finite"]);
+    let e = error_of("spread", &BASE.replace("mean = [0.0, 0.0, 0.0], sigma = 0.0", "mean = [0.0, 0.0, 0.0], sigma = 1e308"));
+    has(&e, &["[[particles]] 1: particle ", "give a kinetic energy that is not finite"]);
+    let cut = BASE.find("[[particles]]").unwrap();
+    let one = format!("{}[[particles]]\nposition = [0.01, 0.02, 0.03]\nradius = 1e-200\n", &BASE[..cut]);
+    let e = error_of("one_tiny", &one);
+    has(&e, &["[[particles]] 1: radius 1e-200 m and density 2500 kg/m^3 give a mass of 0 kg"]);
+}
+
+/// A wall normal is normalised whatever its length (no overflow of the squared length).
+#[test]
+fn wall_normals_of_any_length() {
+    let dir = TempDir::new("normals");
+    let path = dir.0.join("n.toml");
+    for (normal, want) in [("[0.0, 1e200, 1e200]", [0.0, 0.5f64.sqrt(), 0.5f64.sqrt()]), ("[0.0, 0.0, 1e-200]", [0.0, 0.0, 1.0]), ("[0.0, 0.0, 7.0]", [0.0, 0.0, 1.0])] {
+        let text = BASE.replace("normal = [0.0, 0.0, 1.0]", &format!("normal = {normal}"));
+        let text = if normal.contains("1e200") { text.replace("point = [0.0, 0.0, 0.0]", "point = [0.0, -1.0, -1.0]") } else { text };
+        std::fs::write(&path, text).unwrap();
+        let s = scene::load_file(&path).unwrap_or_else(|e| panic!("{normal}: {e}"));
+        let n = s.walls[0].normal;
+        for a in 0..3 {
+            assert!((n[a] - want[a]).abs() < 1e-15, "{normal}: {n:?}");
+        }
+    }
+    let e = error_of("zero_normal", &BASE.replace("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, 0.0]"));
+    has(&e, &["[[wall]] 1 normal: [0, 0, 0] has no direction (zero length)"]);
+}
+
+/// What the world finds wrong before any step is the scene's doing, and says so.
+#[test]
+fn initial_state_errors_blame_the_scene() {
+    use dem_step_monitor::model::Model;
+    let cut = BASE.find("[[particles]]").unwrap();
+    let dir = TempDir::new("initial");
+    let path = dir.0.join("i.toml");
+    let two = "[[particles]]\nposition = [0.02, 0.02, 0.05]\nradius = 0.002\n";
+    std::fs::write(&path, format!("{}{two}{two}", &BASE[..cut])).unwrap();
+    let mut m = Model::default();
+    m.params.scene = path.to_str().unwrap().to_string();
+    let e = m.initialize(None).unwrap_err().message;
+    has(&e, &["the initial state: particles 1 and 2 overlap by 4e-3 m, more than the smaller radius 2e-3 m (as the scene gives them: check its positions, radii and velocities)"]);
+    assert!(!e.contains("time step"), "{e}");
+    // A periodic axis too short for the particles names the domain.
+    std::fs::write(&path, BASE.replace("hi = [0.05, 0.05, 0.1], periodic = [false, false, false]", "hi = [0.008, 0.05, 0.1], periodic = [true, false, false]").replace("region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }", "region = { lo = [0.0, 0.0, 0.0], hi = [0.008, 0.05, 0.1] }")).unwrap();
+    let e = m.initialize(None).unwrap_err().message;
+    has(&e, &["domain: periodic axis x: the domain length 0.008 must exceed"]);
+}
+
+/// A small region in a large domain: the placement grid covers the region, not the domain (before,
+/// every particle fell into one cell and placement was quadratic in the count).
+#[test]
+fn small_region_in_a_large_domain_places_every_particle() {
+    let text = BASE
+        .replace("hi = [0.05, 0.05, 0.1], periodic", "hi = [100.0, 100.0, 100.0], periodic")
+        .replace("count = 20\n", "count = 20000\n")
+        .replace("radius = [0.0019, 0.0021]", "radius = 0.0002")
+        .replace("region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }", "region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.05] }");
+    let dir = TempDir::new("large_domain");
+    let path = dir.0.join("l.toml");
+    std::fs::write(&path, text).unwrap();
+    let s = scene::load_file(&path).unwrap();
+    assert_eq!(s.particles.len(), 20000);
+    assert!(s.particles.iter().all(|p| (0..3).all(|a| p.position[a] >= p.radius && p.position[a] <= 0.05 - p.radius)));
+}
+
+/// A scene file that is not UTF-8 is refused naming the line.
+#[test]
+fn scene_file_not_utf8() {
+    let dir = TempDir::new("utf8");
+    let path = dir.0.join("u.toml");
+    let mut bytes = BASE.as_bytes().to_vec();
+    let at = BASE.find("[pair]").unwrap();
+    bytes.splice(at..at, b"# caf\xe9\n".iter().copied());
+    std::fs::write(&path, bytes).unwrap();
+    let e = scene::resolve(path.to_str().unwrap(), None).unwrap_err().to_string();
+    has(&e, &["line 8: not valid UTF-8 (byte ", "TOML files must be UTF-8"]);
 }

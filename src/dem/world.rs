@@ -87,6 +87,9 @@ impl std::fmt::Display for StepError {
     }
 }
 
+/// The likely cause of a blown-up state during stepping, at the end of `check_state`'s messages.
+const STEP_HINT: &str = "(time step too large?)";
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
     pub particles: Particles,
@@ -162,7 +165,7 @@ impl World {
         for a in 0..3 {
             if geometry.periodic[a] && len[a] <= 2.0 * (2.0 * r_max + skin) {
                 return Err(format!(
-                    "periodic axis {}: the domain length {} must exceed 2 (2 r_max + skin) = {}",
+                    "domain: periodic axis {}: the domain length {} must exceed 2 (2 r_max + skin) = {}",
                     ["x", "y", "z"][a],
                     len[a],
                     2.0 * (2.0 * r_max + skin)
@@ -209,7 +212,10 @@ impl World {
         let m = integrator::measure(&world.particles);
         world.stats.max_speed_sq = m.max_speed_sq;
         world.stats.kinetic_energy = m.kinetic_energy;
-        world.check_state()?;
+        // Before any step, what check_state finds comes from the scene, not from the time step.
+        world.check_state().map_err(|e| {
+            format!("the initial state: {}", e.replace(STEP_HINT, "(as the scene gives them: check its positions, radii and velocities)"))
+        })?;
         Ok(world)
     }
 
@@ -427,6 +433,7 @@ impl World {
     }
 
     /// Non-finite state or an overlap beyond a radius: report which particle and what.
+    /// The messages end with `STEP_HINT` (replaced for the initial state).
     fn check_state(&self) -> Result<(), String> {
         let p = &self.particles;
         if !self.stats.kinetic_energy.is_finite() || !self.stats.max_speed_sq.is_finite() {
@@ -434,7 +441,7 @@ impl World {
                 for (what, v) in [("position", &p.x[i]), ("velocity", &p.v[i]), ("angular velocity", &p.omega[i]), ("force", &p.f[i])] {
                     if !math::is_finite(v) {
                         return Err(format!(
-                            "particle {} has a non-finite {what} ({:e}, {:e}, {:e}): the state has blown up (time step too large?)",
+                            "particle {} has a non-finite {what} ({:e}, {:e}, {:e}): the state has blown up {STEP_HINT}",
                             p.id[i] + 1,
                             v[0],
                             v[1],
@@ -451,7 +458,7 @@ impl World {
             if w.j >= WALL_BASE - 64 {
                 let wall = (WALL_BASE - w.j) as usize;
                 return Err(format!(
-                    "particle {} has crossed wall {}: overlap {:e} m exceeds its radius {:e} m (time step too large?)",
+                    "particle {} has crossed wall {}: overlap {:e} m exceeds its radius {:e} m {STEP_HINT}",
                     p.id[i] + 1,
                     wall + 1,
                     w.deltan,
@@ -460,7 +467,7 @@ impl World {
             }
             let j = w.j as usize;
             return Err(format!(
-                "particles {} and {} overlap by {:e} m, more than the smaller radius {:e} m (time step too large?)",
+                "particles {} and {} overlap by {:e} m, more than the smaller radius {:e} m {STEP_HINT}",
                 p.id[i] + 1,
                 p.id[j] + 1,
                 w.deltan,

@@ -78,8 +78,10 @@ fn err<T>(line: usize, reason: impl Into<String>) -> Result<T, DataError> {
 
 /// Read and parse a data file.
 pub fn read(path: &Path) -> Result<DataFile, DataError> {
-    let text = std::fs::read_to_string(path).map_err(|e| DataError { line: None, reason: format!("cannot read: {e}") })?;
-    parse(&text)
+    let bytes = std::fs::read(path).map_err(|e| DataError { line: None, reason: format!("cannot read: {e}") })?;
+    // Bytes that are not UTF-8 are tolerated where the parser ignores the text (the title line,
+    // comments); anywhere else the replacement character fails to parse, naming the line.
+    parse(&String::from_utf8_lossy(&bytes))
 }
 
 /// Split a line into its content and its comment (text after `#`).
@@ -309,10 +311,16 @@ fn header_line(
     };
     match key.as_str() {
         "atoms" => {
+            if let Some((_, first)) = *n_atoms {
+                return err(ln, format!("a second 'atoms' line (the first is line {first})"));
+            }
             let n = count("atoms")?;
             *n_atoms = Some((n, ln));
         }
         "atom types" => {
+            if n_types.is_some() {
+                return err(ln, "a second 'atom types' line");
+            }
             let n = count("atom types")?;
             if n == 0 {
                 return err(ln, "0 atom types");
@@ -320,7 +328,10 @@ fn header_line(
             *n_types = Some(n);
         }
         "xlo xhi" | "ylo yhi" | "zlo zhi" => {
-            let a = ["xlo xhi", "ylo yhi", "zlo zhi"].iter().position(|s| *s == key).unwrap();
+            let a = ["xlo xhi", "ylo yhi", "zlo zhi"].iter().position(|s| *s == key).unwrap_or(0);
+            if bounds[a].is_some() {
+                return err(ln, format!("a second '{key}' line"));
+            }
             if numbers.len() != 2 {
                 return err(ln, format!("expected two numbers before '{key}'"));
             }
@@ -399,6 +410,35 @@ Velocities
 
     fn error_of(t: &str) -> DataError {
         parse(t).unwrap_err()
+    }
+
+    #[test]
+    fn repeated_header_lines_are_errors() {
+        let t = "title\n1 atoms\n1 atom types\n0 1 xlo xhi\n0 1 ylo yhi\n0 1 zlo zhi\nAtoms\n\n1 1 0.1 1000 0.5 0.5 0.5\n";
+        for (from, to, line, what) in [
+            ("1 atoms\n", "5 atoms\n1 atoms\n", 3, "a second 'atoms' line (the first is line 2)"),
+            ("1 atom types\n", "1 atom types\n2 atom types\n", 4, "a second 'atom types' line"),
+            ("0 1 ylo yhi\n", "0 1 ylo yhi\n0 2 ylo yhi\n", 6, "a second 'ylo yhi' line"),
+        ] {
+            let e = error_of(&t.replace(from, to));
+            assert_eq!(e.line, Some(line), "{e}");
+            assert!(e.reason.contains(what), "{e}");
+        }
+    }
+
+    #[test]
+    fn bytes_that_are_not_utf8_only_matter_where_they_are_read() {
+        let dir = std::env::temp_dir().join(format!("dsm_utf8_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("latin1.data");
+        let ok = b"LIGGGHTS data file, caf\xe9\n1 atoms\n1 atom types\n0 1 xlo xhi\n0 1 ylo yhi\n0 1 zlo zhi # \xff\nAtoms\n\n1 1 0.1 1000 0.5 0.5 0.5\n";
+        std::fs::write(&path, ok).unwrap();
+        assert_eq!(read(&path).unwrap().atoms.len(), 1);
+        let bad = b"title\n1 atoms\n1 atom types\n0 1 xlo xhi\n0 1 ylo yhi\n0 1 zlo zhi\nAtoms\n\n1 1 0.1 1000 0.5 0.\xff5 0.5\n";
+        std::fs::write(&path, bad).unwrap();
+        let e = read(&path).unwrap_err();
+        assert_eq!(e.line, Some(9), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

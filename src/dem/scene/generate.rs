@@ -21,13 +21,21 @@ pub const MAX_ATTEMPTS: u64 = 100_000;
 /// Random sequential addition does not get beyond about this packing fraction (0.38 for equal
 /// spheres in an infinite box; less with walls); asking for more than `HOPELESS_FRACTION` fails at once.
 pub const RSA_LIMIT: f64 = 0.3;
-pub const HOPELESS_FRACTION: f64 = 0.6;
+/// Above the jamming limit of random sequential addition (0.38 for equal spheres; somewhat more
+/// for wide size distributions): such a block fails at once rather than after minutes of
+/// attempts.
+pub const HOPELESS_FRACTION: f64 = 0.45;
 
-/// A cell grid over the domain holding every particle placed so far.
+/// A cell grid holding every particle placed so far: over the domain along periodic axes, over
+/// the box the particles occupy (`with_bounds`) along the others, so that a small region in a
+/// large domain does not fall into a few crowded cells.
 pub struct Placer {
+    /// The domain (wrapping along periodic axes).
     lo: Vec3,
     len: Vec3,
     periodic: [bool; 3],
+    /// The grid: origin and cells per unit length (positions outside it go to its edge cells).
+    grid_lo: Vec3,
     n: [usize; 3],
     inv: Vec3,
     head: Vec<u32>,
@@ -46,22 +54,40 @@ const NONE: u32 = u32::MAX;
 
 impl Placer {
     /// `r_max`: the largest radius of any particle that will be inserted; `n_expected`: how many.
+    /// The grid covers the whole domain.
     pub fn new(domain: &Domain, r_max: f64, n_expected: usize) -> Placer {
-        let len = domain.hi - domain.lo;
+        Placer::with_bounds(domain, domain.lo, domain.hi, r_max, n_expected)
+    }
+
+    /// As `new`, with the grid over [lo, hi] along the non-periodic axes (clamped to the domain):
+    /// the box that every particle inserted will lie in.
+    pub fn with_bounds(domain: &Domain, lo: Vec3, hi: Vec3, r_max: f64, n_expected: usize) -> Placer {
+        let mut grid_lo = domain.lo;
+        let mut grid_len = domain.hi - domain.lo;
+        for a in 0..3 {
+            if !domain.periodic[a] {
+                let (l, h) = (lo[a].max(domain.lo[a]), hi[a].min(domain.hi[a]));
+                if l < h {
+                    grid_lo[a] = l;
+                    grid_len[a] = h - l;
+                }
+            }
+        }
         let mut size = (2.0 * r_max).max(1e-300);
         let limit = 2.0 * n_expected as f64 + 64.0;
         let n = loop {
-            let n = [0, 1, 2].map(|a| ((len[a] / size).floor().min(1e9) as usize).max(1));
+            let n = [0, 1, 2].map(|a| ((grid_len[a] / size).floor().min(1e9) as usize).max(1));
             if (n[0] as f64) * (n[1] as f64) * (n[2] as f64) <= limit {
                 break n;
             }
             size *= 1.26;
         };
-        let inv = Vec3::new(n[0] as f64 / len[0], n[1] as f64 / len[1], n[2] as f64 / len[2]);
+        let inv = Vec3::new(n[0] as f64 / grid_len[0], n[1] as f64 / grid_len[1], n[2] as f64 / grid_len[2]);
         Placer {
             lo: domain.lo,
-            len,
+            len: domain.hi - domain.lo,
             periodic: domain.periodic,
+            grid_lo,
             n,
             inv,
             head: vec![NONE; n[0] * n[1] * n[2]],
@@ -86,7 +112,7 @@ impl Placer {
     }
 
     fn coord(&self, x: &Vec3, a: usize) -> usize {
-        let c = ((x[a] - self.lo[a]) * self.inv[a]).floor();
+        let c = ((x[a] - self.grid_lo[a]) * self.inv[a]).floor();
         if c.is_nan() || c <= 0.0 {
             0
         } else if c >= (self.n[a] - 1) as f64 {

@@ -50,7 +50,13 @@ fn absolute(p: &Path) -> PathBuf {
 }
 
 fn read(path: &Path, label: &str) -> Result<String, SceneError> {
-    std::fs::read_to_string(path).map_err(|e| SceneError::new(format!("{label}: cannot read: {e}")))
+    let bytes = std::fs::read(path).map_err(|e| SceneError::new(format!("{label}: cannot read: {e}")))?;
+    String::from_utf8(bytes).map_err(|e| {
+        // TOML is UTF-8: name the line of the first byte that is not.
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        SceneError::new(format!("{label}: line {line}: not valid UTF-8 (byte {} of the file); TOML files must be UTF-8", at + 1))
+    })
 }
 
 /// Load a scene file; relative `data` paths in it are relative to its directory.

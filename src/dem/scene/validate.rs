@@ -34,8 +34,43 @@ fn v3(a: [f64; 3]) -> Vec3 {
     Vec3::new(a[0], a[1], a[2])
 }
 
+/// A number for a message: as written for ordinary magnitudes, in exponent form for extreme ones
+/// (`{}` would print 1e200 with 200 digits).
+fn num(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e9).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// Mass, moment of inertia (and their inverses) finite and positive, and a finite kinetic
+/// energy: a radius, a density and a speed that each pass their own checks can still overflow or
+/// underflow together (a radius of 1e-200 m has a mass of 0 kg), which would otherwise surface
+/// only as a blown-up state at the first step.
+fn physical(r: f64, rho: f64, v: &Vec3, w: &Vec3) -> Result<(), String> {
+    let mass = 4.0 * std::f64::consts::PI / 3.0 * r * r * r * rho;
+    if !(mass > 0.0 && mass.is_finite() && (1.0 / mass).is_finite()) {
+        return Err(format!("radius {} m and density {} kg/m^3 give a mass of {} kg, beyond what double precision can simulate", num(r), num(rho), num(mass)));
+    }
+    let inertia = crate::dem::particles::INERTIA * mass * r * r;
+    if !(inertia > 0.0 && inertia.is_finite() && (1.0 / inertia).is_finite()) {
+        return Err(format!(
+            "radius {} m and density {} kg/m^3 give a moment of inertia of {} kg m^2, beyond what double precision can simulate",
+            num(r),
+            num(rho),
+            num(inertia)
+        ));
+    }
+    let ke = 0.5 * mass * v.norm_squared() + 0.5 * inertia * w.norm_squared();
+    if !ke.is_finite() {
+        return Err(format!("velocity {} m/s and angular velocity {} rad/s give a kinetic energy that is not finite", fmt3(v), fmt3(w)));
+    }
+    Ok(())
+}
+
 fn fmt3(a: &Vec3) -> String {
-    format!("[{}, {}, {}]", a[0], a[1], a[2])
+    format!("[{}, {}, {}]", num(a[0]), num(a[1]), num(a[2]))
 }
 
 fn finite3(o: &Origin, key: &str, a: &[f64; 3]) -> Result<Vec3, SceneError> {
@@ -238,6 +273,7 @@ fn read_data_block(
             ));
         }
         let x = v3(atom.x);
+        physical(0.5 * atom.diameter, rho, &v3(atom.v), &v3(atom.omega)).map_err(|e| o.err(&lkey, e))?;
         in_domain_check(o, &lkey, &x, domain)?;
         behind_wall_check(o, &lkey, &x, &scene.walls)?;
         out.push(ParticleSpec { radius: 0.5 * atom.diameter, material: m, position: x, velocity: v3(atom.v), omega: v3(atom.omega) });
@@ -328,11 +364,14 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         let key = format!("[[wall]] {}", k + 1);
         let point = finite3(o, &format!("{key} point"), &w.point)?;
         let normal = finite3(o, &format!("{key} normal"), &w.normal)?;
-        let len = normal.norm();
-        if len <= 0.0 || !len.is_finite() {
+        // Scaled by its largest component first, so that the length of a very long or very
+        // short (but nonzero) normal neither overflows nor underflows.
+        let largest = normal.amax();
+        if largest <= 0.0 {
             return Err(o.err(&format!("{key} normal"), format!("{} has no direction (zero length)", fmt3(&normal))));
         }
-        let normal = normal / len;
+        let scaled = normal / largest;
+        let normal = scaled / scaled.norm();
         for a in 0..3 {
             if domain.periodic[a] && normal[a].abs() > 1e-12 {
                 return Err(o.err(
@@ -425,6 +464,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 seed: p.seed.unwrap_or(1),
             };
             let (v, w) = generate::draw_velocities(&g, k);
+            physical(r, scene.materials[material].density, &v, &w).map_err(|e| o.err(&key, e))?;
             Block::Fixed(vec![ParticleSpec { radius: r, material, position: x, velocity: v, omega: w }])
         } else {
             let count = match p.count {
@@ -536,7 +576,23 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
             Block::Generated(g) => g.r_max,
         })
         .fold(0.0, f64::max);
-    let mut placer = Placer::new(&scene.domain, r_max, total as usize);
+    // The box the particles occupy: the generated blocks' regions and the given positions.
+    let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+    for b in &blocks {
+        match b {
+            Block::Fixed(v) => {
+                for p in v {
+                    lo = lo.inf(&p.position.add_scalar(-p.radius));
+                    hi = hi.sup(&p.position.add_scalar(p.radius));
+                }
+            }
+            Block::Generated(g) => {
+                lo = lo.inf(&g.region_lo);
+                hi = hi.sup(&g.region_hi);
+            }
+        }
+    }
+    let mut placer = Placer::with_bounds(&scene.domain, lo, hi, r_max, total as usize);
     // Grown as needed beyond this (allocation follows the particles actually placed).
     let reserve = (total as usize).min(1 << 20);
     for b in &blocks {
@@ -551,8 +607,13 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         match b {
             Block::Fixed(v) => particles.extend(v),
             Block::Generated(g) => {
-                generate::generate(&g, k, &scene.domain, &scene.walls, &mut placer, &mut particles)
-                    .map_err(|e| o.err(&format!("[[particles]] {}", k + 1), e))?;
+                let key = format!("[[particles]] {}", k + 1);
+                let first = particles.len();
+                generate::generate(&g, k, &scene.domain, &scene.walls, &mut placer, &mut particles).map_err(|e| o.err(&key, e))?;
+                let rho = scene.materials[g.material].density;
+                for (m, p) in particles[first..].iter().enumerate() {
+                    physical(p.radius, rho, &p.velocity, &p.omega).map_err(|e| o.err(&key, format!("particle {} of the block: {e}", m + 1)))?;
+                }
             }
         }
     }
