@@ -435,7 +435,7 @@ domain = { lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }
 [[material]]
 youngs_modulus = 1e308
 poisson_ratio = 0.3
-density = 1e-300
+density = 2500.0
 [pair]
 restitution = [[0.9]]
 friction = [[0.5]]
@@ -444,11 +444,13 @@ count = 2
 radius = 0.005
 material = 1
 region = { lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }
+velocity = { mean = [1.0, 0.0, 0.0], sigma = 0.0 }
 seed = 1
 """)
+    # Y^2 overflows in the Hertz time's prefactor: t_h = 0, dt / t_h = inf.
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         simulate(fmu_path, start_values={"scene": str(scene)}, stop_time=1e-3, logger=log)
-    assert log.matching(fmi2Error, "the time-step check is not finite", "fraction_rayleigh = inf", "extreme.toml"), log.dump()
+    assert log.matching(fmi2Error, "the time-step check is not finite", "fraction_hertz = inf", "extreme.toml"), log.dump()
 
 
 def test_a_scene_beyond_the_memory_left_is_refused_not_aborted(fmu_path, tmp_path):
