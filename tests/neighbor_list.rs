@@ -128,3 +128,30 @@ fn the_list_is_exactly_the_pairs_within_the_cutoff() {
         }
     }
 }
+
+/// Particles in a small corner of a large domain (along the non-periodic axes): the cells are
+/// sized by the box the particles occupy, not by the domain (where they would all share a few
+/// huge cells and the search would be quadratic), and the list is still exact, also when the
+/// particles spread beyond that box before the next build.
+#[test]
+fn cells_follow_the_particles_not_an_empty_domain() {
+    for periodic in [[false; 3], [true, false, false]] {
+        let mut s = scene(periodic, false, 0.034);
+        // A domain 100 m tall and (along non-periodic x) 50 m wide: the particles fill 0.034 m.
+        s.domain.hi = v3(if periodic[0] { 0.034 } else { 50.0 }, 0.034, 100.0);
+        let mut w = World::new(&s, 0.0005).unwrap();
+        let cut = 2.0 * 0.0015 + 0.0005;
+        for a in 0..3 {
+            assert!(w.neighbor.cell_size[a] < 3.0 * cut, "periodic {periodic:?}: cell size {:?} for a cut-off of {cut}", w.neighbor.cell_size);
+        }
+        let mut t = 0.0;
+        for _ in 0..100 {
+            w.step(1e-5, t).unwrap();
+            t += 1e-5;
+        }
+        assert!(w.neighbor.builds > 1, "the test needs rebuilds");
+        let mut at_build = w.clone();
+        at_build.particles.x = w.neighbor.x_build.clone();
+        assert_eq!(listed(&w), brute_force(&at_build), "periodic {periodic:?}");
+    }
+}

@@ -771,17 +771,36 @@ impl NeighborList {
         let cut_max = 2.0 * r_max + self.skin;
         let len = geo.length();
 
+        // The grid: the domain along periodic axes; along the others, the part of the domain the
+        // particles occupy at this build, so that particles in a small part of a large domain
+        // (a hopper in a tall box, a spray) do not share a few crowded cells. Cells are only
+        // used at the build, so particles that move out of that box later change nothing.
+        let (mut grid_lo, mut grid_len) = (geo.lo, len);
+        if n > 0 {
+            let (mut mn, mut mx) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+            for x in &p.x {
+                mn = mn.inf(x);
+                mx = mx.sup(x);
+            }
+            for a in 0..3 {
+                let (l, h) = (mn[a].max(geo.lo[a]), mx[a].min(geo.hi[a]));
+                if !geo.periodic[a] && h > l {
+                    grid_lo[a] = l;
+                    grid_len[a] = h - l;
+                }
+            }
+        }
         // Bin geometry: cells at least cut_max wide, at most ~4 cells per particle.
         let mut size = cut_max.max(1e-300);
         let ncell = loop {
-            let nc = [0, 1, 2].map(|a| ((len[a] / size).floor() as usize).max(1));
+            let nc = [0, 1, 2].map(|a| ((grid_len[a] / size).floor() as usize).max(1));
             if (nc[0] as f64) * (nc[1] as f64) * (nc[2] as f64) <= 4.0 * n as f64 + 64.0 {
                 break nc;
             }
             size *= 1.26;
         };
         self.ncell = ncell;
-        self.cell_size = Vec3::new(len[0] / ncell[0] as f64, len[1] / ncell[1] as f64, len[2] / ncell[2] as f64);
+        self.cell_size = Vec3::new(grid_len[0] / ncell[0] as f64, grid_len[1] / ncell[1] as f64, grid_len[2] / ncell[2] as f64);
         let inv = Vec3::new(1.0 / self.cell_size[0], 1.0 / self.cell_size[1], 1.0 / self.cell_size[2]);
         let total = ncell[0] * ncell[1] * ncell[2];
         let sc = &mut self.scratch;
@@ -789,9 +808,9 @@ impl NeighborList {
         // Counting sort by cell (stable: particles of a cell keep their relative order).
         sc.cell_of.clear();
         sc.cell_of.extend(p.x.iter().map(|x| {
-            let cx = cell_coord(x[0], geo.lo[0], inv[0], ncell[0]);
-            let cy = cell_coord(x[1], geo.lo[1], inv[1], ncell[1]);
-            let cz = cell_coord(x[2], geo.lo[2], inv[2], ncell[2]);
+            let cx = cell_coord(x[0], grid_lo[0], inv[0], ncell[0]);
+            let cy = cell_coord(x[1], grid_lo[1], inv[1], ncell[1]);
+            let cz = cell_coord(x[2], grid_lo[2], inv[2], ncell[2]);
             ((cz * ncell[1] + cy) * ncell[0] + cx) as u32
         }));
         self.cell_start.clear();
