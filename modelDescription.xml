@@ -56,7 +56,7 @@
       description="Largest DEM time step (> 0); each fmi2DoStep(h) takes the smallest number n of equal steps h/n with h/n &lt;= dt (1 + 1e-12), the tolerance absorbing rounding noise in h">
       <Real start="1e-05" unit="s" min="0.0"/></ScalarVariable>
     <!-- 3 --><ScalarVariable name="skin" valueReference="3" causality="parameter" variability="fixed" initial="exact"
-      description="Neighbour-list skin: the list is rebuilt when a particle has moved more than skin/2">
+      description="Neighbour-list skin (> 0): the list is rebuilt when a particle has moved more than skin/2">
       <Real start="0.0005" unit="m" min="0.0"/></ScalarVariable>
     <!-- 4 --><ScalarVariable name="nevery" valueReference="4" causality="parameter" variability="fixed" initial="exact"
       description="Evaluate the time-step monitor every this many DEM steps, counted from the start">
@@ -74,7 +74,7 @@
       description="Stop at the first violating check and return fmi2Error from fmi2DoStep">
       <Boolean start="false"/></ScalarVariable>
     <!-- 9 --><ScalarVariable name="vmax" valueReference="9" causality="parameter" variability="tunable" initial="exact"
-      description="Lower bound for the largest particle speed used by the monitor">
+      description="Lower bound for the largest particle speed used by the monitor (2 vmax must be finite)">
       <Real start="0.0" unit="m/s" min="0.0"/></ScalarVariable>
     <!-- 10 --><ScalarVariable name="liggghts_compatible" valueReference="10" causality="parameter" variability="fixed" initial="exact"
       description="Hertz time with m_eff = m as LIGGGHTS 3.8 computes it (2^0.4 times longer than with pair gran's m_eff = m/2)">
