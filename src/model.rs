@@ -345,26 +345,36 @@ impl Model {
 }
 
 /// One message per violated criterion in `flags`, with the numbers.
+/// A ratio for a message: four decimals, in exponent form when huge (`{:.4}` of 1e195 would
+/// print 196 digits).
+fn ratio(x: f64) -> String {
+    if x.abs() < 1e6 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
 pub fn violation_messages(c: &Check, flags: u32, dt: f64, at: f64, s: &MonitorSettings) -> Vec<Message> {
     use crate::monitor::{FLAG_HERTZ, FLAG_RAYLEIGH, FLAG_RMIN, FLAG_SKIN};
     let mut out = Vec::new();
     let mut push = |text: String| out.push(Message { warning: true, text });
     if flags & FLAG_RAYLEIGH != 0 {
         push(format!(
-            "t = {:.6e} s: time step {:.4e} s is {:.4} of the Rayleigh time {:.4e} s, above fraction_r = {} (use dt <= {:.4e} s)",
-            at, dt, c.fraction_rayleigh, c.rayleigh_time, s.fraction_r, s.fraction_r * c.rayleigh_time
+            "t = {:.6e} s: time step {:.4e} s is {} of the Rayleigh time {:.4e} s, above fraction_r = {} (use dt <= {:.4e} s)",
+            at, dt, ratio(c.fraction_rayleigh), c.rayleigh_time, s.fraction_r, s.fraction_r * c.rayleigh_time
         ));
     }
     if flags & FLAG_HERTZ != 0 {
         push(format!(
-            "t = {:.6e} s: time step {:.4e} s is {:.4} of the Hertz time {:.4e} s (v_rel = {:.4e} m/s), above fraction_h = {} (use dt <= {:.4e} s)",
-            at, dt, c.fraction_hertz, c.hertz_time, c.v_rel, s.fraction_h, s.fraction_h * c.hertz_time
+            "t = {:.6e} s: time step {:.4e} s is {} of the Hertz time {:.4e} s (v_rel = {:.4e} m/s), above fraction_h = {} (use dt <= {:.4e} s)",
+            at, dt, ratio(c.fraction_hertz), c.hertz_time, c.v_rel, s.fraction_h, s.fraction_h * c.hertz_time
         ));
     }
     if flags & FLAG_SKIN != 0 {
         push(format!(
-            "t = {:.6e} s: skin {:.4e} m is only {:.4} times the relative travel per step v_rel dt = {:.4e} m (v_rel = {:.4e} m/s): contacts may be missed (use dt <= {:.4e} s or a larger skin)",
-            at, s.skin, c.skin_ratio, c.v_rel * dt, c.v_rel, s.skin / c.v_rel
+            "t = {:.6e} s: skin {:.4e} m is only {} times the relative travel per step v_rel dt = {:.4e} m (v_rel = {:.4e} m/s): contacts may be missed (use dt <= {:.4e} s or a larger skin)",
+            at, s.skin, ratio(c.skin_ratio), c.v_rel * dt, c.v_rel, s.skin / c.v_rel
         ));
     }
     if flags & FLAG_RMIN != 0 {
