@@ -132,7 +132,11 @@ pub const MAX_STEPS_PER_CALL: u64 = 1_000_000_000;
 /// None when that is more than `MAX_STEPS_PER_CALL` (or h / dt is not a finite number).
 pub fn steps_for(h: f64, dt: f64) -> Option<u64> {
     let limit = dt * (1.0 + STEP_TOLERANCE);
-    let estimate = (h / limit).ceil().max(1.0);
+    let q = h / limit;
+    if !q.is_finite() {
+        return None;
+    }
+    let estimate = q.ceil().max(1.0);
     // Checked before the conversion: beyond 2^53 the loops below could not move n at all.
     if !(estimate <= MAX_STEPS_PER_CALL as f64) {
         return None;
@@ -156,7 +160,6 @@ fn non_finite(c: &Check) -> Option<String> {
         ("rayleigh_time", c.rayleigh_time),
         ("hertz_time", c.hertz_time),
         ("v_rel_max", c.v_rel),
-        ("dt_limit", c.dt_limit),
     ];
     let bad: Vec<String> = figures.iter().filter(|(_, v)| !v.is_finite()).map(|(n, v)| format!("{n} = {v}")).collect();
     (!bad.is_empty()).then(|| bad.join(", "))
@@ -418,5 +421,7 @@ mod tests {
         assert_eq!(steps_for(1e-3, 1e-300), None);
         assert_eq!(steps_for(1e300, 1e-5), None);
         assert_eq!(steps_for(1e-3, 1e-13), None);
+        assert_eq!(steps_for(f64::NAN, 1e-5), None);
+        assert_eq!(steps_for(1e-3, 0.0), None);
     }
 }

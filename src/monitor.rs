@@ -96,7 +96,7 @@ impl Monitor {
 
     /// The criteria for a given largest particle speed and largest moving-wall speed.
     pub fn evaluate(&self, v_particles: f64, v_wall: f64, dt: f64, s: &MonitorSettings) -> Check {
-        if !self.rayleigh_time.is_finite() {
+        if self.r_min == f64::INFINITY {
             // No particles: nothing can go wrong.
             return Check {
                 skin_ratio: INFINITE,
@@ -139,7 +139,9 @@ impl Monitor {
             fraction_hertz,
             skin_ratio: finite(skin_ratio),
             rayleigh_time: t_r,
-            hertz_time: finite(t_h),
+            // Moving with an infinite Hertz time is an overflow (extreme materials), kept as it is
+            // so that the model refuses it; at rest, "infinite" is the largest double.
+            hertz_time: if moving { t_h } else { INFINITE },
             v_rel,
             dt_limit: finite(dt_limit),
             r_min: self.r_min,

@@ -131,8 +131,8 @@ fn the_list_is_exactly_the_pairs_within_the_cutoff() {
 
 /// Particles in a small corner of a large domain (along the non-periodic axes): the cells are
 /// sized by the box the particles occupy, not by the domain (where they would all share a few
-/// huge cells and the search would be quadratic), and the list is still exact, also when the
-/// particles spread beyond that box before the next build.
+/// huge cells and the search would be quadratic), and the list is still exact at every build; and
+/// particles that share one coordinate get one cell along that axis.
 #[test]
 fn cells_follow_the_particles_not_an_empty_domain() {
     for periodic in [[false; 3], [true, false, false]] {
@@ -154,4 +154,16 @@ fn cells_follow_the_particles_not_an_empty_domain() {
         at_build.particles.x = w.neighbor.x_build.clone();
         assert_eq!(listed(&w), brute_force(&at_build), "periodic {periodic:?}");
     }
+    // A monolayer (every z equal) in a tall box: one cell along z, and the list exact.
+    let mut s = scene([false; 3], false, 0.034);
+    s.particles.retain(|p| p.position[2] < 0.0042);
+    for p in &mut s.particles {
+        p.position[2] = 0.05;
+        p.velocity[2] = 0.0;
+    }
+    s.domain.hi = v3(0.034, 0.034, 100.0);
+    let w = World::new(&s, 0.0005).unwrap();
+    assert_eq!(w.neighbor.ncell[2], 1, "cells {:?}", w.neighbor.ncell);
+    assert!(w.neighbor.cell_size[0] < 3.0 * (2.0 * 0.0015 + 0.0005), "{:?}", w.neighbor.cell_size);
+    assert_eq!(listed(&w), brute_force(&w));
 }

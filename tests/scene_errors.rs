@@ -416,8 +416,8 @@ fn initial_state_errors_blame_the_scene() {
     has(&e, &["domain: periodic axis x: the domain length 0.008 must exceed"]);
 }
 
-/// A small region in a large domain: the placement grid covers the region, not the domain (before,
-/// every particle fell into one cell and placement was quadratic in the count).
+/// A small region in a large domain places every particle inside the region (its grid covers the
+/// region, not the domain: `generate::tests::placer_grid_follows_the_bounds`).
 #[test]
 fn small_region_in_a_large_domain_places_every_particle() {
     let text = BASE

@@ -70,7 +70,8 @@ pub fn rehome<T: Copy>(v: &mut Vec<T>) {
 pub const BYTES_PER_PARTICLE: u64 = 512;
 
 /// What this process can still allocate, as far as the system tells: the smallest of the
-/// memory available (MemAvailable + SwapFree) and what the address-space and data-segment
+/// memory available (MemAvailable + SwapFree), what the container's cgroup limit leaves
+/// (memory.max - memory.current; "max" means none) and what the address-space and data-segment
 /// limits leave. None where nothing is known (not Linux, or nothing readable).
 pub fn available_bytes() -> Option<u64> {
     #[cfg(target_os = "linux")]
@@ -85,6 +86,11 @@ pub fn available_bytes() -> Option<u64> {
             if let Some(avail) = kb_field(&mi, "MemAvailable:") {
                 take(avail + kb_field(&mi, "SwapFree:").unwrap_or(0));
             }
+        }
+        // A container's memory limit (cgroup v2), which /proc/meminfo does not show.
+        let cg = |f: &str| std::fs::read_to_string(format!("/sys/fs/cgroup/{f}")).ok().and_then(|t| t.trim().parse::<u64>().ok());
+        if let (Some(max), Some(cur)) = (cg("memory.max"), cg("memory.current")) {
+            take(max.saturating_sub(cur));
         }
         let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
         for (resource, used) in [(libc::RLIMIT_AS, "VmSize:"), (libc::RLIMIT_DATA, "VmData:")] {

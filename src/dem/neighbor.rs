@@ -784,9 +784,18 @@ impl NeighborList {
             }
             for a in 0..3 {
                 let (l, h) = (mn[a].max(geo.lo[a]), mx[a].min(geo.hi[a]));
-                if !geo.periodic[a] && h > l {
-                    grid_lo[a] = l;
-                    grid_len[a] = h - l;
+                if geo.periodic[a] || !(l <= h) {
+                    continue; // the domain (also when no position is finite)
+                }
+                // Snapped outwards to whole cut-offs from the domain's edge, so that the grid (and
+                // the stencil built for it) changes only when the particles' box grows or shrinks
+                // by a cut-off, not at every build; one cell when the particles are flat.
+                let q = cut_max.max(1e-300);
+                let lo_s = (geo.lo[a] + ((l - geo.lo[a]) / q).floor() * q).max(geo.lo[a]);
+                let hi_s = (geo.lo[a] + ((h - geo.lo[a]) / q).floor() * q + q).min(geo.hi[a]);
+                if hi_s > lo_s {
+                    grid_lo[a] = lo_s;
+                    grid_len[a] = hi_s - lo_s;
                 }
             }
         }

@@ -346,8 +346,8 @@ impl Instance {
         }
         if let Some(stop) = self.stop_time {
             // FMI 2.0, fmi2SetupExperiment: computing past a defined stopTime is an error. A last
-            // point within the master's rounding of it counts as on it (fmpy: math.isclose,
-            // relative 1e-9).
+            // point within the master's rounding of it counts as on it: the communication-point
+            // tolerance, or relative 1e-9 (fmpy's math.isclose), whichever is larger.
             if t + h > stop + tol.max(1e-9 * stop.abs()) {
                 return Err(Failure::error(format!(
                     "the step from {t:e} s to {:e} s would end after stopTime = {stop:e} s (set in fmi2SetupExperiment)",

@@ -328,7 +328,7 @@ fn header_line(
             *n_types = Some(n);
         }
         "xlo xhi" | "ylo yhi" | "zlo zhi" => {
-            let a = ["xlo xhi", "ylo yhi", "zlo zhi"].iter().position(|s| *s == key).unwrap_or(0);
+            let a = ["xlo xhi", "ylo yhi", "zlo zhi"].iter().position(|s| *s == key).unwrap();
             if bounds[a].is_some() {
                 return err(ln, format!("a second '{key}' line"));
             }

@@ -438,6 +438,20 @@ mod tests {
         assert!(!p.overlaps(&Vec3::new(0.01, 0.0005, 0.01), 0.001));
     }
 
+    /// The grid covers the given box along non-periodic axes (a small region in a large domain
+    /// gets cells of about the particle size, not a few huge ones) and the domain along periodic
+    /// ones.
+    #[test]
+    fn placer_grid_follows_the_bounds() {
+        let d = Domain { lo: Vec3::zeros(), hi: Vec3::new(100.0, 0.05, 100.0), periodic: [false, true, false] };
+        let p = Placer::with_bounds(&d, Vec3::zeros(), Vec3::new(0.05, 0.05, 0.05), 0.0002, 20_000);
+        assert!(p.n[0] >= 30 && p.n[2] >= 30, "cells {:?}", p.n);
+        assert!(p.n[1] >= 30, "periodic axis over the domain: {:?}", p.n);
+        let whole = Placer::new(&d, 0.0002, 20_000);
+        assert!(whole.n[0] * whole.n[2] <= 2 * 20_000 + 64, "{:?}", whole.n);
+        assert!(100.0 / whole.n[0] as f64 > 0.5, "the whole domain's cells are huge: {:?}", whole.n);
+    }
+
     #[test]
     fn all_pairs_disjoint_and_inside() {
         let d = domain([false; 3]);

@@ -532,6 +532,11 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 omega_sigma: ws,
                 seed: p.seed.unwrap_or(1),
             };
+            // Mass and moment of inertia are monotone in the radius: the extremes decide, before
+            // any placement (the velocities drawn are checked per particle after it).
+            for r in [r_min, r_max] {
+                physical(r, scene.materials[material].density, &Vec3::zeros(), &Vec3::zeros()).map_err(|e| o.err(&key, e))?;
+            }
             // Hopeless packing fractions fail here, before anything is allocated for them.
             generate::check(&g, &scene.domain).map_err(|e| o.err(&key, e))?;
             Block::Generated(g)
