@@ -427,13 +427,18 @@ def test_exit_initialization_mode_repeats_the_warning_it_returns(model_descripti
     fmu.freeInstance()
 
 
-def test_a_check_beyond_double_precision_is_an_error_not_an_infinite_output(fmu_path, tmp_path, log):
+@pytest.mark.parametrize("youngs, needle", [
+    ("1e308", "fraction_hertz = inf"),   # Y^2 overflows in the Hertz time's prefactor: t_h = 0
+    ("1e-300", "hertz_time = inf"),      # Y^2 underflows: the Hertz time overflows (it read as "never")
+])
+def test_a_check_beyond_double_precision_is_an_error_not_an_infinite_output(fmu_path, tmp_path, youngs, needle):
+    log = Log()
     scene = tmp_path / "extreme.toml"
-    scene.write_text("""
+    scene.write_text(f"""
 gravity = [0.0, 0.0, 0.0]
-domain = { lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }
+domain = {{ lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }}
 [[material]]
-youngs_modulus = 1e308
+youngs_modulus = {youngs}
 poisson_ratio = 0.3
 density = 2500.0
 [pair]
@@ -443,14 +448,13 @@ friction = [[0.5]]
 count = 2
 radius = 0.005
 material = 1
-region = { lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }
-velocity = { mean = [1.0, 0.0, 0.0], sigma = 0.0 }
+region = {{ lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }}
+velocity = {{ mean = [1.0, 0.0, 0.0], sigma = 0.0 }}
 seed = 1
 """)
-    # Y^2 overflows in the Hertz time's prefactor: t_h = 0, dt / t_h = inf.
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         simulate(fmu_path, start_values={"scene": str(scene)}, stop_time=1e-3, logger=log)
-    assert log.matching(fmi2Error, "the time-step check is not finite", "fraction_hertz = inf", "extreme.toml"), log.dump()
+    assert log.matching(fmi2Error, "the time-step check is not finite", needle, "extreme.toml"), log.dump()
 
 
 def test_a_scene_beyond_the_memory_left_is_refused_not_aborted(fmu_path, tmp_path):
