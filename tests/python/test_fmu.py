@@ -427,16 +427,11 @@ def test_exit_initialization_mode_repeats_the_warning_it_returns(model_descripti
     fmu.freeInstance()
 
 
-@pytest.mark.parametrize("youngs, needle", [
-    ("1e308", "fraction_hertz = inf"),   # Y^2 overflows in the Hertz time's prefactor: t_h = 0
-    ("1e-300", "hertz_time = inf"),      # Y^2 underflows: the Hertz time overflows (it read as "never")
-])
-def test_a_check_beyond_double_precision_is_an_error_not_an_infinite_output(fmu_path, tmp_path, youngs, needle):
-    log = Log()
-    scene = tmp_path / "extreme.toml"
-    scene.write_text(f"""
-gravity = [0.0, 0.0, 0.0]
-domain = {{ lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }}
+def one_block_scene(side, youngs, count, radius):
+    """A scene file's text: one material, no gravity, a cube of the given side filled by one
+    generated block."""
+    return f"""
+domain = {{ lo = [0.0, 0.0, 0.0], hi = [{side}, {side}, {side}] }}
 [[material]]
 youngs_modulus = {youngs}
 poisson_ratio = 0.3
@@ -445,13 +440,22 @@ density = 2500.0
 restitution = [[0.9]]
 friction = [[0.5]]
 [[particles]]
-count = 2
-radius = 0.005
+count = {count}
+radius = {radius}
 material = 1
-region = {{ lo = [0.0, 0.0, 0.0], hi = [0.1, 0.1, 0.1] }}
-velocity = {{ mean = [1.0, 0.0, 0.0], sigma = 0.0 }}
+region = {{ lo = [0.0, 0.0, 0.0], hi = [{side}, {side}, {side}] }}
 seed = 1
-""")
+"""
+
+
+@pytest.mark.parametrize("youngs, needle", [
+    ("1e308", "fraction_hertz = inf"),   # Y^2 overflows in the Hertz time's prefactor: t_h = 0
+    ("1e-300", "hertz_time = inf"),      # Y^2 underflows: the Hertz time overflows (it read as "never")
+])
+def test_a_check_beyond_double_precision_is_an_error_not_an_infinite_output(fmu_path, tmp_path, youngs, needle):
+    log = Log()
+    scene = tmp_path / "extreme.toml"
+    scene.write_text(one_block_scene(0.1, youngs, count=2, radius=0.005) + "velocity = { mean = [1.0, 0.0, 0.0], sigma = 0.0 }\n")
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         simulate(fmu_path, start_values={"scene": str(scene)}, stop_time=1e-3, logger=log)
     assert log.matching(fmi2Error, "the time-step check is not finite", needle, "extreme.toml"), log.dump()
@@ -463,21 +467,7 @@ def test_a_scene_beyond_the_memory_left_is_refused_not_aborted(fmu_path, tmp_pat
     import subprocess
     import sys
     scene = tmp_path / "huge.toml"
-    scene.write_text("""
-domain = { lo = [0.0, 0.0, 0.0], hi = [10.0, 10.0, 10.0] }
-[[material]]
-youngs_modulus = 5e6
-poisson_ratio = 0.45
-density = 2500.0
-[pair]
-restitution = [[0.9]]
-friction = [[0.5]]
-[[particles]]
-count = 100000000
-radius = 0.001
-material = 1
-region = { lo = [0.0, 0.0, 0.0], hi = [10.0, 10.0, 10.0] }
-""")
+    scene.write_text(one_block_scene(10.0, "5e6", count=100_000_000, radius=0.001))
     script = f"""
 import resource, sys
 resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
