@@ -364,9 +364,10 @@ fn model_initialization_reports_scene_errors() {
 #[test]
 fn derived_quantities_out_of_double_range() {
     let e = error_of("tiny_radius", &BASE.replace("radius = [0.0019, 0.0021]", "radius = 1e-200"));
-    has(&e, &["[[particles]] 1: particle 1 of the block: radius 1e-200 m and density 2500 kg/m^3 give a mass of 0 kg, beyond what double precision can simulate"]);
+    // Radii are checked at the block's extremes, before placement.
+    has(&e, &["[[particles]] 1: radius 1e-200 m and density 2500 kg/m^3 give a mass of 0 kg, beyond what double precision can simulate"]);
     let e = error_of("tiny_density", &BASE.replace("density = 2500.0", "density = 1e-300"));
-    has(&e, &["[[particles]] 1: particle 1 of the block: radius ", "density 1e-300 kg/m^3 give a"]);
+    has(&e, &["[[particles]] 1: radius 0.0019 m and density 1e-300 kg/m^3 give a moment of inertia of "]);
     let e = error_of("fast", &BASE.replace("mean = [0.0, 0.0, 0.0], sigma = 0.0", "mean = [1e200, 0.0, 0.0], sigma = 0.0"));
     has(&e, &["[[particles]] 1: particle 1 of the block: velocity [1e200, 0, 0] m/s and angular velocity [0, 0, 0] rad/s give a kinetic energy that is not finite"]);
     let e = error_of("spread", &BASE.replace("mean = [0.0, 0.0, 0.0], sigma = 0.0", "mean = [0.0, 0.0, 0.0], sigma = 1e308"));
