@@ -368,8 +368,8 @@ def test_bad_values_are_refused_with_a_logged_message(model_description, unzippe
     fmu.freeInstance()
 
 
-def initialized(md, unzipped, log, name, start=(), stop=None):
-    """A slave through initialization, with (vr name, value) Real start values."""
+def in_initialization_mode(md, unzipped, log, name, start=(), stop=None):
+    """A slave in initialization mode (the small scene), with (vr name, value) Real start values."""
     fmu, _ = slave(md, unzipped, log, name=name)
     fmu.instantiate(callbacks=fmu._test_callbacks)
     fmu.setString([vr(md, "scene")], [SMALL])
@@ -377,6 +377,12 @@ def initialized(md, unzipped, log, name, start=(), stop=None):
         fmu.setReal([vr(md, k)], [v])
     fmu.setupExperiment(startTime=0.0, stopTime=stop)
     fmu.enterInitializationMode()
+    return fmu
+
+
+def initialized(md, unzipped, log, name, start=(), stop=None):
+    """As `in_initialization_mode`, through fmi2ExitInitializationMode."""
+    fmu = in_initialization_mode(md, unzipped, log, name, start, stop)
     fmu.exitInitializationMode()
     return fmu
 
@@ -412,12 +418,8 @@ def test_a_step_of_too_many_dem_steps_is_refused_at_once(model_description, unzi
 
 def test_exit_initialization_mode_repeats_the_warning_it_returns(model_description, unzipped, log):
     md = model_description
-    fmu, _ = slave(md, unzipped, log, name="init-warning")
-    fmu.instantiate(callbacks=fmu._test_callbacks)
-    fmu.setString([vr(md, "scene")], [SMALL])
-    fmu.setReal([vr(md, "dt")], [1e-4])  # far above the impact's limits: a violation at t = 0
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
+    # dt far above the impact's limits: a violation at t = 0.
+    fmu = in_initialization_mode(md, unzipped, log, "init-warning", start=[("dt", 1e-4)])
     fmu.getReal([vr(md, "fraction_rayleigh")])  # initializes the model (and warns)
     assert log.matching(1, "fmi2GetReal: t = 0", "Rayleigh time"), log.dump()
     status = fmu.fmi2ExitInitializationMode(fmu.component)
