@@ -146,9 +146,7 @@ struct Ctx<'a> {
     wall_pairs: &'a [(u32, u32)],
     f: SharedMut<Vec3>,
     torque: SharedMut<Vec3>,
-    /// The compact histories (`NeighborList::shear`) and which pairs have one (`touch`).
     shear: SharedMut<Vec3>,
-    touch: SharedMut<u8>,
     wall_shear: SharedMut<Vec3>,
     /// Monodisperse, single-material constants (used when the features say so).
     r_eff0: f64,
@@ -274,7 +272,6 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         f: SharedMut(p.f.as_mut_ptr()),
         torque: SharedMut(p.torque.as_mut_ptr()),
         shear: SharedMut(nl.shear.as_mut_ptr()),
-        touch: SharedMut(nl.touch.as_mut_ptr()),
         wall_shear: SharedMut(nl.wall_shear.as_mut_ptr()),
         // The same expressions as the polydisperse path computes for two equal particles.
         r_eff0: r0 * r0 / (r0 + r0),
@@ -288,12 +285,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
             let (mut st, w) = match law {
                 NormalLaw::Hertz => slab_hertz::<T, P, M, D>(&ctx, a, b),
-                NormalLaw::Hooke { .. } => {
-                    let mut h = Hist::new(&ctx, a);
-                    let st = pairs::<T, P, M, D, false>(&ctx, a, b, &mut h);
-                    h.finish(&ctx);
-                    (st, wall_contacts::<T, M, false>(&ctx, a, b))
-                }
+                NormalLaw::Hooke { .. } => (pairs::<T, P, M, D, false>(&ctx, a, b), wall_contacts::<T, M, false>(&ctx, a, b)),
             };
             st.n_contacts += w.n_contacts;
             st.worst.merge(&w.worst);
@@ -493,141 +485,6 @@ impl CandidateLoop {
 const BATCH: usize = 128;
 const _: () = assert!(BATCH.is_power_of_two());
 
-/// `Batch::op` of a pair without an old history.
-const NO_HISTORY: u32 = u32::MAX;
-
-/// `Hist::visit` on a copy of `Hist::read` (a local the raw stores cannot alias, so that it stays
-/// in a register in the candidate loops).
-#[inline(always)]
-fn visit(c: &Ctx, k: usize, touching: bool, read: &mut usize) -> u32 {
-    // SAFETY: pair k belongs to a particle of this slab; `touch` has one byte per pair.
-    let t = unsafe { c.touch.0.add(k) };
-    let had = unsafe { *t } as usize;
-    // Stored only when it changes (rarely: a contact begins or ends), so that the bytes are not
-    // written back every step; that branch is well predicted.
-    if had != touching as usize {
-        unsafe { *t = touching as u8 };
-    }
-    let op = (*read as u32) | (had as u32).wrapping_sub(1);
-    *read += had;
-    op
-}
-
-/// A force pass's cursor over one slab's compact histories (`NeighborList::shear`): the pairs are
-/// visited in order; `read` is the position of the next old entry (of the next pair with
-/// `touch = 1`), `write` that of the next new one. The new entries are written in place from the
-/// slab's first position on. Where more pairs touch now than before (up to some pair), a new
-/// entry's position may hold an old entry not read yet: such entries wait in `pending` (in order,
-/// the first at position `pending_at`) until the reads have passed them. Once warm it allocates
-/// nothing (the queue is kept per thread).
-struct Hist {
-    read: usize,
-    write: usize,
-    pending: std::collections::VecDeque<Vec3>,
-    pending_at: usize,
-}
-
-thread_local! {
-    static PENDING_BUF: std::cell::Cell<std::collections::VecDeque<Vec3>> = const { std::cell::Cell::new(std::collections::VecDeque::new()) };
-}
-
-impl Hist {
-    /// The cursor at the start of the slab whose first particle is `a`.
-    fn new(c: &Ctx, a: usize) -> Hist {
-        let at = if c.start.is_empty() { 0 } else { get(c.start, a) as usize };
-        let mut pending = PENDING_BUF.with(|b| b.take());
-        pending.clear();
-        Hist { read: at, write: at, pending, pending_at: at }
-    }
-
-    /// Pair k is next: its old entry's position (or `NO_HISTORY`), and whether it touched
-    /// (`touch[k]`, now set to `touching`). Branch-free.
-    #[inline(always)]
-    fn visit(&mut self, c: &Ctx, k: usize, touching: bool) -> u32 {
-        visit(c, k, touching, &mut self.read)
-    }
-
-    /// The old entry at `op` (from `visit`), zero for `NO_HISTORY`.
-    #[inline(always)]
-    fn old(c: &Ctx, op: u32) -> V {
-        if op == NO_HISTORY {
-            [0.0; 3]
-        } else {
-            // SAFETY: op < the slab's end (an old entry of this slab), not yet overwritten: writes
-            // land only below `read` (`put`).
-            v(unsafe { &*c.shear.0.add(op as usize) })
-        }
-    }
-
-    /// The next `n` new entries, lane by lane from `sh` (a batch's histories): those whose
-    /// positions hold old entries already read are written, the rest queued.
-    #[inline(always)]
-    fn put_batch(&mut self, c: &Ctx, sh: &[[f64; BATCH]; 3], n: usize) {
-        let n = n.min(BATCH);
-        if !self.pending.is_empty() {
-            self.flush(c, self.read);
-        }
-        let d = if self.pending.is_empty() { n.min(self.read.saturating_sub(self.write)) } else { 0 };
-        let w = self.write;
-        for l in 0..d {
-            // SAFETY: w + l < read: that old entry has been read.
-            unsafe { *c.shear.0.add(w + l) = Vec3::new(sh[0][l], sh[1][l], sh[2][l]) };
-        }
-        self.write = w + d;
-        if d < n {
-            self.queue(c, sh, d, n);
-        }
-    }
-
-    /// Lanes d..n of `put_batch`, which cannot be written yet (their positions, and those of
-    /// anything queued before them, hold old entries not read yet).
-    #[inline(never)]
-    fn queue(&mut self, _c: &Ctx, sh: &[[f64; BATCH]; 3], d: usize, n: usize) {
-        if self.pending.is_empty() {
-            self.pending_at = self.write;
-        }
-        self.pending.extend((d..n).map(|l| Vec3::new(sh[0][l], sh[1][l], sh[2][l])));
-        self.write += n - d;
-    }
-
-
-    /// Write the next new entry, or queue it while its position holds an unread old entry.
-    #[inline(never)]
-    fn put(&mut self, c: &Ctx, s: V) {
-        self.flush(c, self.read);
-        if self.pending.is_empty() && self.write < self.read {
-            // SAFETY: write < read <= the slab's end: the old entry there has been read.
-            unsafe { *c.shear.0.add(self.write) = Vec3::new(s[0], s[1], s[2]) };
-            self.write += 1;
-        } else {
-            if self.pending.is_empty() {
-                self.pending_at = self.write;
-            }
-            self.pending.push_back(Vec3::new(s[0], s[1], s[2]));
-            self.write += 1;
-        }
-    }
-
-    /// Write the queued entries whose positions lie below `limit`.
-    #[inline(never)]
-    fn flush(&mut self, c: &Ctx, limit: usize) {
-        let k = self.pending.len().min(limit.saturating_sub(self.pending_at));
-        let at = self.pending_at;
-        for (q, s) in self.pending.drain(..k).enumerate() {
-            // SAFETY: at + q < limit <= read (or the slab is done): that old entry has been read.
-            unsafe { *c.shear.0.add(at + q) = s };
-        }
-        self.pending_at = at + k;
-    }
-
-    /// The slab is done (every old entry read): write what is queued, keep the queue's room.
-    fn finish(mut self, c: &Ctx) {
-        self.flush(c, usize::MAX);
-        debug_assert!(self.pending.is_empty());
-        PENDING_BUF.with(|b| b.set(std::mem::take(&mut self.pending)));
-    }
-}
-
 /// One batch of touching pairs, structure of arrays.
 ///
 /// Only what the evaluation needs per lane is stored: no radii in monodisperse scenes (D = false:
@@ -639,8 +496,6 @@ struct Batch {
     i: [u32; BATCH],
     k: [u32; BATCH],
     j: [u32; BATCH],
-    /// T: the position of the lane's old history in the compact stream, or `NO_HISTORY`.
-    op: [u32; BATCH],
     d: [[f64; BATCH]; 3],
     rsq: [f64; BATCH],
     vr: [[f64; BATCH]; 3],
@@ -693,7 +548,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
     let r0 = if a < b { get(radius, a) } else { 0.0 };
     let forced = CANDIDATE_LOOP.load(std::sync::atomic::Ordering::Relaxed);
     let mut lean = forced == CandidateLoop::LEAN;
-    let mut h = Hist::new(c, a);
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
@@ -708,7 +562,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         debug_assert_eq!(i1, i0 + c.start[i0..=b].partition_point(|&s| s as usize - ka <= BATCH) - 1);
         if i1 == i0 {
             // More candidates than a batch holds (extreme polydispersity): one at a time.
-            let st = pairs::<T, P, M, D, true>(c, i0, i0 + 1, &mut h);
+            let st = pairs::<T, P, M, D, true>(c, i0, i0 + 1);
             n_contacts += st.n_contacts;
             if D {
                 worst.merge(&st.worst);
@@ -740,7 +594,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         };
         phase!(start);
         let mut n = 0usize;
-        let mut read = h.read;
         // Without a branch: the candidate is written to the next lane whether or not it touches,
         // and the lane is kept only if it does (else the next candidate overwrites it). A branch
         // on touching is mispredicted often (a third of the candidates of a dense bed do not
@@ -767,11 +620,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             // displacements are recomputed below (the same operations, so the same values).
             for k in ka..kb {
                 let touching = candidate(k).6;
-                let l = n & (BATCH - 1);
-                bt.k[l] = k as u32;
-                if T {
-                    bt.op[l] = visit(c, k, touching, &mut read);
-                }
+                bt.k[n & (BATCH - 1)] = k as u32;
                 n += touching as usize;
             }
         } else {
@@ -790,16 +639,12 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                     bt.ri[l] = ri;
                     bt.rj[l] = rj;
                 }
-                if T {
-                    bt.op[l] = visit(c, k, touching, &mut read);
-                }
                 n += touching as usize;
             }
         }
         // Dilute neighbourhoods (under half of the candidates touching, as in the previous
         // batch) take the lean candidate loop: most of the full loop's stores would be
         // overwritten. Either loop fills the batch alike, so the choice changes no result.
-        h.read = read;
         let recompute = lean;
         if forced == CandidateLoop::ADAPTIVE {
             lean = 2 * n < kb - ka;
@@ -830,8 +675,8 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             }
             if T {
                 let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
-                let _ = k;
-                let sh = Hist::old(c, bt.op[l]);
+                // SAFETY: pair k belongs to particle ip of this slab.
+                let sh = unsafe { v(&*c.shear.0.add(k)) };
                 for q in 0..3 {
                     bt.oi[q][l] = oi[q];
                     bt.oj[q][l] = oj[q];
@@ -852,7 +697,15 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
             }
         }
         phase!(1);
-        // (The pairs that do not touch keep no history: `visit` has cleared their `touch`.)
+        if T {
+            // The history of a pair that does not touch is zero. Rather than a store per such
+            // pair (behind the branch avoided above), zero the histories of all the batch's
+            // pairs, one contiguous range (they have been read into the batch above); the
+            // scatter writes the touching ones back.
+            // SAFETY: pairs ka..kb belong to particles i0..i1 of this slab; all-zero bytes are
+            // Vec3::zeros() (+0.0 in every component), the value the history is reset to.
+            unsafe { c.shear.0.add(ka).write_bytes(0, kb - ka) };
+        }
         phase!(2);
         bt.n = n;
         evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
@@ -862,8 +715,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         }
         phase!(3);
         // Scatter in pair order: the lanes of one particle are consecutive; its own force and
-        // torque are added once, after its partners', as `pairs` does. The new histories follow
-        // in the same order (after this loop).
+        // torque are added once, after its partners', as `pairs` does.
         let mut l = 0;
         while l < n {
             let p = bt.i[l] as usize;
@@ -878,6 +730,9 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                     let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
                     sub_add(unsafe { c.f.0.add(j) }, force, unsafe { c.torque.0.add(j) }, tor_j);
                     ti = fast::add(ti, tor_i);
+                    let k = bt.k[l] as usize;
+                    // SAFETY: pair k belongs to particle p of this slab.
+                    unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
                 } else {
                     sub_from(unsafe { c.f.0.add(j) }, force);
                 }
@@ -901,15 +756,10 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
                 add_to(unsafe { c.f.0.add(p) }, fi);
             }
         }
-        if T {
-            // The new histories, in pair order.
-            h.put_batch(c, &bt.shear, n);
-        }
         phase!(4);
         n_contacts += n;
     }
     BATCH_BUF.with(|cell| cell.set(Some(bt)));
-    h.finish(c);
     if !D && worst_deltan > 0.0 {
         worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
@@ -1014,7 +864,7 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
 
 /// Particle-particle contacts of particles a..b.
 #[inline(always)]
-fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ: bool>(c: &Ctx, a: usize, b: usize, h: &mut Hist) -> PassStats {
+fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut n_contacts = 0usize;
     let mut worst = Worst::default();
     // Monodisperse: the worst ratio deltan / r is found as the largest deltan (division by a
@@ -1049,7 +899,7 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             // this slab or one no other task of the colour writes (module docs).
             if rsq >= radsum * radsum {
                 if T {
-                    h.visit(c, k, false);
+                    unsafe { *c.shear.0.add(k) = Vec3::zeros() };
                 }
                 continue;
             }
@@ -1082,11 +932,9 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             };
             // Without tangential history the list keeps no histories (`NeighborList::no_history`):
             // the law does not touch this one.
-            let mut sh: V = if T { Hist::old(c, h.visit(c, k, true)) } else { [0.0; 3] };
-            let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, &mut sh, c.dt);
-            if T {
-                h.put(c, sh);
-            }
+            let mut unused: V = [0.0; 3];
+            let shear = if T { unsafe { &mut *(c.shear.0.add(k) as *mut V) } } else { &mut unused };
+            let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
             fi = fast::add(fi, cf.force);
             sub_from(unsafe { c.f.0.add(j) }, cf.force);
             if T {

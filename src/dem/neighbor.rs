@@ -5,7 +5,6 @@
 //! memory; the pair list is a flat CSR array holding each pair once (j > i) with its tangential
 //! contact history beside it, and the histories are carried over to the new list by particle id.
 
-use crate::dem::forces::Slabs;
 use crate::dem::memory;
 use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
@@ -68,18 +67,8 @@ pub struct NeighborList {
     /// The particle i of each pair (`owner[k] = i` for k in `start[i]..start[i + 1]`), so that the
     /// force pass can run over the pairs of many particles in one flat loop.
     pub owner: Vec<u32>,
-    /// Tangential shear displacements, compact: only the pairs with `touch[k] = 1` have one, the
-    /// others' is zero. Slab s of `slabs` (particles a..b) keeps its pairs' entries in pair order
-    /// from position `start[a]` on (its pairs' range is an upper bound of their number), so a force
-    /// pass reads and writes about 24 B per touching pair, not per candidate pair, and each slab's
-    /// entries are found without the others'. Length: the number of pairs. `pair_history` gives
-    /// one history per pair.
+    /// Tangential shear displacement per pair (zero when not in contact).
     pub shear: Vec<Vec3>,
-    /// Per pair: 1 if it has an entry in `shear` (it touched at the end of the last force pass, or
-    /// it had a nonzero history at the last build), else 0.
-    pub touch: Vec<u8>,
-    /// The slabs of the force pass (`Slabs::new` at each build), which also lay out `shear`.
-    pub slabs: Slabs,
     /// Particle-wall candidates (particle, wall), sorted.
     pub wall_pairs: Vec<(u32, u32)>,
     pub wall_shear: Vec<Vec3>,
@@ -752,65 +741,7 @@ unsafe fn search_avx2(s: &Search, partner: &mut Vec<u32>, start: &mut Vec<u32>, 
 
 impl NeighborList {
     pub fn new(skin: f64) -> NeighborList {
-        NeighborList { skin, slabs: Slabs { bounds: vec![0, 0] }, ..Default::default() }
-    }
-
-    /// The tangential history of every pair, in pair order (zero where `shear` has no entry).
-    pub fn pair_history(&self) -> Vec<Vec3> {
-        let mut out = Vec::new();
-        self.expand_history(&mut out);
-        out
-    }
-
-    /// `pair_history` into `out` (empty without histories).
-    fn expand_history(&self, out: &mut Vec<Vec3>) {
-        out.clear();
-        if self.no_history || self.partner.is_empty() || self.touch.len() != self.partner.len() || self.shear.len() != self.partner.len() {
-            return;
-        }
-        out.resize(self.partner.len(), Vec3::zeros());
-        for w in self.slabs.bounds.windows(2) {
-            let (k0, k1) = (self.start[w[0]] as usize, self.start[w[1]] as usize);
-            let mut pos = k0;
-            for k in k0..k1 {
-                if self.touch[k] != 0 {
-                    out[k] = self.shear[pos];
-                    pos += 1;
-                }
-            }
-        }
-    }
-
-    /// Lay out `shear`, which holds one history per pair, compactly by `slabs` (see `shear`), in
-    /// place: within a slab an entry only ever moves to a lower position.
-    fn compact_history(&mut self) {
-        self.touch.clear();
-        memory::reserve(&mut self.touch, self.partner.len());
-        self.touch.resize(self.partner.len(), 0);
-        for w in self.slabs.bounds.windows(2) {
-            let (k0, k1) = (self.start[w[0]] as usize, self.start[w[1]] as usize);
-            let mut pos = k0;
-            for k in k0..k1 {
-                let s = self.shear[k];
-                if s != Vec3::zeros() {
-                    self.shear[pos] = s;
-                    self.touch[k] = 1;
-                    pos += 1;
-                }
-            }
-            self.shear[pos..k1].fill(Vec3::zeros());
-        }
-    }
-
-    /// Every history zero (the general kernel, switched to from one without histories).
-    pub fn clear_history(&mut self) {
-        self.no_history = false;
-        self.shear.clear();
-        self.shear.resize(self.partner.len(), Vec3::zeros());
-        self.touch.clear();
-        self.touch.resize(self.partner.len(), 0);
-        self.wall_shear.clear();
-        self.wall_shear.resize(self.wall_pairs.len(), Vec3::zeros());
+        NeighborList { skin, ..Default::default() }
     }
 
     /// True when a rebuild is due: some particle moved more than skin/2 since the last build
@@ -881,10 +812,6 @@ impl NeighborList {
         self.cell_size = Vec3::new(grid_len[0] / ncell[0] as f64, grid_len[1] / ncell[1] as f64, grid_len[2] / ncell[2] as f64);
         let inv = Vec3::new(1.0 / self.cell_size[0], 1.0 / self.cell_size[1], 1.0 / self.cell_size[2]);
         let total = ncell[0] * ncell[1] * ncell[2];
-        // The old histories, one per pair (by old index), for the carry-over below.
-        let mut old_shear = std::mem::take(&mut self.scratch.old_shear);
-        self.expand_history(&mut old_shear);
-        self.scratch.old_shear = old_shear;
         let sc = &mut self.scratch;
 
         // Counting sort by cell (stable: particles of a cell keep their relative order).
@@ -922,9 +849,10 @@ impl NeighborList {
             sc.fill[c as usize] += 1;
         }
 
-        // Keep the old lists (by old index) for the history carry-over, with one history per pair.
+        // Keep the old lists (by old index) for the history carry-over.
         std::mem::swap(&mut self.start, &mut sc.old_start);
         std::mem::swap(&mut self.partner, &mut sc.old_partner);
+        std::mem::swap(&mut self.shear, &mut sc.old_shear);
         std::mem::swap(&mut self.wall_pairs, &mut sc.old_wall_pairs);
         std::mem::swap(&mut self.wall_shear, &mut sc.old_wall_shear);
 
@@ -1040,14 +968,6 @@ impl NeighborList {
                     self.wall_shear[pos] = s;
                 }
             }
-        }
-
-        // The force pass's slabs, and the histories laid out by them.
-        self.slabs = Slabs::new(self, n);
-        if self.no_history {
-            self.touch.clear();
-        } else {
-            self.compact_history();
         }
 
         self.x_build.clear();

@@ -298,7 +298,6 @@ impl World {
                 16.0 / 15.0 * sr * props.y_eff * (15.0 * m_eff * v * v / (16.0 * sr * props.y_eff)).powf(0.2)
             }
         };
-        let shear = nl.pair_history();
         let mut elastic = 0.0;
         for i in 0..p.len() {
             for k in nl.start[i] as usize..nl.start[i + 1] as usize {
@@ -315,8 +314,8 @@ impl World {
                     elastic += normal_energy(deltan, r_eff, m_eff, props.y_eff);
                     // Without friction anywhere (`features.tangential` false) the histories stay
                         // zero and are not kept.
-                    if self.tangential && !shear.is_empty() {
-                        elastic += 0.5 * tangential_stiffness(deltan, r_eff, m_eff, props) * shear[k].norm_squared();
+                    if self.tangential && !nl.shear.is_empty() {
+                        elastic += 0.5 * tangential_stiffness(deltan, r_eff, m_eff, props) * nl.shear[k].norm_squared();
                     }
                 }
             }
@@ -527,9 +526,10 @@ impl World {
         self.features = Features::GENERAL;
         // The general kernel keeps histories: all zero so far (the scene's kernel had none, or
         // kept them already).
-        if self.neighbor.no_history {
-            self.neighbor.clear_history();
-        }
+        let nl = &mut self.neighbor;
+        nl.no_history = false;
+        nl.shear.resize(nl.partner.len(), Vec3::zeros());
+        nl.wall_shear.resize(nl.wall_pairs.len(), Vec3::zeros());
         self.frozen_rotational_energy = 0.0;
     }
 
@@ -544,7 +544,7 @@ impl World {
 
     fn rebuild(&mut self) {
         self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
-        self.slabs = self.neighbor.slabs.clone();
+        self.slabs = Slabs::new(&self.neighbor, self.particles.len());
     }
 
     fn compute_forces(&mut self, dt: f64) {
