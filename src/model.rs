@@ -68,7 +68,8 @@ pub struct Message {
 /// What a successful initialization or step reports.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Outcome {
-    /// True when the monitor found a violation and `warn` is on: the FMI call returns fmi2Warning.
+    /// True when the monitor found a violation and `warn` is on, or a message is a warning: the FMI
+    /// call returns fmi2Warning.
     pub warning: bool,
     pub messages: Vec<Message>,
 }
@@ -108,6 +109,8 @@ pub struct Simulation {
     pub steps: u64,
     /// The latest monitor evaluation.
     pub last_check: Check,
+    /// A nonzero `wall_velocity` was given to a scene without a driven wall, and that was logged.
+    pub told_no_driven_wall: bool,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -217,7 +220,7 @@ impl Model {
             ),
         });
         let flags = check.flags;
-        self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check });
+        self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check, told_no_driven_wall: false });
         self.outputs.violation_count = if flags != 0 { 1 } else { 0 };
         self.refresh_outputs(flags, self.params.dt);
         if flags != 0 && self.params.warn {
@@ -239,7 +242,11 @@ impl Model {
                 self.params.dt
             ))
         })?;
-        let dt = h / n as f64;
+        // h is n dt up to the rounding noise of the master's communication points (fmpy's 1e-3
+        // arrives as 1e-3 + 1 ulp): step with dt itself, so that the DEM steps, and the results, do
+        // not depend on that noise (the same as a master that passes h = n dt exactly).
+        let nominal = self.params.dt;
+        let dt = if (h - n as f64 * nominal).abs() <= STEP_TOLERANCE * h { nominal } else { h / n as f64 };
         let wall_velocity = self.inputs.wall_velocity;
         let sim = self.sim.as_mut().ok_or_else(|| ModelError::new("the model is not initialized"))?;
         // dt and vmax are tunable: a value that makes the check overflow is refused before any step.
@@ -250,6 +257,15 @@ impl Model {
             )));
         }
         sim.world.set_wall_velocity(wall_velocity);
+        // Once: an input that cannot act is most likely a wrong scene or a wrong connection.
+        let mut notes = Vec::new();
+        if wall_velocity != 0.0 && sim.world.driven_wall.is_none() && !sim.told_no_driven_wall {
+            sim.told_no_driven_wall = true;
+            notes.push(Message {
+                warning: true,
+                text: format!("wall_velocity = {wall_velocity:e} m/s has no effect: the scene has no driven wall (`driven = true` in a [[wall]] block); said once"),
+            });
+        }
         let mut latched = 0u32;
         // For each criterion, the first violating check of this communication step (for the log).
         let mut first: [Option<(Check, f64)>; 4] = [None, None, None, None];
@@ -306,7 +322,7 @@ impl Model {
         }
         self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
         self.refresh_outputs(latched, dt);
-        let mut outcome = Outcome::default();
+        let mut outcome = Outcome { warning: !notes.is_empty(), messages: notes };
         if latched != 0 && warn {
             outcome.warning = true;
             for (bit, slot) in first.iter().enumerate() {

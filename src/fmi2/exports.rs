@@ -65,24 +65,32 @@ pub(crate) unsafe fn call(
         // SAFETY: p is one of our instances (checked above); the master calls an instance from
         // one thread at a time (FMI 2.0 section 2.1.5).
         let inst = unsafe { &mut *p };
-        f.check(inst.state).map_err(Failure::error)?;
+        f.check(inst.state).map_err(|e| match (&inst.failure_cause, inst.state) {
+            (Some(cause), State::Error | State::Fatal) => Failure::error(format!("{e} (the earlier failure: {cause})")),
+            _ => Failure::error(e),
+        })?;
         body(inst)
     }));
     // SAFETY: as above; the borrow inside the closure has ended.
     let inst = &mut *p;
+    let failed_before = matches!(inst.state, State::Error | State::Fatal) && inst.failure_cause.is_some();
     let status = match result {
         Ok(Ok(status)) => status,
         Ok(Err(failure)) => {
-            inst.logger.status(failure.status, &format!("{}: {}", f.name(), failure.message));
+            let text = format!("{}: {}", f.name(), failure.message);
+            inst.logger.status(failure.status, &text);
+            if !failed_before && matches!(inst.state, State::Error | State::Fatal) {
+                inst.failure_cause = Some(text);
+            }
             failure.status
         }
         Err(payload) => {
             inst.state = State::Fatal;
-            inst.logger.fatal(&format!(
-                "{}: internal error (panic: {}); this instance can only be freed",
-                f.name(),
-                panic_text(payload.as_ref())
-            ));
+            let text = format!("{}: internal error (panic: {}); this instance can only be freed", f.name(), panic_text(payload.as_ref()));
+            inst.logger.fatal(&text);
+            if !failed_before {
+                inst.failure_cause = Some(text);
+            }
             fmi2Fatal
         }
     };

@@ -57,6 +57,9 @@ pub struct Instance {
     init_warnings: Vec<String>,
     /// The strings of the last fmi2GetString: valid until the next fmi2GetString or Reset/Free.
     strings: Vec<CString>,
+    /// The call and message that put the instance into the Error or Fatal state (the calls it then
+    /// refuses name it, so a master that logs only the last message still learns why).
+    pub failure_cause: Option<String>,
 }
 
 impl Instance {
@@ -140,6 +143,7 @@ impl Instance {
             dirty: false,
             init_warnings: Vec::new(),
             strings: Vec::new(),
+            failure_cause: None,
         });
         inst.logger.event(&format!(
             "fmi2Instantiate: instance \"{}\" of {} {} created (resources: {})",
@@ -258,6 +262,7 @@ impl Instance {
         self.stop_time = None;
         self.dirty = false;
         self.init_warnings.clear();
+        self.failure_cause = None;
         self.strings.clear();
         Ok(ffi::fmi2OK)
     }

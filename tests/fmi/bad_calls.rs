@@ -350,3 +350,27 @@ fn percent_signs_reach_a_printf_logger_unchanged() {
     assert!(!r.is_empty(), "{}", f.log.dump());
     assert!(r[0].format.contains("no%%such%%sscene%%d%%n"), "{:?}", r[0]);
 }
+
+/// A call refused in the Error state names the failure that caused it, so a master that shows only
+/// the last message still learns why (here a scene error met by fmi2GetReal in initialization
+/// mode, before fmi2ExitInitializationMode); after fmi2Reset that cause is gone.
+#[test]
+fn calls_refused_in_the_error_state_name_the_earlier_failure() {
+    let f = Fmu::new("bad-error-cause");
+    assert_eq!(f.set_string(vr::SCENE, "no-such-scene-file.toml"), OK);
+    assert_eq!(f.setup(0.0, None), OK);
+    assert_eq!(f.enter(), OK);
+    let (st, _) = f.get_reals(&[vr::RAYLEIGH_TIME]);
+    assert_eq!(st, ERROR);
+    f.expect_log(ERROR, &["fmi2GetReal: initialization failed: scene file", "no-such-scene-file.toml"]);
+    assert_eq!(f.exit(), ERROR);
+    f.expect_log(
+        ERROR,
+        &["fmi2ExitInitializationMode: illegal call sequence: not allowed in state Error", "(the earlier failure: fmi2GetReal: initialization failed: scene file", "no-such-scene-file.toml"],
+    );
+    assert_eq!(f.reset(), OK);
+    assert_eq!(f.step(0.0, 1e-3), ERROR);
+    let after: Vec<_> = f.log.matching(ERROR, &["fmi2DoStep: illegal call sequence: not allowed in state Instantiated"]);
+    assert_eq!(after.len(), 1, "{}", f.log.dump());
+    assert!(!after[0].message.contains("earlier failure"), "{}", after[0].message);
+}

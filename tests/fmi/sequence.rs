@@ -215,3 +215,57 @@ impl StartReal for dem_step_monitor::variables::VarInfo {
         }
     }
 }
+
+/// Communication points as fmpy computes them (t0 + k h, so h arrives with rounding noise: 1e-3
+/// is 1e-3 + 1 ulp at some steps) give the same DEM steps as exact ones: each step is dt itself,
+/// not h / n, so the results do not depend on the master's rounding.
+#[test]
+fn rounding_noise_in_h_does_not_change_the_dem_steps() {
+    let run = |noisy: bool| {
+        let f = Fmu::new(if noisy { "seq-noisy-h" } else { "seq-exact-h" });
+        assert_eq!(f.set_string(vr::SCENE, "gas"), OK);
+        f.init(0.0);
+        let h = 1e-3;
+        let mut t = 0.0;
+        let mut noisy_steps = 0;
+        for k in 0..20 {
+            let hk = if noisy {
+                let next = (k + 1) as f64 * h;
+                next - k as f64 * h
+            } else {
+                h
+            };
+            noisy_steps += (hk != h) as usize;
+            assert_eq!(f.step(t, hk), OK, "{}", f.log.dump());
+            assert_eq!(f.real(vr::DT_USED).to_bits(), 1e-5f64.to_bits(), "h = {hk:e}");
+            t += hk;
+        }
+        (f.outputs(), noisy_steps)
+    };
+    let (exact, none) = run(false);
+    let (noisy, some) = run(true);
+    assert_eq!(none, 0);
+    assert!(some > 0, "the points k h must differ from k steps of h somewhere");
+    assert_eq!(exact, noisy);
+}
+
+/// `wall_velocity` acts only on a driven wall: given to a scene without one it is said once (a
+/// warning at the first step that has it), not silently ignored.
+#[test]
+fn wall_velocity_without_a_driven_wall_is_said_once() {
+    let f = small("seq-no-driven-wall");
+    f.init(0.0);
+    assert_eq!(f.step(0.0, 1e-4), OK, "zero: nothing to say");
+    assert_eq!(f.set_real(vr::WALL_VELOCITY, 0.25), OK);
+    assert_eq!(f.step(1e-4, 1e-4), WARNING);
+    f.expect_log(WARNING, &["fmi2DoStep: wall_velocity = 2.5e-1 m/s has no effect: the scene has no driven wall"]);
+    assert_eq!(f.step(2e-4, 1e-4), OK, "once");
+    assert_eq!(f.log.matching(WARNING, &["has no effect"]).len(), 1);
+    // A scene with a driven wall takes it without a word.
+    let g = Fmu::new("seq-driven-wall");
+    assert_eq!(g.set_string(vr::SCENE, "shaker"), OK);
+    assert_eq!(g.set_real(vr::WALL_VELOCITY, 0.25), OK);
+    g.init(0.0);
+    assert_eq!(g.step(0.0, 1e-4), OK, "{}", g.log.dump());
+    assert!(g.log.matching(WARNING, &["has no effect"]).is_empty());
+}
