@@ -533,4 +533,27 @@ mod tests {
         assert!(new_model_with(&[("nope", Value::Real(1.0))]).is_err());
         assert!(new_model_with(&[("dt", Value::Real(0.0))]).is_err());
     }
+
+    /// every output reads the field of its own name (distinct values in every field).
+    #[test]
+    fn every_output_reads_its_own_field() {
+        let mut m = new_model();
+        m.outputs = crate::model::Outputs {
+            fraction_rayleigh: 101.0, fraction_hertz: 102.0, skin_ratio: 103.0, violation: true,
+            violation_flags: 105, violation_count: 106, rayleigh_time: 107.0, hertz_time: 108.0,
+            v_rel_max: 109.0, dt_limit: 110.0, dt_used: 111.0, kinetic_energy: 112.0, n_particles: 113,
+            n_contacts: 114, max_overlap: 115.0, wall_force: 116.0, wall_position: 117.0, n_steps: 118,
+        };
+        let debug = format!("{:?}", m.outputs);
+        let inner = &debug[debug.find('{').unwrap() + 1..debug.rfind('}').unwrap()];
+        let fields: Vec<(String, String)> =
+            inner.split(", ").map(|f| f.split_once(": ").map(|(n, v)| (n.trim().to_string(), v.trim().to_string())).unwrap()).collect();
+        let outputs: Vec<Var> = Var::all().filter(|v| v.info().causality == Causality::Output).collect();
+        assert_eq!(outputs.len(), fields.len());
+        for var in outputs {
+            let (_, value) = fields.iter().find(|(n, _)| n == var.info().name).unwrap_or_else(|| panic!("{var}"));
+            let got = format!("{:?}", get(&m, var));
+            assert!(got.ends_with(&format!("({value})")), "{var}: {got}, field holds {value}");
+        }
+    }
 }

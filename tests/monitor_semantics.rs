@@ -249,3 +249,95 @@ fn each_criterion_raises_its_own_flag() {
         assert!(m.outputs.dt_limit < dt || flags == 0, "dt_limit {} must be below a violating dt {dt}", m.outputs.dt_limit);
     }
 }
+
+/// a sinusoidal drive enters v_rel with its velocity A w cos(w t) and moves the wall by
+/// A sin(w t) (w = 2 pi f), both at the end of the step.
+#[test]
+fn drive_velocity_and_displacement() {
+    let mut s = empty_scene(vec![soft()], 0.9, 0.5, contact(true));
+    let (a, f) = (0.001, 20.0);
+    s.walls.push(WallSpec { point: v3(0.0, 0.0, -0.1), normal: v3(0.0, 0.0, 1.0), material: 0, driven: true, drive: Some(Drive { amplitude: a, frequency: f }) });
+    s.particles.push(particle(0.002, 0, Vec3::zeros(), Vec3::zeros(), Vec3::zeros()));
+    let mut m = model(&s, params(1e-5));
+    let w = 2.0 * std::f64::consts::PI * f;
+    for k in 1..=5 {
+        let t = (k - 1) as f64 * 1e-3;
+        m.do_step(t, 1e-3).unwrap();
+        let t1 = k as f64 * 1e-3;
+        println!("t {t1}: v_rel {} (A w cos {}), position {} (A sin {})", m.outputs.v_rel_max, a * w * (w * t1).cos(), m.outputs.wall_position, a * (w * t1).sin());
+        assert!(close(m.outputs.v_rel_max, a * w * (w * t1).cos().abs(), 1e-9));
+        assert!(close(m.outputs.wall_position, a * (w * t1).sin(), 1e-9));
+    }
+}
+
+/// dt_limit is the smallest of the four limits, whichever it is (1 m/s, v_rel = 2 m/s,
+/// r = 2 mm: 0.1 t_h = 4.4466e-5 s, skin / v_rel, r_min / v_rel = 1e-3 s).
+#[test]
+fn dt_limit_is_the_smallest_of_all_four() {
+    let mut s = empty_scene(vec![soft()], 0.9, 0.5, contact(true));
+    s.particles.push(particle(0.002, 0, Vec3::zeros(), v3(1.0, 0.0, 0.0), Vec3::zeros()));
+    let t_h = TH_1 * 2f64.powf(-0.2);
+    // (fraction_r, fraction_h, skin, expected dt_limit)
+    for (fr, fh, skin, expected) in [
+        (0.1, 0.1, 0.0005, 0.1 * T_R),
+        (1.0, 0.1, 0.0005, 0.1 * t_h),
+        (10.0, 10.0, 0.0005, 0.0005 / 2.0),
+        (10.0, 10.0, 0.005, 0.002 / 2.0),
+    ] {
+        let mut p = params(1e-6);
+        p.fraction_r = fr;
+        p.fraction_h = fh;
+        p.skin = skin;
+        let m = model(&s, p);
+        println!("{fr} {fh} {skin}: dt_limit {} expected {expected}", m.outputs.dt_limit);
+        assert!(close(m.outputs.dt_limit, expected, 1e-12), "{fr} {fh} {skin}: dt_limit {} expected {expected}", m.outputs.dt_limit);
+    }
+}
+
+/// the kinetic energy output includes the rotational energy 1/2 (2/5 m r^2) w^2, on the
+/// fused (SIMD, uniform) path and the single-step path alike: five free spheres, no contacts.
+#[test]
+fn kinetic_energy_includes_rotation_with_two_fifths() {
+    let mut s = empty_scene(vec![soft()], 0.9, 0.5, contact(true));
+    let r = 0.002;
+    let m = 4.0 / 3.0 * std::f64::consts::PI * r * r * r * 2500.0;
+    let mut expected = 0.0;
+    for k in 0..5 {
+        let w = 100.0 * (k + 1) as f64;
+        s.particles.push(particle(r, 0, v3(0.1 * k as f64 - 0.2, 0.0, 0.0), v3(1.0, 0.0, 0.0), v3(0.0, 0.0, w)));
+        expected += 0.5 * m * 1.0 + 0.5 * (0.4 * m * r * r) * w * w;
+    }
+    for error in [false, true] {
+        // error = true runs single steps (no fused passes).
+        let mut p = params(1e-5);
+        p.error = error;
+        let mut md = model(&s, p);
+        md.do_step(0.0, 1e-4).unwrap();
+        println!("error = {error}: kinetic energy {} expected {expected}", md.outputs.kinetic_energy);
+        assert!(close(md.outputs.kinetic_energy, expected, 1e-12));
+    }
+}
+
+/// wall_force is the normal force on the driven wall only: a sphere resting on a fixed
+/// floor under a driven lid gives 0; resting on a driven floor, m g.
+#[test]
+fn wall_force_counts_only_the_driven_wall() {
+    let r = 0.002;
+    let m = 4.0 / 3.0 * std::f64::consts::PI * r * r * r * 2500.0;
+    for floor_driven in [false, true] {
+        let mut s = empty_scene(vec![soft()], 0.5, 0.5, contact(true));
+        s.gravity = v3(0.0, 0.0, -9.81);
+        s.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 0, driven: floor_driven, drive: None });
+        s.walls.push(WallSpec { point: v3(0.0, 0.0, 0.05), normal: v3(0.0, 0.0, -1.0), material: 0, driven: !floor_driven, drive: None });
+        s.particles.push(particle(r, 0, v3(0.0, 0.0, r), Vec3::zeros(), Vec3::zeros()));
+        let mut md = model(&s, params(1e-5));
+        md.do_step(0.0, 0.05).unwrap();
+        println!("floor driven {floor_driven}: wall_force {} (m g {}), contacts {}", md.outputs.wall_force, m * 9.81, md.outputs.n_contacts);
+        assert_eq!(md.outputs.n_contacts, 1);
+        if floor_driven {
+            assert!(close(md.outputs.wall_force, m * 9.81, 1e-3));
+        } else {
+            assert_eq!(md.outputs.wall_force, 0.0);
+        }
+    }
+}

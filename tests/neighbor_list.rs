@@ -167,3 +167,44 @@ fn cells_follow_the_particles_not_an_empty_domain() {
     assert!(w.neighbor.cell_size[0] < 3.0 * (2.0 * 0.0015 + 0.0005), "{:?}", w.neighbor.cell_size);
     assert_eq!(listed(&w), brute_force(&w));
 }
+
+/// a driven wall that moves more than skin/2 towards a resting sphere (which itself
+/// never moves) must trigger a rebuild, so that the sphere's wall pair is listed before they touch:
+/// the sphere is pushed off, never left behind the wall.
+#[test]
+fn a_moving_wall_alone_triggers_rebuilds() {
+    let mut s = scene([false; 3], false, 0.02);
+    let r = 0.0015;
+    let skin = 0.0005;
+    s.particles = vec![ParticleSpec { radius: r, material: 0, position: v3(0.01, 0.01, 0.01), velocity: Vec3::zeros(), omega: Vec3::zeros() }];
+    // The plane starts 3 skins below the sphere's bottom and moves up at 0.5 m/s.
+    s.walls.push(WallSpec { point: v3(0.0, 0.0, 0.01 - r - 3.0 * skin), normal: v3(0.0, 0.0, 1.0), material: 0, driven: true, drive: None });
+    let mut w = World::new(&s, skin).unwrap();
+    w.set_wall_velocity(0.5);
+    let dt = 1e-6;
+    let mut touched = false;
+    for k in 0..10_000 {
+        w.step(dt, k as f64 * dt).unwrap();
+        touched |= w.stats.n_contacts > 0;
+        assert!(w.walls[0].distance(&w.particles.x[0]) > 0.0, "step {k}: the sphere is behind the wall");
+    }
+    assert!(touched, "the wall never touched the sphere");
+    assert!(w.particles.v[0].z > 0.5, "the sphere was not pushed: v_z = {}", w.particles.v[0].z);
+}
+
+/// A driven wall that closes on a sphere held by a fixed wall faster than it can give way pushes it
+/// through; the error says so (not only "time step too large?").
+#[test]
+fn a_driven_wall_crushing_a_sphere_is_named_in_the_error() {
+    let mut s = scene([false; 3], false, 0.02);
+    let r = 0.0015;
+    s.particles = vec![ParticleSpec { radius: r, material: 0, position: v3(0.01, 0.01, r), velocity: Vec3::zeros(), omega: Vec3::zeros() }];
+    s.walls.clear();
+    s.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 0, driven: false, drive: None });
+    s.walls.push(WallSpec { point: v3(0.0, 0.0, 2.0 * r + 1e-4), normal: v3(0.0, 0.0, -1.0), material: 0, driven: true, drive: None });
+    let mut w = World::new(&s, 0.0005).unwrap();
+    w.set_wall_velocity(20.0);
+    let dt = 1e-6;
+    let e = (0..2000).find_map(|k| w.step(dt, k as f64 * dt).err()).expect("the sphere must be crushed").message;
+    assert!(e.contains("has crossed wall 2") && e.contains("(time step too large?); wall 2 is the driven wall"), "{e}");
+}

@@ -231,10 +231,10 @@ fn region_outside_domain() {
 fn particles_cannot_be_placed() {
     // Hopeless: far beyond any packing.
     let e = error_of("hopeless", &BASE.replace("count = 20\n", "count = 20000\n"));
-    has(&e, &["[[particles]] 1: could not place particle 1 of 20000 without overlap: region too small; the packing fraction asked is", "random placement reaches about 0.3"]);
+    has(&e, &["[[particles]] 1: 20000 particles do not fit without overlap: region too small; the packing fraction asked is", "random placement reaches about 0.3", "(refused at once above 0.45)"]);
     // Huge counts fail at once, without allocating for them.
     let e = error_of("huge", &BASE.replace("count = 20\n", "count = 99999999\n"));
-    has(&e, &["[[particles]] 1: could not place particle 1 of 99999999 without overlap: region too small"]);
+    has(&e, &["[[particles]] 1: 99999999 particles do not fit without overlap: region too small"]);
     let e = error_of("too_many", &BASE.replace("count = 20\n", "count = 1000000000000\n"));
     has(&e, &["[[particles]] 1 count: 1000000000000 particles is more than the 100000000 a scene may have"]);
     // Above random placement's jamming limit (0.38) but below HOPELESS_FRACTION (0.45): placement
@@ -244,7 +244,7 @@ fn particles_cannot_be_placed() {
     has(&e, &["[[particles]] 1: could not place particle ", " of 100 without overlap after 100000 attempts: region too small; the packing fraction asked is 0.4"]);
     // Just above HOPELESS_FRACTION: at once.
     let e = error_of("dense2", &dense.replace("count = 100\n", "count = 110\n"));
-    has(&e, &["[[particles]] 1: could not place particle 1 of 110 without overlap: region too small; the packing fraction asked is 0.462"]);
+    has(&e, &["[[particles]] 1: 110 particles do not fit without overlap: region too small; the packing fraction asked is 0.462"]);
     // Region behind a wall.
     let behind = BASE.replace("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, -1.0]");
     let e = error_of("behind", &behind);
@@ -252,7 +252,7 @@ fn particles_cannot_be_placed() {
     // A second block must avoid the first.
     let two = format!("{BASE}[[particles]]\ncount = 200\nradius = 0.002\nregion = {{ lo = [0.0, 0.0, 0.0], hi = [0.02, 0.02, 0.02] }}\n");
     let e = error_of("two_blocks", &two);
-    has(&e, &["[[particles]] 2: could not place particle 1 of 200"]);
+    has(&e, &["[[particles]] 2: 200 particles do not fit without overlap: region too small"]);
 }
 
 #[test]
@@ -445,4 +445,23 @@ fn scene_file_not_utf8() {
     std::fs::write(&path, bytes).unwrap();
     let e = scene::resolve(path.to_str().unwrap(), None).unwrap_err().to_string();
     has(&e, &["line 8: not valid UTF-8 (byte ", "TOML files must be UTF-8"]);
+}
+
+/// Messages that used to point the wrong way (from a new user's walkthrough): an array where the
+/// velocity table belongs, serde's integer type names, a missing path without `.toml`.
+#[test]
+fn messages_say_what_was_expected() {
+    let e = error_of("velocity_array", &BASE.replace("velocity = { mean = [0.0, 0.0, 0.0], sigma = 0.0 }", "velocity = [0.0, 0.0, -0.2]"));
+    has(&e, &["line 21, column 12", "invalid type: sequence, expected a table { mean = [x, y, z], sigma = s }", "(at: velocity = [0.0, 0.0, -0.2])"]);
+    let e = error_of("omega_number", &BASE.replace("seed = 1\n", "seed = 1\nomega = 3.0\n"));
+    has(&e, &["expected a table { mean = [x, y, z], sigma = s }"]);
+    let e = error_of("seed_negative", &BASE.replace("seed = 1\n", "seed = -7\n"));
+    has(&e, &["expected a whole number >= 0", "(at: seed = -7)"]);
+    assert!(!e.contains("u64"), "{e}");
+    let e = error_of("count_float", &BASE.replace("count = 20\n", "count = 20.0\n"));
+    has(&e, &["expected a whole number >= 0"]);
+    let e = scene::resolve("/nonexistent/dir/nosuch", None).unwrap_err().to_string();
+    has(&e, &["scene file /nonexistent/dir/nosuch: cannot read", "(nor does /nonexistent/dir/nosuch.toml exist)"]);
+    let e = scene::resolve("/nonexistent/dir/x.toml", None).unwrap_err().to_string();
+    assert!(!e.contains("nor does"), "{e}");
 }

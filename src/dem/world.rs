@@ -457,8 +457,13 @@ impl World {
             let i = w.i as usize;
             if w.j >= WALL_BASE - 64 {
                 let wall = (WALL_BASE - w.j) as usize;
+                let driven = if self.driven_wall == Some(wall) {
+                    format!("; wall {} is the driven wall, which also pushes particles through when it closes on them faster than they can give way", wall + 1)
+                } else {
+                    String::new()
+                };
                 return Err(format!(
-                    "particle {} has crossed wall {}: overlap {:e} m exceeds its radius {:e} m {STEP_HINT}",
+                    "particle {} has crossed wall {}: overlap {:e} m exceeds its radius {:e} m {STEP_HINT}{driven}",
                     p.id[i] + 1,
                     wall + 1,
                     w.deltan,

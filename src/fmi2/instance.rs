@@ -483,4 +483,19 @@ mod tests {
         i.setup_experiment(Some(1e-6), 0.5, Some(1.5)).unwrap();
         assert_eq!((i.time, i.stop_time), (0.5, Some(1.5)));
     }
+
+    /// the FMU adopts the master's communication point (t + h), not its own sum.
+    #[test]
+    fn do_step_adopts_the_masters_point() {
+        let mut i = inst();
+        i.set_values(&[(Var::Scene, Value::String("impact"))]).unwrap();
+        i.setup_experiment(None, 0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i.do_step(0.0, 1e-3).unwrap();
+        // A point off by 1e-10 s (tolerance 1e-6 h = 1e-9 s) is accepted, and adopted.
+        let t = 1e-3 + 1e-10;
+        i.do_step(t, 1e-3).unwrap();
+        assert_eq!(i.time, t + 1e-3);
+    }
 }

@@ -91,12 +91,36 @@ pub struct BoxFile {
     pub hi: [f64; 3],
 }
 
-/// `{ mean = [..], sigma = .. }`: Gaussian per component.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// `{ mean = [..], sigma = .. }`: Gaussian per component. Only a table: serde would also take an
+/// array for a struct (its fields by position), and `velocity = [0.0, 0.0, -0.2]` would then fail
+/// with "expected an array of length 3" on the first number, which points the wrong way.
+#[derive(Debug)]
 pub struct GaussianFile {
     pub mean: Option<[f64; 3]>,
     pub sigma: Option<f64>,
+}
+
+impl<'de> Deserialize<'de> for GaussianFile {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Table {
+            mean: Option<[f64; 3]>,
+            sigma: Option<f64>,
+        }
+        struct OnlyTable;
+        impl<'de> Visitor<'de> for OnlyTable {
+            type Value = GaussianFile;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a table { mean = [x, y, z], sigma = s } (for one value for every particle: { mean = [x, y, z] })")
+            }
+            fn visit_map<A: de::MapAccess<'de>>(self, map: A) -> Result<GaussianFile, A::Error> {
+                let t = Table::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                Ok(GaussianFile { mean: t.mean, sigma: t.sigma })
+            }
+        }
+        d.deserialize_map(OnlyTable)
+    }
 }
 
 /// `radius = 0.002` or `radius = [0.0019, 0.0021]`.

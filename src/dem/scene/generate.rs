@@ -261,7 +261,14 @@ fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
 }
 
 fn fail_message(g: &Generated, k: usize, attempts: u64, phi: f64) -> String {
-    let after = if attempts > 0 { format!(" after {attempts} attempts") } else { String::new() };
+    if attempts == 0 {
+        // Refused before any placement.
+        return format!(
+            "{} particles do not fit without overlap: region too small; the packing fraction asked is {:.3}, random placement reaches about {} (refused at once above {})",
+            g.count, phi, RSA_LIMIT, HOPELESS_FRACTION
+        );
+    }
+    let after = format!(" after {attempts} attempts");
     format!(
         "could not place particle {} of {} without overlap{after}: region too small; the packing fraction asked is {:.3}, random placement reaches about {}",
         k + 1,
@@ -476,6 +483,6 @@ mod tests {
         let g = block(10_000);
         let mut placer = Placer::new(&d, g.r_max, g.count);
         let e = generate(&g, 0, &d, &[], &mut placer, &mut Vec::new()).unwrap_err();
-        assert!(e.contains("could not place particle 1 of 10000"), "{e}");
+        assert!(e.contains("10000 particles do not fit without overlap"), "{e}");
     }
 }

@@ -38,6 +38,9 @@ pub fn resolve(name: &str, resource_dir: Option<&Path>) -> Result<Scene, SceneEr
         }
     }
     load_file(&path).map_err(|mut e| {
+        if !path.exists() && path.extension().map(|e| e != "toml").unwrap_or(true) {
+            e.message.push_str(&format!(" (nor does {name}.toml exist)"));
+        }
         if !path.exists() && !name.contains(['/', '\\']) {
             e.message.push_str(&format!(" ('{name}' is not a built-in scene either: {})", BUILTIN_SCENES.join(", ")));
         }
@@ -70,7 +73,8 @@ pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
 /// Parse and validate scene text; `origin` labels the messages and resolves relative data paths.
 pub fn parse_str(text: &str, origin: &Origin) -> Result<Scene, SceneError> {
     let file: SceneFile = toml::from_str(text).map_err(|e| {
-        let reason = e.message().trim().replace('\n', "; ");
+        // serde's names of integer types, in words.
+        let reason = e.message().trim().replace('\n', "; ").replace("expected u64", "expected a whole number >= 0").replace("expected i64", "expected a whole number");
         match e.span() {
             Some(span) => {
                 let (line, col) = line_col(text, span.start);
