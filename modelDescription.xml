@@ -86,7 +86,7 @@
       description="Threads for the DEM step: 0 = automatic (two from 20,000 particles on, where it pays), 1 = serial; results are bit-identical for any value">
       <Integer start="0" min="0" max="64"/></ScalarVariable>
     <!-- 13 --><ScalarVariable name="wall_velocity" valueReference="100" causality="input" variability="continuous"
-      description="Velocity of the driven wall along its normal (added to the scene's own drive, if any)">
+      description="Velocity of the driven wall along its normal (added to the scene's own drive, if any; nonzero on a scene without a driven wall, it is said once as a warning)">
       <Real start="0.0" unit="m/s"/></ScalarVariable>
     <!-- 14 --><ScalarVariable name="fraction_rayleigh" valueReference="200" causality="output" variability="continuous" initial="calculated"
       description="dt / Rayleigh time (latest check)">

@@ -67,7 +67,7 @@ def main(argv=None):
           f"max fraction_hertz {res['fraction_hertz'].max():.4e} (limit fraction_h = {params['fraction_h']}), "
           f"min skin_ratio {res['skin_ratio'].min():.4e} (should be > 1)")
     n_viol = int(res["violation"].sum())
-    print(f"violation in {n_viol} of {len(res)} communication steps; violating checks: {res['violation_count'][-1]}")
+    print(f"violation at {n_viol} of {len(res)} communication points (t = 0 and the ends of {len(res) - 1} steps); violating checks: {res['violation_count'][-1]}")
     warnings = [m for m in messages if m[0] == 1]
     errors = [m for m in messages if m[0] >= 3]
     for m in warnings[:5] + errors[:5]:
@@ -76,7 +76,10 @@ def main(argv=None):
         print(f"  ... {len(warnings)} warnings in all")
 
     os.makedirs(args.out_dir, exist_ok=True)
-    png = os.path.join(args.out_dir, f"{params['scene'].replace('/', '_')}.png")
+    # A built-in scene's name, or a scene file's name without its folders and .toml.
+    stem = os.path.basename(params["scene"])
+    stem = stem[:-5] if stem.endswith(".toml") else stem
+    png = os.path.join(args.out_dir, f"{stem or 'scene'}.png")
     plot(res, params, png)
     print(f"plot: {png}")
 
@@ -91,8 +94,12 @@ def plot(res, params, png):
     fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     ax[0].plot(t, res["fraction_rayleigh"], label="dt / Rayleigh time")
     ax[0].plot(t, res["fraction_hertz"], label="dt / Hertz time")
-    ax[0].axhline(float(params["fraction_r"]), ls="--", c="C0", lw=0.8, label="fraction_r")
-    ax[0].axhline(float(params["fraction_h"]), ls=":", c="C1", lw=0.8, label="fraction_h")
+    fr, fh = float(params["fraction_r"]), float(params["fraction_h"])
+    if fr == fh:
+        ax[0].axhline(fr, ls="--", c="k", lw=0.8, label=f"fraction_r = fraction_h = {fr:g}")
+    else:
+        ax[0].axhline(fr, ls="--", c="C0", lw=0.8, label="fraction_r")
+        ax[0].axhline(fh, ls=":", c="C1", lw=0.8, label="fraction_h")
     ax[0].set_ylabel("ratio")
     ax[0].legend(loc="best", fontsize=8)
     skin = np.where(res["skin_ratio"] > 1e300, np.nan, res["skin_ratio"])
@@ -108,6 +115,8 @@ def plot(res, params, png):
     ax2 = ax[2].twinx()
     ax2.plot(t, res["n_contacts"], c="C4", lw=0.8, label="contacts")
     ax2.set_ylabel("contacts")
+    lines = ax[2].get_lines() + ax2.get_lines()
+    ax[2].legend(lines, [l.get_label() for l in lines], loc="center right", fontsize=8)
     ax[2].set_xlabel("time [s]")
     fig.suptitle(f"DemStepMonitor: scene {params['scene']}, dt = {params['dt']} s")
     fig.tight_layout()

@@ -100,7 +100,8 @@ pub fn fmu_entries(root: &Path, library: &Path) -> Result<Vec<(String, Vec<u8>, 
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         entries.push((format!("resources/scenes/{name}"), read(&f)?, 0o644));
     }
-    entries.push(("documentation/index.html".to_string(), documentation_html(&md).into_bytes(), 0o644));
+    let readme = fs::read_to_string(root.join("README.md")).unwrap_or_default();
+    entries.push(("documentation/index.html".to_string(), documentation_html_with(&md, scene_reference(&readme)).into_bytes(), 0o644));
     Ok(entries)
 }
 
@@ -190,8 +191,22 @@ pub fn readme_with_table(readme: &str, md: &ModelDescription) -> Result<String, 
     Ok(format!("{}{MARK_BEGIN}\n{}{}", &readme[..b], variable_table_markdown(md), &readme[e..]))
 }
 
-/// The documentation page of the FMU (documentation/index.html).
+/// The README's "Scene files" section (its markdown, up to the next second-level heading), so that
+/// the FMU's documentation page tells a user who has only the .fmu how to write a scene.
+pub fn scene_reference(readme: &str) -> Option<&str> {
+    let start = readme.find("\n## Scene files\n")? + 1;
+    let rest = &readme[start..];
+    let end = rest[3..].find("\n## ").map(|k| k + 4).unwrap_or(rest.len());
+    Some(rest[..end].trim_end())
+}
+
+/// The documentation page of the FMU (documentation/index.html), without the scene reference.
 pub fn documentation_html(md: &ModelDescription) -> String {
+    documentation_html_with(md, None)
+}
+
+/// The documentation page of the FMU, with the README's scene-file reference if given.
+pub fn documentation_html_with(md: &ModelDescription, scene_md: Option<&str>) -> String {
     let id = &md.co_simulation.model_identifier;
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
@@ -230,8 +245,9 @@ pub fn documentation_html(md: &ModelDescription) -> String {
     )));
     h.push_str("</pre>\n");
     h.push_str(
-        "<p>Each <code>fmi2DoStep(t, h)</code> takes the smallest number n of equal DEM steps h/n with \
-         h/n &le; <code>dt</code> (1 + 10<sup>-12</sup>), the tolerance absorbing rounding noise in h. A time-step violation (with <code>warn = true</code>) makes fmi2DoStep \
+        "<p>Each <code>fmi2DoStep(t, h)</code> takes the smallest number n of equal DEM steps with \
+         h/n &le; <code>dt</code> (1 + 10<sup>-12</sup>), the tolerance absorbing rounding noise in h; each step is \
+         <code>dt</code> itself when h is n <code>dt</code> up to that noise, else h/n. A time-step violation (with <code>warn = true</code>) makes fmi2DoStep \
          return fmi2Warning and log the numbers; with <code>error = true</code> it returns fmi2Error. \
          Built-in scenes are read from <code>resources/scenes/</code> (copies are embedded in the binary).</p>\n",
     );
@@ -276,7 +292,14 @@ pub fn documentation_html(md: &ModelDescription) -> String {
     h.push_str(&format!("<li>directional derivatives: {}</li>\n", flag(cs.provides_directional_derivative)));
     h.push_str(&format!("<li>input interpolation: {}</li>\n", flag(cs.can_interpolate_inputs)));
     h.push_str(&format!("<li>asynchronous steps: {}</li>\n", flag(cs.can_run_asynchronuously)));
-    h.push_str("</ul>\n</body>\n</html>\n");
+    h.push_str("</ul>\n");
+    if let Some(scene) = scene_md {
+        h.push_str("<h2>Scene files</h2>\n<p>From the project's README (markdown). The built-in scenes in \
+                    <code>resources/scenes/</code> are examples.</p>\n<pre>");
+        h.push_str(&html_escape(scene));
+        h.push_str("</pre>\n");
+    }
+    h.push_str("</body>\n</html>\n");
     h
 }
 
@@ -292,6 +315,12 @@ mod tests {
         assert!(t.contains("| `dt` | 2 | Real | parameter | tunable | 1e-5 | >= 0.0 | s |"), "{t}");
         let html = documentation_html(&md);
         assert_eq!(html.matches("<tr><td><code>").count(), md.model_variables.variables.len() + 11);
+        // The FMU's page carries the README's scene-file reference, up to the next section.
+        let readme = fs::read_to_string(workspace_root().join("README.md")).unwrap();
+        let scene = scene_reference(&readme).expect("the README has a Scene files section");
+        assert!(scene.starts_with("## Scene files") && scene.contains("### Errors") && !scene.contains("\n## "), "{}", &scene[..200.min(scene.len())]);
+        let with = documentation_html_with(&md, Some(scene));
+        assert!(with.contains("<h2>Scene files</h2>") && with.contains("[[particles]]") && with.len() > html.len() + scene.len());
     }
 
     #[test]
