@@ -260,7 +260,6 @@ impl Model {
         // Once: an input that cannot act is most likely a wrong scene or a wrong connection.
         let mut notes = Vec::new();
         if wall_velocity != 0.0 && sim.world.driven_wall.is_none() && !sim.told_no_driven_wall {
-            sim.told_no_driven_wall = true;
             notes.push(Message {
                 warning: true,
                 text: format!("wall_velocity = {wall_velocity:e} m/s has no effect: the scene has no driven wall (`driven = true` in a [[wall]] block); said once"),
@@ -322,6 +321,12 @@ impl Model {
         }
         self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
         self.refresh_outputs(latched, dt);
+        if !notes.is_empty() {
+            // Said (a step that fails returns its error instead, and the note comes with a later step).
+            if let Some(sim) = self.sim.as_mut() {
+                sim.told_no_driven_wall = true;
+            }
+        }
         let mut outcome = Outcome { warning: !notes.is_empty(), messages: notes };
         if latched != 0 && warn {
             outcome.warning = true;

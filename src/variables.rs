@@ -534,7 +534,7 @@ mod tests {
         assert!(new_model_with(&[("dt", Value::Real(0.0))]).is_err());
     }
 
-    /// every output reads the field of its own name (distinct values in every field).
+    /// Every output reads the field of its own name (distinct values in every field).
     #[test]
     fn every_output_reads_its_own_field() {
         let mut m = new_model();

@@ -441,7 +441,7 @@ fn elastic_impact_leaves_the_same_energy_error_in_liggghts() {
     assert!(errors.iter().any(|&e| e > 0.0) && errors.iter().any(|&e| e < 0.0), "energy errors of one sign only: {errors:?}");
 }
 
-/// as above with the Hooke law (the one-contact-at-a-time kernel `pairs`).
+/// As `sphere_sphere_oblique_hertz_history`, with the Hooke law (the one-contact-at-a-time kernel `pairs`).
 #[test]
 fn sphere_sphere_oblique_hooke_history() {
     let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];

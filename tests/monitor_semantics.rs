@@ -250,7 +250,7 @@ fn each_criterion_raises_its_own_flag() {
     }
 }
 
-/// a sinusoidal drive enters v_rel with its velocity A w cos(w t) and moves the wall by
+/// A sinusoidal drive enters v_rel with its velocity A w cos(w t) and moves the wall by
 /// A sin(w t) (w = 2 pi f), both at the end of the step.
 #[test]
 fn drive_velocity_and_displacement() {
@@ -270,7 +270,7 @@ fn drive_velocity_and_displacement() {
     }
 }
 
-/// dt_limit is the smallest of the four limits, whichever it is (1 m/s, v_rel = 2 m/s,
+/// `dt_limit` is the smallest of the four limits, whichever it is (1 m/s, v_rel = 2 m/s,
 /// r = 2 mm: 0.1 t_h = 4.4466e-5 s, skin / v_rel, r_min / v_rel = 1e-3 s).
 #[test]
 fn dt_limit_is_the_smallest_of_all_four() {
@@ -294,7 +294,7 @@ fn dt_limit_is_the_smallest_of_all_four() {
     }
 }
 
-/// the kinetic energy output includes the rotational energy 1/2 (2/5 m r^2) w^2, on the
+/// The kinetic energy output includes the rotational energy 1/2 (2/5 m r^2) w^2, on the
 /// fused (SIMD, uniform) path and the single-step path alike: five free spheres, no contacts.
 #[test]
 fn kinetic_energy_includes_rotation_with_two_fifths() {
@@ -318,7 +318,7 @@ fn kinetic_energy_includes_rotation_with_two_fifths() {
     }
 }
 
-/// wall_force is the normal force on the driven wall only: a sphere resting on a fixed
+/// `wall_force` is the normal force on the driven wall only: a sphere resting on a fixed
 /// floor under a driven lid gives 0; resting on a driven floor, m g.
 #[test]
 fn wall_force_counts_only_the_driven_wall() {

@@ -168,7 +168,7 @@ fn cells_follow_the_particles_not_an_empty_domain() {
     assert_eq!(listed(&w), brute_force(&w));
 }
 
-/// a driven wall that moves more than skin/2 towards a resting sphere (which itself
+/// A driven wall that moves more than skin/2 towards a resting sphere (which itself
 /// never moves) must trigger a rebuild, so that the sphere's wall pair is listed before they touch:
 /// the sphere is pushed off, never left behind the wall.
 #[test]

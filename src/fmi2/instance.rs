@@ -484,7 +484,7 @@ mod tests {
         assert_eq!((i.time, i.stop_time), (0.5, Some(1.5)));
     }
 
-    /// the FMU adopts the master's communication point (t + h), not its own sum.
+    /// The FMU adopts the master's communication point (t + h), not its own sum.
     #[test]
     fn do_step_adopts_the_masters_point() {
         let mut i = inst();
