@@ -471,3 +471,39 @@ fn sphere_sphere_oblique_hooke_history() {
     eprintln!("contact time {tc:e} s, dt {dt:e} s, {steps} steps");
     side_by_side("impact_sphere_sphere_hooke", &s, dt, steps, 0.2 * r2);
 }
+
+/// A big sphere hit at once by 500 small ones from every side (radius ratio 16, two materials,
+/// spins): the big sphere has more candidate pairs than a batch of the force pass holds (128), so
+/// its contacts take the one-at-a-time path inside the batched kernel; the rebounds must still be
+/// LIGGGHTS'.
+#[test]
+fn big_sphere_with_more_partners_than_a_batch() {
+    let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
+    let mut s = scene("big sphere, 500 partners", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], NormalModel::Hertz);
+    let (big, small) = (0.008, 0.0005);
+    s.particles.push(sphere(big, 1, Vec3::zeros(), v3(0.01, 0.0, 0.0), v3(0.0, 0.0, 5.0)));
+    let count = 500;
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    for k in 0..count {
+        // Fibonacci points on the sphere: about even spacing (1.3 mm apart at this radius).
+        let z = 1.0 - 2.0 * (k as f64 + 0.5) / count as f64;
+        let rho = (1.0 - z * z).sqrt();
+        let n = v3(rho * (golden * k as f64).cos(), rho * (golden * k as f64).sin(), z);
+        let gap = 1e-5 * (1.0 + (k % 7) as f64 / 7.0);
+        let speed = 0.3 + 0.2 * (k % 5) as f64 / 5.0;
+        let spin = v3((k % 3) as f64, (k % 5) as f64 - 2.0, 1.0) * 50.0;
+        s.particles.push(sphere(small, 0, n * (big + small + gap), -n * speed + v3(0.0, 0.05, 0.0), spin));
+    }
+    let p = dem_step_monitor::dem::material::PairProps::new(&m[0], &m[1], 0.5, 0.3);
+    let (m1, m2) = (mass(small, m[0].density), mass(big, m[1].density));
+    let tc = hertz::contact_time(m1 * m2 / (m1 + m2), small * big / (small + big), p.y_eff, 0.3);
+    let dt = tc / 100.0;
+    let steps = ((2e-5 / 0.3 + 3.0 * tc) / dt).ceil() as u64;
+    let skin = 0.0004;
+    // The case must reach that path: the big sphere owns more than 128 candidate pairs.
+    let w = World::new(&s, skin).unwrap();
+    let most = (0..w.n_particles()).map(|i| (w.neighbor.start[i + 1] - w.neighbor.start[i]) as usize).max().unwrap();
+    assert!(most > 128, "the largest candidate range is {most} pairs");
+    eprintln!("contact time {tc:e} s, dt {dt:e} s, {steps} steps; largest candidate range {most}");
+    side_by_side("big_sphere_500_partners", &s, dt, steps, skin);
+}
