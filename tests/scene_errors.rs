@@ -253,6 +253,10 @@ fn particles_cannot_be_placed() {
     let two = format!("{BASE}[[particles]]\ncount = 200\nradius = 0.002\nregion = {{ lo = [0.0, 0.0, 0.0], hi = [0.02, 0.02, 0.02] }}\n");
     let e = error_of("two_blocks", &two);
     has(&e, &["[[particles]] 2: 200 particles do not fit without overlap: region too small"]);
+    // A block that would fit alone, but not beside an earlier one in the same region.
+    let block = "[[particles]]\ncount = 500\nradius = 0.001\nregion = { lo = [0.0, 0.0, 0.0], hi = [0.02, 0.02, 0.02] }\n";
+    let e = error_of("beside_earlier", &format!("{BASE}{block}{block}"));
+    has(&e, &["[[particles]] 3: 500 particles do not fit without overlap together with the 500 particles of earlier blocks inside this region: region too small"]);
 }
 
 #[test]

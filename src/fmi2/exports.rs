@@ -88,9 +88,8 @@ pub(crate) unsafe fn call(
             inst.state = State::Fatal;
             let text = format!("{}: internal error (panic: {}); this instance can only be freed", f.name(), panic_text(payload.as_ref()));
             inst.logger.fatal(&text);
-            if !failed_before {
-                inst.failure_cause = Some(text);
-            }
+            // A fatal failure supersedes an earlier error as the cause.
+            inst.failure_cause = Some(text);
             fmi2Fatal
         }
     };
@@ -836,6 +835,33 @@ mod tests {
         assert_eq!(unsafe { fmi2Reset(c) }, fmi2Error);
         assert_eq!(unsafe { fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) }, fmi2Error);
         assert!(!cap.matching(fmi2Error, &["fmi2Reset: illegal call sequence: not allowed in state Fatal"]).is_empty());
+        unsafe { fmi2FreeInstance(c) };
+    }
+
+    /// Refused calls name the failure behind the state; a panic in the Error state supersedes the
+    /// error as that cause.
+    #[test]
+    fn refusals_name_the_latest_error_or_the_panic_after_it() {
+        let cap = fmi_test_logger::Capture::new();
+        let cb = callbacks(&cap);
+        let guid = CString::new(variables::GUID).unwrap();
+        let c = unsafe { fmi2Instantiate(c"q".as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
+        assert!(!c.is_null());
+        let s = unsafe {
+            call(c, Function::SetupExperiment, String::new, |inst| {
+                inst.state = State::Error;
+                Err(Failure::error("scene broke"))
+            })
+        };
+        assert_eq!(s, fmi2Error);
+        assert_eq!(unsafe { fmi2EnterInitializationMode(c) }, fmi2Error);
+        assert!(!cap.matching(fmi2Error, &["fmi2EnterInitializationMode: illegal call sequence", "(the earlier failure: fmi2SetupExperiment: scene broke)"]).is_empty(), "{}", cap.dump());
+        let s = unsafe { call(c, Function::GetReal, String::new, |_| panic!("boom in getreal")) };
+        assert_eq!(s, fmi2Fatal);
+        assert_eq!(unsafe { fmi2Reset(c) }, fmi2Error);
+        let refused = cap.matching(fmi2Error, &["fmi2Reset: illegal call sequence: not allowed in state Fatal"]);
+        assert_eq!(refused.len(), 1, "{}", cap.dump());
+        assert!(refused[0].message.contains("(the earlier failure: fmi2GetReal: internal error (panic: boom in getreal)"), "{}", refused[0].message);
         unsafe { fmi2FreeInstance(c) };
     }
 

@@ -260,11 +260,13 @@ fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
     r
 }
 
-fn fail_message(g: &Generated, k: usize, attempts: u64, phi: f64) -> String {
+/// `earlier`: particles of earlier blocks inside this block's region (counted in `phi`).
+fn fail_message(g: &Generated, k: usize, attempts: u64, phi: f64, earlier: usize) -> String {
     if attempts == 0 {
         // Refused before any placement.
+        let with = if earlier > 0 { format!(" together with the {earlier} particles of earlier blocks inside this region") } else { String::new() };
         return format!(
-            "{} particles do not fit without overlap: region too small; the packing fraction asked is {:.3}, random placement reaches about {} (refused at once above {})",
+            "{} particles do not fit without overlap{with}: region too small; the packing fraction asked is {:.3}, random placement reaches about {} (refused at once above {})",
             g.count, phi, RSA_LIMIT, HOPELESS_FRACTION
         );
     }
@@ -304,7 +306,7 @@ pub fn check(g: &Generated, domain: &Domain) -> Result<(), String> {
     let vol = (g.region_hi - g.region_lo).iter().product::<f64>();
     let phi = g.count as f64 * g.mean_volume() / vol;
     if phi > HOPELESS_FRACTION {
-        return Err(fail_message(g, 0, 0, phi));
+        return Err(fail_message(g, 0, 0, phi, 0));
     }
     Ok(())
 }
@@ -342,10 +344,11 @@ pub fn generate(
             .sum();
         (inside + remaining as f64 * g.mean_volume()) / vol
     };
-    let fail = |k: usize, attempts: u64, phi: f64| fail_message(g, k, attempts, phi);
+    let fail = |k: usize, attempts: u64, phi: f64| fail_message(g, k, attempts, phi, 0);
     let phi0 = asked(placer, g.count);
     if phi0 > HOPELESS_FRACTION {
-        return Err(fail(0, 0, phi0));
+        let earlier = placer.iter().filter(|(x, _)| (0..3).all(|a| x[a] >= g.region_lo[a] && x[a] <= g.region_hi[a])).count();
+        return Err(fail_message(g, 0, 0, phi0, earlier));
     }
 
     let mut place_rng = rng(g.seed, 4 * block as u64);
