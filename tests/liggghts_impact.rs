@@ -106,11 +106,11 @@ fn side_by_side(name: &str, scene: &Scene, dt: f64, steps: u64, skin: f64) -> Ag
 }
 
 /// Two unequal spheres of two materials, oblique 3-D impact with spins; e = 0.5, mu = 0.3 for the
-/// pair (the like-material entries differ, so a wrong matrix entry would show).
-#[test]
-fn sphere_sphere_oblique_hertz_history() {
+/// pair (the like-material entries differ, so a wrong matrix entry would show). `name` names the
+/// LIGGGHTS run.
+fn sphere_sphere_oblique(name: &str, normal: NormalModel) -> Agreement {
     let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
-    let mut s = scene("sphere-sphere oblique", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], NormalModel::Hertz);
+    let mut s = scene("sphere-sphere oblique", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], normal);
     let (r1, r2) = (0.002, 0.0015);
     // Approach direction (normal at first touch) and a relative tangential velocity.
     let n = v3(1.0, 0.4, -0.3).normalize();
@@ -134,7 +134,12 @@ fn sphere_sphere_oblique_hertz_history() {
     let dt = tc / 200.0;
     let steps = ((gap / vn + 2.0 * tc) / dt).ceil() as u64;
     eprintln!("contact time {tc:e} s, dt {dt:e} s, {steps} steps");
-    side_by_side("impact_sphere_sphere", &s, dt, steps, 0.2 * r2);
+    side_by_side(name, &s, dt, steps, 0.2 * r2)
+}
+
+#[test]
+fn sphere_sphere_oblique_hertz_history() {
+    sphere_sphere_oblique("impact_sphere_sphere", NormalModel::Hertz);
 }
 
 /// A spinning sphere hits the primitive wall `zplane 0.0` obliquely under gravity; e = 0.5,
@@ -441,35 +446,11 @@ fn elastic_impact_leaves_the_same_energy_error_in_liggghts() {
     assert!(errors.iter().any(|&e| e > 0.0) && errors.iter().any(|&e| e < 0.0), "energy errors of one sign only: {errors:?}");
 }
 
-/// As `sphere_sphere_oblique_hertz_history`, with the Hooke law (the one-contact-at-a-time kernel `pairs`).
+/// As `sphere_sphere_oblique_hertz_history`, with the Hooke law (the one-contact-at-a-time kernel
+/// `pairs`).
 #[test]
 fn sphere_sphere_oblique_hooke_history() {
-    let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
-    let mut s = scene("sphere-sphere oblique", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], NormalModel::Hooke { characteristic_velocity: 0.8 });
-    let (r1, r2) = (0.002, 0.0015);
-    // Approach direction (normal at first touch) and a relative tangential velocity.
-    let n = v3(1.0, 0.4, -0.3).normalize();
-    let gap = 2e-5;
-    let c1 = -n * (r1 + 0.5 * gap);
-    let c2 = n * (r2 + 0.5 * gap);
-    let vn = 0.8; // normal approach speed
-    let vt = v3(-0.2, 0.5, 0.0); // gets projected
-    let vt = vt - n * vt.dot(&n);
-    let (m1, m2) = (mass(r1, m[0].density), mass(r2, m[1].density));
-    // Centre-of-mass frame plus a drift.
-    let vrel = n * vn + vt;
-    let drift = v3(0.05, -0.1, 0.02);
-    let v1 = drift + vrel * (m2 / (m1 + m2));
-    let v2 = drift - vrel * (m1 / (m1 + m2));
-    s.particles.push(sphere(r1, 0, c1, v1, v3(0.0, 40.0, -25.0)));
-    s.particles.push(sphere(r2, 1, c2, v2, v3(60.0, 0.0, 35.0)));
-
-    let p = dem_step_monitor::dem::material::PairProps::new(&m[0], &m[1], 0.5, 0.3);
-    let tc = hertz::contact_time(m1 * m2 / (m1 + m2), r1 * r2 / (r1 + r2), p.y_eff, vn);
-    let dt = tc / 200.0;
-    let steps = ((gap / vn + 2.0 * tc) / dt).ceil() as u64;
-    eprintln!("contact time {tc:e} s, dt {dt:e} s, {steps} steps");
-    side_by_side("impact_sphere_sphere_hooke", &s, dt, steps, 0.2 * r2);
+    sphere_sphere_oblique("impact_sphere_sphere_hooke", NormalModel::Hooke { characteristic_velocity: 0.8 });
 }
 
 /// A big sphere hit at once by 500 small ones from every side (radius ratio 16, two materials,
