@@ -816,15 +816,21 @@ mod tests {
         }
     }
 
+    /// A Co-Simulation instance logging to `cap` (the logger copies the callbacks).
+    fn instantiate(cap: &fmi_test_logger::Capture, name: &std::ffi::CStr) -> fmi2Component {
+        let cb = callbacks(cap);
+        let guid = CString::new(variables::GUID).unwrap();
+        let c = unsafe { fmi2Instantiate(name.as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
+        assert!(!c.is_null());
+        c
+    }
+
     /// The panic path cannot be reached from the C API on purpose, so it is tested here on the
     /// frame every shim uses.
     #[test]
     fn a_panic_becomes_fatal_with_a_message_and_only_free_remains() {
         let cap = fmi_test_logger::Capture::new();
-        let cb = callbacks(&cap);
-        let guid = CString::new(variables::GUID).unwrap();
-        let c = unsafe { fmi2Instantiate(c"p".as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
-        assert!(!c.is_null());
+        let c = instantiate(&cap, c"p");
         let s = unsafe { call(c, Function::SetupExperiment, String::new, |_| panic!("boom 100% %s")) };
         assert_eq!(s, fmi2Fatal);
         let fatal = cap.matching(fmi2Fatal, &["fmi2SetupExperiment: internal error (panic: boom 100% %s)"]);
@@ -843,10 +849,7 @@ mod tests {
     #[test]
     fn refusals_name_the_latest_error_or_the_panic_after_it() {
         let cap = fmi_test_logger::Capture::new();
-        let cb = callbacks(&cap);
-        let guid = CString::new(variables::GUID).unwrap();
-        let c = unsafe { fmi2Instantiate(c"q".as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
-        assert!(!c.is_null());
+        let c = instantiate(&cap, c"q");
         let s = unsafe {
             call(c, Function::SetupExperiment, String::new, |inst| {
                 inst.state = State::Error;
