@@ -302,11 +302,16 @@ pub struct Setup {
     /// Read the particles from this existing data file instead of writing `data.lmp` from the
     /// scene (its particles must be the scene's).
     pub data_file: Option<PathBuf>,
+    /// `newton on` (each pair across a periodic boundary computed once, not once per side) instead
+    /// of `newton off`. LIGGGHTS refuses it with shear history, so it is only for scenes without a
+    /// tangential history; the benchmark sets it there, as LIGGGHTS' fastest valid setting. The
+    /// tests keep `newton off`, the setting every LIGGGHTS granular example uses.
+    pub newton_on: bool,
 }
 
 impl Setup {
     pub fn new(dt: f64, skin: f64, steps: u64) -> Setup {
-        Setup { dt, skin, steps, wall_velocity: 0.0, commands: vec![], thermo: vec![], thermo_every: 0, dump_every: 0, after: vec![], data_file: None }
+        Setup { dt, skin, steps, wall_velocity: 0.0, commands: vec![], thermo: vec![], thermo_every: 0, dump_every: 0, after: vec![], data_file: None, newton_on: false }
     }
 }
 
@@ -403,7 +408,7 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     w(&mut s, "atom_modify map array");
     let b: Vec<&str> = d.periodic.iter().map(|&p| if p { "p" } else { "f" }).collect();
     w(&mut s, &format!("boundary {} {} {}", b[0], b[1], b[2]));
-    w(&mut s, "newton off");
+    w(&mut s, if setup.newton_on { "newton on" } else { "newton off" });
     // Ghost atoms (periodic images) need their velocities for the damping forces.
     w(&mut s, "communicate single vel yes");
     w(&mut s, "units si");

@@ -76,6 +76,10 @@ pub fn run_liggghts(dir: &std::path::Path) -> (f64, f64, liggghts::Output) {
 /// The LIGGGHTS work directory for `name`, with the script and data file written.
 pub fn prepare_liggghts(name: &str, scene: &Scene, steps: u64) -> PathBuf {
     let mut setup = Setup::new(DT, SKIN, steps);
+    // Without a shear history LIGGGHTS accepts `newton on`, which computes a pair across a periodic
+    // boundary once instead of once per side: 1.25x faster in the frictionless gas, the same
+    // results to its last digits.
+    setup.newton_on = scene.contact.tangential == dem_step_monitor::dem::scene::TangentialModel::None;
     setup.commands = vec!["compute cn all contact/atom".into(), "compute cns all reduce sum c_cn".into()];
     setup.thermo = vec!["c_cns".into()];
     let script = liggghts::script(scene, &setup).unwrap_or_else(|e| panic!("{name}: {e}"));
