@@ -729,6 +729,19 @@ fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mu
     }
 }
 
+/// `v.resize(n, Vec3::zeros())` for an empty `v`, as one `memset`: `resize` writes the 24-byte
+/// elements one at a time, which was the costliest line of the gas's builds. All-zero bytes are
+/// `Vec3::zeros()` (+0.0 in every component).
+fn zeros_into(v: &mut Vec<Vec3>, n: usize) {
+    assert!(v.is_empty());
+    v.reserve(n);
+    // SAFETY: room for n elements was reserved, the bytes written are a valid Vec3 each.
+    unsafe {
+        v.as_mut_ptr().write_bytes(0, n);
+        v.set_len(n);
+    }
+}
+
 /// `search_pairs` compiled for AVX2.
 ///
 /// # Safety
@@ -776,11 +789,18 @@ impl NeighborList {
         // (a hopper in a tall box, a spray) do not share a few crowded cells. Cells are only
         // used at the build, so particles that move out of that box later change nothing.
         let (mut grid_lo, mut grid_len) = (geo.lo, len);
-        if n > 0 {
-            let (mut mn, mut mx) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        if n > 0 && !geo.periodic.iter().all(|&b| b) {
+            // Compare-selects that skip NaN (as `f64::min`/`max` do), one pass in registers.
+            let (mut mn, mut mx) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
             for x in &p.x {
-                mn = mn.inf(x);
-                mx = mx.sup(x);
+                for a in 0..3 {
+                    if x[a] < mn[a] {
+                        mn[a] = x[a];
+                    }
+                    if x[a] > mx[a] {
+                        mx[a] = x[a];
+                    }
+                }
             }
             for a in 0..3 {
                 let (l, h) = (mn[a].max(geo.lo[a]), mx[a].min(geo.hi[a]));
@@ -924,7 +944,7 @@ impl NeighborList {
         self.shear.clear();
         if !self.no_history {
             memory::reserve(&mut self.shear, self.partner.len());
-            self.shear.resize(self.partner.len(), Vec3::zeros());
+            zeros_into(&mut self.shear, self.partner.len());
         }
 
         // Wall candidates.
@@ -940,7 +960,7 @@ impl NeighborList {
         }
         self.wall_shear.clear();
         if !self.no_history {
-            self.wall_shear.resize(self.wall_pairs.len(), Vec3::zeros());
+            zeros_into(&mut self.wall_shear, self.wall_pairs.len());
         }
 
         // Carry the histories over: old pair (a, b) is new pair (new_index[a], new_index[b]).
