@@ -109,6 +109,7 @@ struct Scratch {
     new_index: Vec<u32>,
     old_start: Vec<u32>,
     old_partner: Vec<u32>,
+    old_owner: Vec<u32>,
     old_shear: Vec<Vec3>,
     old_wall_pairs: Vec<(u32, u32)>,
     old_wall_shear: Vec<Vec3>,
@@ -872,6 +873,7 @@ impl NeighborList {
         // Keep the old lists (by old index) for the history carry-over.
         std::mem::swap(&mut self.start, &mut sc.old_start);
         std::mem::swap(&mut self.partner, &mut sc.old_partner);
+        std::mem::swap(&mut self.owner, &mut sc.old_owner);
         std::mem::swap(&mut self.shear, &mut sc.old_shear);
         std::mem::swap(&mut self.wall_pairs, &mut sc.old_wall_pairs);
         std::mem::swap(&mut self.wall_shear, &mut sc.old_wall_shear);
@@ -965,19 +967,29 @@ impl NeighborList {
 
         // Carry the histories over: old pair (a, b) is new pair (new_index[a], new_index[b]).
         let ni = &sc.new_index;
-        let carry = if self.no_history || sc.old_shear.len() != sc.old_partner.len() { 0 } else { sc.old_start.len().saturating_sub(1) };
-        for a in 0..carry {
-            for k in sc.old_start[a] as usize..sc.old_start[a + 1] as usize {
-                let s = sc.old_shear[k];
-                if s == Vec3::zeros() {
-                    continue;
-                }
-                let (na, nb) = (ni[a], ni[sc.old_partner[k] as usize]);
-                let (i, j, s) = if na < nb { (na, nb, s) } else { (nb, na, -s) };
-                let range = self.start[i as usize] as usize..self.start[i as usize + 1] as usize;
-                if let Ok(pos) = self.partner[range.clone()].binary_search(&j) {
-                    self.shear[range.start + pos] = s;
-                }
+        let carry = if self.no_history || sc.old_shear.len() != sc.old_partner.len() { 0 } else { sc.old_partner.len() };
+        if carry > 0 && sc.old_owner.len() != carry {
+            // (A list that was never built here, e.g. restored from a state.)
+            sc.old_owner.clear();
+            for (i, w) in sc.old_start.windows(2).enumerate() {
+                sc.old_owner.extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
+            }
+        }
+        debug_assert!(carry == 0 || sc.old_start.windows(2).enumerate().all(|(i, w)| sc.old_owner[w[0] as usize..w[1] as usize].iter().all(|&o| o as usize == i)));
+        // One flat loop over the old pairs in order (the owner of each from its array): a loop per
+        // particle mispredicted its exit about once per particle.
+        for k in 0..carry {
+            let s = sc.old_shear[k];
+            // s == 0 (either sign in every component) as one test of the bits without the signs:
+            // most pairs of a dilute scene have no history.
+            if (s.x.to_bits() | s.y.to_bits() | s.z.to_bits()) << 1 == 0 {
+                continue;
+            }
+            let (na, nb) = (ni[sc.old_owner[k] as usize], ni[sc.old_partner[k] as usize]);
+            let (i, j, s) = if na < nb { (na, nb, s) } else { (nb, na, -s) };
+            let range = self.start[i as usize] as usize..self.start[i as usize + 1] as usize;
+            if let Ok(pos) = self.partner[range.clone()].binary_search(&j) {
+                self.shear[range.start + pos] = s;
             }
         }
         let wall_carry = if self.no_history || sc.old_wall_shear.len() != sc.old_wall_pairs.len() { 0 } else { sc.old_wall_pairs.len() };
