@@ -730,6 +730,24 @@ fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mu
     }
 }
 
+/// `owner[k] = i` for every pair k in `start[i]..start[i + 1]`, without a loop per particle (whose
+/// exit mispredicted about once per particle): owner[k] counts the particles i >= 1 with
+/// start[i] <= k, so a 1 at each start[i] (i >= 1) and a running sum give it.
+fn fill_owner(owner: &mut Vec<u32>, start: &[u32], pairs: usize) {
+    owner.clear();
+    memory::reserve(owner, pairs + 1);
+    owner.resize(pairs + 1, 0);
+    for &s in start.get(1..start.len().saturating_sub(1)).unwrap_or(&[]) {
+        owner[s as usize] += 1;
+    }
+    let mut acc = 0u32;
+    for o in owner.iter_mut() {
+        acc += *o;
+        *o = acc;
+    }
+    owner.truncate(pairs);
+}
+
 /// `v.resize(n, Vec3::zeros())` for an empty `v`, as one `memset`: `resize` writes the 24-byte
 /// elements one at a time, which was the costliest line of the gas's builds. All-zero bytes are
 /// `Vec3::zeros()` (+0.0 in every component).
@@ -938,11 +956,7 @@ impl NeighborList {
         }
         debug_assert_eq!(self.start.len(), n + 1);
         debug_assert!((0..n).all(|i| self.partner[self.start[i] as usize..self.start[i + 1] as usize].windows(2).all(|w| w[0] < w[1])));
-        self.owner.clear();
-        memory::reserve(&mut self.owner, self.partner.len());
-        for (i, w) in self.start.windows(2).enumerate() {
-            self.owner.extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
-        }
+        fill_owner(&mut self.owner, &self.start, self.partner.len());
         self.shear.clear();
         if !self.no_history {
             memory::reserve(&mut self.shear, self.partner.len());
@@ -970,10 +984,7 @@ impl NeighborList {
         let carry = if self.no_history || sc.old_shear.len() != sc.old_partner.len() { 0 } else { sc.old_partner.len() };
         if carry > 0 && sc.old_owner.len() != carry {
             // (A list that was never built here, e.g. restored from a state.)
-            sc.old_owner.clear();
-            for (i, w) in sc.old_start.windows(2).enumerate() {
-                sc.old_owner.extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
-            }
+            fill_owner(&mut sc.old_owner, &sc.old_start, carry);
         }
         debug_assert!(carry == 0 || sc.old_start.windows(2).enumerate().all(|(i, w)| sc.old_owner[w[0] as usize..w[1] as usize].iter().all(|&o| o as usize == i)));
         // One flat loop over the old pairs in order (the owner of each from its array): a loop per
@@ -1014,5 +1025,28 @@ impl NeighborList {
     pub fn find(&self, i: usize, j: usize) -> Option<usize> {
         let range = self.start[i] as usize..self.start[i + 1] as usize;
         self.partner[range.clone()].binary_search(&(j as u32)).ok().map(|k| range.start + k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fill_owner;
+
+    /// `fill_owner` gives the owner of every pair, for particles without pairs anywhere (first,
+    /// last, in runs) and for lists without particles or pairs.
+    #[test]
+    fn owner_of_every_pair() {
+        let counts: [&[u32]; 6] = [&[], &[0], &[3], &[0, 0, 2, 0, 1, 0, 0, 4, 0], &[1, 1, 1], &[0, 5, 0, 0]];
+        for c in counts {
+            let mut start = vec![0u32];
+            for &k in c {
+                start.push(start.last().unwrap() + k);
+            }
+            let pairs = *start.last().unwrap() as usize;
+            let naive: Vec<u32> = (0..c.len()).flat_map(|i| std::iter::repeat_n(i as u32, c[i] as usize)).collect();
+            let mut owner = vec![7u32; 3];
+            fill_owner(&mut owner, &start, pairs);
+            assert_eq!(owner, naive, "counts {c:?}");
+        }
     }
 }
