@@ -102,20 +102,30 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
 }
 
 /// The batched Hertz kernel's two candidate loops (all of a candidate stored, or only its pair
-/// index with the touching ones recomputed) give the same bits, alone or mixed per batch as the
-/// kernel chooses them: on a bed with friction and polydisperse radii, and on a frictionless gas.
+/// index with the touching ones recomputed; with AVX2 the second tests four candidates at a time
+/// and takes the minimum image of every candidate) give the same bits, alone or mixed per batch
+/// as the kernel chooses them: on a bed with friction and polydisperse radii, a frictionless gas,
+/// a polydisperse gas with friction, and a periodic box so small that every particle takes the
+/// minimum image.
 #[test]
 fn both_candidate_loops_give_the_same_bits() {
+    const STEPS_TINY: usize = 3000;
     use dem_step_monitor::dem::forces::{CandidateLoop, CANDIDATE_LOOP};
     use std::sync::atomic::Ordering;
-    for scene in [lattice_scene(10, 10, true, true, false, 0.5, true), lattice_scene(12, 12, false, false, true, 0.0, false)] {
+    let scenes = [
+        (lattice_scene(10, 10, true, true, false, 0.5, true), 200),
+        (lattice_scene(12, 12, false, false, true, 0.0, false), 200),
+        (lattice_scene(12, 12, true, true, true, 0.5, false), 200),
+        (lattice_scene(3, 3, false, false, true, 0.5, false), STEPS_TINY),
+    ];
+    for (scene, steps) in scenes {
         let mut worlds = vec![];
         for mode in [CandidateLoop::LEAN, CandidateLoop::FULL, CandidateLoop::ADAPTIVE] {
             CANDIDATE_LOOP.store(mode, Ordering::Relaxed);
-            worlds.push(run(&scene, 1, false, 200));
+            worlds.push(run(&scene, 1, false, steps));
         }
         CANDIDATE_LOOP.store(CandidateLoop::ADAPTIVE, Ordering::Relaxed);
-        assert!(worlds[0].stats.n_contacts > 0);
+        assert!(worlds[0].stats.n_contacts > 0, "no contacts at the end: {}", scene.source);
         for w in &worlds[1..] {
             assert!(same_state(&worlds[0], w), "the candidate loops differ");
             assert_eq!(worlds[0].neighbor.shear, w.neighbor.shear);

@@ -373,13 +373,75 @@ fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ct
             return unsafe { slab_hertz_avx2::<T, P, M, D>(c, a, b) };
         }
     }
-    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
+    (batched::<T, P, M, D, false>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
-    (batched::<T, P, M, D>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
+    (batched::<T, P, M, D, true>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
+}
+
+/// The lean candidate loop (`batched`) four candidates at a time: positions (and radii) of both
+/// particles gathered into lanes, the displacement, on periodic axes its minimum image taken for
+/// every candidate with selects, the squared distance and the touching test as the scalar loop
+/// computes them, the touching candidates' pair indices appended in order to `out` from place
+/// `n`. Returns (n, the first candidate not done). The minimum image of every candidate gives the
+/// scalar loop's displacements, which take it only for particles flagged in
+/// `NeighborList::wrap`: every pair of an unflagged particle is within half the box on every
+/// periodic axis (that is when a particle may go unflagged), where the minimum image changes
+/// nothing.
+///
+/// # Safety
+/// AVX2; ka..kb are pairs of the list, whose particles are indices of `c.x` (and `c.radius`).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn lean_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize, kb: usize, r0: f64, out: &mut [u32; BATCH], mut n: usize) -> (usize, usize) {
+    use std::arch::x86_64::*;
+    debug_assert!(kb <= c.owner.len() && kb <= c.partner.len());
+    let xp = c.x.as_ptr() as *const f64;
+    let rp = c.radius.as_ptr();
+    let three = _mm_set1_epi32(3);
+    let axes = [0usize, 1, 2].map(|a| (c.geo.periodic[a], _mm256_set1_pd(c.len[a]), _mm256_set1_pd(0.5 * c.len[a])));
+    let rs0 = r0 + r0;
+    let cut0 = _mm256_set1_pd(rs0 * rs0);
+    let mut k = ka;
+    while k + 4 <= kb {
+        let oi = _mm_loadu_si128(c.owner.as_ptr().add(k) as *const __m128i);
+        let pj = _mm_loadu_si128(c.partner.as_ptr().add(k) as *const __m128i);
+        let (oi3, pj3) = (_mm_mullo_epi32(oi, three), _mm_mullo_epi32(pj, three));
+        let mut d = [_mm256_setzero_pd(); 3];
+        for (q, dq) in d.iter_mut().enumerate() {
+            let xi = _mm256_i32gather_pd::<8>(xp.add(q), oi3);
+            let xj = _mm256_i32gather_pd::<8>(xp.add(q), pj3);
+            *dq = _mm256_sub_pd(xi, xj);
+        }
+        if P {
+            for (dq, &(periodic, l, half)) in d.iter_mut().zip(&axes) {
+                if periodic {
+                    let neg_half = _mm256_sub_pd(_mm256_setzero_pd(), half);
+                    let lo = _mm256_blendv_pd(*dq, _mm256_add_pd(*dq, l), _mm256_cmp_pd::<_CMP_LT_OQ>(*dq, neg_half));
+                    *dq = _mm256_blendv_pd(lo, _mm256_sub_pd(*dq, l), _mm256_cmp_pd::<_CMP_GT_OQ>(*dq, half));
+                }
+            }
+        }
+        let rsq = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])), _mm256_mul_pd(d[2], d[2]));
+        let cut = if D {
+            let rs = _mm256_add_pd(_mm256_i32gather_pd::<8>(rp, oi), _mm256_i32gather_pd::<8>(rp, pj));
+            _mm256_mul_pd(rs, rs)
+        } else {
+            cut0
+        };
+        // !(rsq >= radsum^2), NaN counting as touching, as the scalar test.
+        let m = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(rsq, cut)) as usize;
+        for q in 0..4 {
+            *out.get_unchecked_mut(n & (BATCH - 1)) = (k + q) as u32;
+            n += (m >> q) & 1;
+        }
+        k += 4;
+    }
+    (n, k)
 }
 
 /// With the feature `phase-timing`: time-stamp-counter ticks per phase of `batched` (candidate
@@ -532,7 +594,7 @@ struct Batch {
 /// selects), scatter (forces and torques added in exactly the order of the one-contact-at-a-time
 /// kernel `pairs`, so the sums and their bits are the same).
 #[inline(always)]
-fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
+fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: bool>(c: &Ctx, a: usize, b: usize) -> PassStats {
     let mut n_contacts = 0usize;
     let mut worst = Worst::default();
     let mut worst_deltan = 0.0f64;
@@ -618,7 +680,14 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, 
         if lean {
             // Only the pair index per candidate, one store: the touching lanes' particles and
             // displacements are recomputed below (the same operations, so the same values).
-            for k in ka..kb {
+            #[allow(unused_mut)]
+            let mut k0 = ka;
+            #[cfg(target_arch = "x86_64")]
+            if V {
+                // SAFETY: V only from `slab_hertz_avx2`; ka..kb are this batch's pairs.
+                (n, k0) = unsafe { lean_candidates_avx2::<P, D>(c, ka, kb, r0, &mut bt.k, n) };
+            }
+            for k in k0..kb {
                 let touching = candidate(k).6;
                 bt.k[n & (BATCH - 1)] = k as u32;
                 n += touching as usize;
