@@ -102,15 +102,15 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
 }
 
 /// The batched Hertz kernel's two candidate loops (all of a candidate stored, or only its pair
-/// index with the touching ones recomputed; with AVX2 the second tests four candidates at a time
-/// and takes the minimum image of every candidate) give the same bits, alone or mixed per batch
+/// index with the touching ones recomputed), each testing one candidate at a time or, with AVX2,
+/// four at a time (taking the minimum image of every candidate), give the same bits, alone or mixed per batch
 /// as the kernel chooses them: on a bed with friction and polydisperse radii, a frictionless gas,
 /// a polydisperse gas with friction, and a periodic box so small that every particle takes the
 /// minimum image.
 #[test]
 fn both_candidate_loops_give_the_same_bits() {
     const STEPS_TINY: usize = 3000;
-    use dem_step_monitor::dem::forces::{CandidateLoop, CANDIDATE_LOOP};
+    use dem_step_monitor::dem::forces::{CandidateLoop, CANDIDATE_LOOP, SIMD_CANDIDATES};
     use std::sync::atomic::Ordering;
     let scenes = [
         (lattice_scene(10, 10, true, true, false, 0.5, true), 200),
@@ -120,9 +120,12 @@ fn both_candidate_loops_give_the_same_bits() {
     ];
     for (scene, steps) in scenes {
         let mut worlds = vec![];
-        for mode in [CandidateLoop::LEAN, CandidateLoop::FULL, CandidateLoop::ADAPTIVE] {
-            CANDIDATE_LOOP.store(mode, Ordering::Relaxed);
-            worlds.push(run(&scene, 1, false, steps));
+        for simd in [false, true] {
+            SIMD_CANDIDATES.store(simd, Ordering::Relaxed);
+            for mode in [CandidateLoop::LEAN, CandidateLoop::FULL, CandidateLoop::ADAPTIVE] {
+                CANDIDATE_LOOP.store(mode, Ordering::Relaxed);
+                worlds.push(run(&scene, 1, false, steps));
+            }
         }
         CANDIDATE_LOOP.store(CandidateLoop::ADAPTIVE, Ordering::Relaxed);
         assert!(worlds[0].stats.n_contacts > 0, "no contacts at the end: {}", scene.source);

@@ -382,43 +382,63 @@ unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: 
     (batched::<T, P, M, D, true>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
-/// The lean candidate loop (`batched`) four candidates at a time: positions (and radii) of both
-/// particles gathered into lanes, the displacement, on periodic axes its minimum image taken for
-/// every candidate with selects, the squared distance and the touching test as the scalar loop
-/// computes them, the touching candidates' pair indices appended in order to `out` from place
-/// `n`. Returns (n, the first candidate not done). The minimum image of every candidate gives the
-/// scalar loop's displacements, which take it only for particles flagged in
-/// `NeighborList::wrap`: every pair of an unflagged particle is within half the box on every
-/// periodic axis (that is when a particle may go unflagged), where the minimum image changes
-/// nothing.
-///
-/// # Safety
-/// AVX2; ka..kb are pairs of the list, whose particles are indices of `c.x` (and `c.radius`).
+/// Four candidates k..k + 4 of `batched`'s candidate loops at once: their particles (i, j), the
+/// displacement (on periodic axes its minimum image, taken for every candidate with selects), the
+/// squared distance, the radii (D), and the touching mask (bit q for candidate k + q), each as
+/// the scalar loops compute them. The minimum image of every candidate gives the scalar loops'
+/// displacements, which take it only for particles flagged in `NeighborList::wrap`: every pair of
+/// an unflagged particle is within half the box on every periodic axis (that is when a particle
+/// may go unflagged), where the minimum image changes nothing.
 #[cfg(target_arch = "x86_64")]
-#[inline]
-#[target_feature(enable = "avx2")]
-unsafe fn lean_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize, kb: usize, r0: f64, out: &mut [u32; BATCH], mut n: usize) -> (usize, usize) {
+mod candidates4 {
+    use super::{Ctx, BATCH};
     use std::arch::x86_64::*;
-    debug_assert!(kb <= c.owner.len() && kb <= c.partner.len());
-    let xp = c.x.as_ptr() as *const f64;
-    let rp = c.radius.as_ptr();
-    let three = _mm_set1_epi32(3);
-    let axes = [0usize, 1, 2].map(|a| (c.geo.periodic[a], _mm256_set1_pd(c.len[a]), _mm256_set1_pd(0.5 * c.len[a])));
-    let rs0 = r0 + r0;
-    let cut0 = _mm256_set1_pd(rs0 * rs0);
-    let mut k = ka;
-    while k + 4 <= kb {
-        let oi = _mm_loadu_si128(c.owner.as_ptr().add(k) as *const __m128i);
-        let pj = _mm_loadu_si128(c.partner.as_ptr().add(k) as *const __m128i);
-        let (oi3, pj3) = (_mm_mullo_epi32(oi, three), _mm_mullo_epi32(pj, three));
+
+    pub struct Four {
+        pub i: __m128i,
+        pub j: __m128i,
+        pub d: [__m256d; 3],
+        pub rsq: __m256d,
+        pub ri: __m256d,
+        pub rj: __m256d,
+        pub mask: usize,
+    }
+
+    /// Per periodic axis (periodic, L, L/2), and the squared contact distance of two radii r0.
+    pub struct Consts {
+        axes: [(bool, __m256d, __m256d); 3],
+        cut0: __m256d,
+        r0: __m256d,
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn consts(c: &Ctx, r0: f64) -> Consts {
+        let rs0 = r0 + r0;
+        Consts {
+            axes: [0usize, 1, 2].map(|a| (c.geo.periodic[a], _mm256_set1_pd(c.len[a]), _mm256_set1_pd(0.5 * c.len[a]))),
+            cut0: _mm256_set1_pd(rs0 * rs0),
+            r0: _mm256_set1_pd(r0),
+        }
+    }
+
+    /// # Safety
+    /// AVX2; k + 4 <= the number of pairs; their particles are indices of `c.x` and `c.radius`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn four<const P: bool, const D: bool>(c: &Ctx, k: usize, cs: &Consts) -> Four {
+        debug_assert!(k + 4 <= c.owner.len() && k + 4 <= c.partner.len());
+        let xp = c.x.as_ptr() as *const f64;
+        let three = _mm_set1_epi32(3);
+        let i = _mm_loadu_si128(c.owner.as_ptr().add(k) as *const __m128i);
+        let j = _mm_loadu_si128(c.partner.as_ptr().add(k) as *const __m128i);
+        let (i3, j3) = (_mm_mullo_epi32(i, three), _mm_mullo_epi32(j, three));
         let mut d = [_mm256_setzero_pd(); 3];
         for (q, dq) in d.iter_mut().enumerate() {
-            let xi = _mm256_i32gather_pd::<8>(xp.add(q), oi3);
-            let xj = _mm256_i32gather_pd::<8>(xp.add(q), pj3);
-            *dq = _mm256_sub_pd(xi, xj);
+            *dq = _mm256_sub_pd(_mm256_i32gather_pd::<8>(xp.add(q), i3), _mm256_i32gather_pd::<8>(xp.add(q), j3));
         }
         if P {
-            for (dq, &(periodic, l, half)) in d.iter_mut().zip(&axes) {
+            for (dq, &(periodic, l, half)) in d.iter_mut().zip(&cs.axes) {
                 if periodic {
                     let neg_half = _mm256_sub_pd(_mm256_setzero_pd(), half);
                     let lo = _mm256_blendv_pd(*dq, _mm256_add_pd(*dq, l), _mm256_cmp_pd::<_CMP_LT_OQ>(*dq, neg_half));
@@ -427,18 +447,114 @@ unsafe fn lean_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize,
             }
         }
         let rsq = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])), _mm256_mul_pd(d[2], d[2]));
-        let cut = if D {
-            let rs = _mm256_add_pd(_mm256_i32gather_pd::<8>(rp, oi), _mm256_i32gather_pd::<8>(rp, pj));
-            _mm256_mul_pd(rs, rs)
+        let (ri, rj, cut) = if D {
+            let rp = c.radius.as_ptr();
+            let (ri, rj) = (_mm256_i32gather_pd::<8>(rp, i), _mm256_i32gather_pd::<8>(rp, j));
+            let rs = _mm256_add_pd(ri, rj);
+            (ri, rj, _mm256_mul_pd(rs, rs))
         } else {
-            cut0
+            (cs.r0, cs.r0, cs.cut0)
         };
         // !(rsq >= radsum^2), NaN counting as touching, as the scalar test.
-        let m = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(rsq, cut)) as usize;
-        for q in 0..4 {
-            *out.get_unchecked_mut(n & (BATCH - 1)) = (k + q) as u32;
-            n += (m >> q) & 1;
+        let mask = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(rsq, cut)) as usize;
+        Four { i, j, d, rsq, ri, rj, mask }
+    }
+
+    /// The lean loop: the touching candidates' pair indices appended in order to `out` from place
+    /// `n`, for whole groups of four from ka on. Returns (n, the first candidate not done).
+    ///
+    /// # Safety
+    /// As `four`, for ka..kb.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn lean<const P: bool, const D: bool>(c: &Ctx, ka: usize, kb: usize, r0: f64, out: &mut [u32; BATCH], mut n: usize) -> (usize, usize) {
+        let cs = consts(c, r0);
+        let mut k = ka;
+        while k + 4 <= kb {
+            let m = four::<P, D>(c, k, &cs).mask;
+            for q in 0..4 {
+                *out.get_unchecked_mut(n & (BATCH - 1)) = (k + q) as u32;
+                n += (m >> q) & 1;
+            }
+            k += 4;
         }
+        (n, k)
+    }
+
+    /// For each 4-bit mask, its set lanes first, in order, as 32-bit lane indices of a vector of
+    /// four 64-bit lanes (`w64`) and of four 32-bit lanes (`w32`); the other places repeat lane 0.
+    const fn tables() -> ([[i32; 8]; 16], [[i32; 4]; 16]) {
+        let (mut w64, mut w32) = ([[0i32; 8]; 16], [[0i32; 4]; 16]);
+        let mut m = 0;
+        while m < 16 {
+            let (mut q, mut p) = (0, 0);
+            while q < 4 {
+                if (m >> q) & 1 == 1 {
+                    w64[m][2 * p] = 2 * q as i32;
+                    w64[m][2 * p + 1] = 2 * q as i32 + 1;
+                    w32[m][p] = q as i32;
+                    p += 1;
+                }
+                q += 1;
+            }
+            m += 1;
+        }
+        (w64, w32)
+    }
+    const TABLES: ([[i32; 8]; 16], [[i32; 4]; 16]) = tables();
+
+    /// The touching lanes of `v` packed to the front, in order.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn pack_pd(v: __m256d, m: usize) -> __m256d {
+        let idx = _mm256_loadu_si256(TABLES.0[m].as_ptr() as *const __m256i);
+        _mm256_castsi256_pd(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(v), idx))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn pack_epi32(v: __m128i, m: usize) -> __m128i {
+        let idx = _mm_loadu_si128(TABLES.1[m].as_ptr() as *const __m128i);
+        _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(v), idx))
+    }
+}
+
+/// The full candidate loop (`batched`) four candidates at a time (`candidates4::four`): the
+/// touching candidates' pair index, particles, displacement, squared distance (and radii, D)
+/// packed to the front of each group and stored as whole vectors at lane n (the places after
+/// the touching ones are overwritten by the next group, as the scalar loop overwrites its
+/// non-touching lanes). Returns (n, the first candidate not done).
+///
+/// # Safety
+/// As `candidates4::four`, for ka..kb, and kb - ka <= BATCH (so that n + 4 <= BATCH for every
+/// whole group).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn full_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize, kb: usize, r0: f64, bt: &mut Batch, mut n: usize) -> (usize, usize) {
+    use candidates4::{pack_epi32, pack_pd};
+    use std::arch::x86_64::*;
+    debug_assert!(kb - ka <= BATCH && n == 0);
+    let cs = candidates4::consts(c, r0);
+    let lanes = _mm_setr_epi32(0, 1, 2, 3);
+    let mut k = ka;
+    while k + 4 <= kb {
+        let f = candidates4::four::<P, D>(c, k, &cs);
+        let m = f.mask;
+        // n <= k - ka <= BATCH - 4 here.
+        let at = |a: &mut [f64; BATCH]| a.as_mut_ptr().add(n);
+        _mm_storeu_si128(bt.k.as_mut_ptr().add(n) as *mut __m128i, pack_epi32(_mm_add_epi32(_mm_set1_epi32(k as i32), lanes), m));
+        _mm_storeu_si128(bt.i.as_mut_ptr().add(n) as *mut __m128i, pack_epi32(f.i, m));
+        _mm_storeu_si128(bt.j.as_mut_ptr().add(n) as *mut __m128i, pack_epi32(f.j, m));
+        for q in 0..3 {
+            _mm256_storeu_pd(at(&mut bt.d[q]), pack_pd(f.d[q], m));
+        }
+        _mm256_storeu_pd(at(&mut bt.rsq), pack_pd(f.rsq, m));
+        if D {
+            _mm256_storeu_pd(at(&mut bt.ri), pack_pd(f.ri, m));
+            _mm256_storeu_pd(at(&mut bt.rj), pack_pd(f.rj, m));
+        }
+        n += m.count_ones() as usize;
         k += 4;
     }
     (n, k)
@@ -534,6 +650,10 @@ macro_rules! phase {
 /// batch alike, so this changes no result; the setting exists so that tests can show that.
 pub static CANDIDATE_LOOP: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(CandidateLoop::ADAPTIVE);
 
+/// Whether the candidate loops test four candidates at a time where the processor has AVX2 (the
+/// default); off, they test one at a time (the same bits: for tests to compare the two).
+pub static SIMD_CANDIDATES: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
 /// Values of `CANDIDATE_LOOP`.
 pub struct CandidateLoop;
 
@@ -610,6 +730,8 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
     let r0 = if a < b { get(radius, a) } else { 0.0 };
     let forced = CANDIDATE_LOOP.load(std::sync::atomic::Ordering::Relaxed);
     let mut lean = forced == CandidateLoop::LEAN;
+    #[allow(unused_variables)]
+    let simd = V && SIMD_CANDIDATES.load(std::sync::atomic::Ordering::Relaxed);
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
@@ -683,9 +805,9 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             #[allow(unused_mut)]
             let mut k0 = ka;
             #[cfg(target_arch = "x86_64")]
-            if V {
-                // SAFETY: V only from `slab_hertz_avx2`; ka..kb are this batch's pairs.
-                (n, k0) = unsafe { lean_candidates_avx2::<P, D>(c, ka, kb, r0, &mut bt.k, n) };
+            if simd {
+                // SAFETY: V (so simd) only from `slab_hertz_avx2`; ka..kb are this batch's pairs.
+                (n, k0) = unsafe { candidates4::lean::<P, D>(c, ka, kb, r0, &mut bt.k, n) };
             }
             for k in k0..kb {
                 let touching = candidate(k).6;
@@ -694,7 +816,15 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             }
         } else {
             // Everything the evaluation needs of the candidate, kept if it touches.
-            for k in ka..kb {
+            #[allow(unused_mut)]
+            let mut k0 = ka;
+            #[cfg(target_arch = "x86_64")]
+            if simd {
+                // SAFETY: V (so simd) only from `slab_hertz_avx2`; ka..kb are this batch's pairs, at most
+                // BATCH of them.
+                (n, k0) = unsafe { full_candidates_avx2::<P, D>(c, ka, kb, r0, &mut bt, n) };
+            }
+            for k in k0..kb {
                 let (ip, j, d, rsq, ri, rj, touching) = candidate(k);
                 let l = n & (BATCH - 1);
                 bt.k[l] = k as u32;
