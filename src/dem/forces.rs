@@ -487,7 +487,7 @@ mod candidates4 {
         let (mut w64, mut w32) = ([[0i32; 8]; 16], [[0i32; 4]; 16]);
         let mut m = 0;
         while m < 16 {
-            let (mut q, mut p) = (0, 0);
+            let (mut q, mut p) = (0usize, 0usize);
             while q < 4 {
                 if (m >> q) & 1 == 1 {
                     w64[m][2 * p] = 2 * q as i32;
