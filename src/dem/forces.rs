@@ -422,6 +422,22 @@ mod candidates4 {
         }
     }
 
+    /// The positions of four particles as (x, y, z) lanes: each particle's (x, y) and z loaded
+    /// (no gather: loads and shuffles are faster here, and nothing past a position is read).
+    ///
+    /// # Safety
+    /// AVX2; `xp` points to the positions, every index is a particle's.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn xyz4(xp: *const f64, p: [u32; 4]) -> [__m256d; 3] {
+        let at = |q: usize| xp.add(3 * p[q] as usize);
+        let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(0))), _mm_loadu_pd(at(2))); // x0 y0 x2 y2
+        let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(1))), _mm_loadu_pd(at(3))); // x1 y1 x3 y3
+        let z01 = _mm_loadh_pd(_mm_load_sd(at(0).add(2)), at(1).add(2));
+        let z23 = _mm_loadh_pd(_mm_load_sd(at(2).add(2)), at(3).add(2));
+        [_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b), _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(z01), z23)]
+    }
+
     /// # Safety
     /// AVX2; k + 4 <= the number of pairs; their particles are indices of `c.x` and `c.radius`.
     #[inline]
@@ -429,14 +445,12 @@ mod candidates4 {
     pub unsafe fn four<const P: bool, const D: bool>(c: &Ctx, k: usize, cs: &Consts) -> Four {
         debug_assert!(k + 4 <= c.owner.len() && k + 4 <= c.partner.len());
         let xp = c.x.as_ptr() as *const f64;
-        let three = _mm_set1_epi32(3);
-        let i = _mm_loadu_si128(c.owner.as_ptr().add(k) as *const __m128i);
-        let j = _mm_loadu_si128(c.partner.as_ptr().add(k) as *const __m128i);
-        let (i3, j3) = (_mm_mullo_epi32(i, three), _mm_mullo_epi32(j, three));
-        let mut d = [_mm256_setzero_pd(); 3];
-        for (q, dq) in d.iter_mut().enumerate() {
-            *dq = _mm256_sub_pd(_mm256_i32gather_pd::<8>(xp.add(q), i3), _mm256_i32gather_pd::<8>(xp.add(q), j3));
-        }
+        let (op, pp) = (c.owner.as_ptr().add(k), c.partner.as_ptr().add(k));
+        let i = _mm_loadu_si128(op as *const __m128i);
+        let j = _mm_loadu_si128(pp as *const __m128i);
+        let xi = xyz4(xp, [*op, *op.add(1), *op.add(2), *op.add(3)]);
+        let xj = xyz4(xp, [*pp, *pp.add(1), *pp.add(2), *pp.add(3)]);
+        let mut d = [_mm256_sub_pd(xi[0], xj[0]), _mm256_sub_pd(xi[1], xj[1]), _mm256_sub_pd(xi[2], xj[2])];
         if P {
             for (dq, &(periodic, l, half)) in d.iter_mut().zip(&cs.axes) {
                 if periodic {
