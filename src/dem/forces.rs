@@ -422,14 +422,14 @@ mod candidates4 {
         }
     }
 
-    /// The positions of four particles as (x, y, z) lanes: each particle's (x, y) and z loaded
+    /// Four 3-vectors (positions, velocities, spins, histories) as (x, y, z) lanes: each particle's (x, y) and z loaded
     /// (no gather: loads and shuffles are faster here, and nothing past a position is read).
     ///
     /// # Safety
-    /// AVX2; `xp` points to the positions, every index is a particle's.
+    /// AVX2; `xp` points to an array of 3-vectors, every index is one of its elements.
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn xyz4(xp: *const f64, p: [u32; 4]) -> [__m256d; 3] {
+    pub unsafe fn xyz4(xp: *const f64, p: [u32; 4]) -> [__m256d; 3] {
         let at = |q: usize| xp.add(3 * p[q] as usize);
         let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(0))), _mm_loadu_pd(at(2))); // x0 y0 x2 y2
         let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(1))), _mm_loadu_pd(at(3))); // x1 y1 x3 y3
@@ -531,6 +531,41 @@ mod candidates4 {
         let idx = _mm_loadu_si128(TABLES.1[m].as_ptr() as *const __m128i);
         _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(v), idx))
     }
+}
+
+/// `batched`'s inputs of the touching lanes 0..n that only need their pair and particles (stored
+/// by the full candidate loop), for whole groups of four lanes: the relative velocity, and with
+/// `T` both spins and the history (`candidates4::xyz4` loads), stored as vectors. Returns the
+/// lanes done; the scalar loop does the rest, the same values either way.
+///
+/// # Safety
+/// AVX2; lanes 0..n hold pairs of this slab (bt.k, bt.i, bt.j).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn gather_inputs_avx2<const T: bool>(c: &Ctx, bt: &mut Batch, n: usize) -> usize {
+    use candidates4::xyz4;
+    use std::arch::x86_64::*;
+    let (vp, op, sp) = (c.v.as_ptr() as *const f64, c.omega.as_ptr() as *const f64, c.shear.0 as *const f64);
+    let mut l = 0;
+    while l + 4 <= n {
+        let idx = |a: &[u32; BATCH]| [a[l], a[l + 1], a[l + 2], a[l + 3]];
+        let (i, j) = (idx(&bt.i), idx(&bt.j));
+        let (vi, vj) = (xyz4(vp, i), xyz4(vp, j));
+        for q in 0..3 {
+            _mm256_storeu_pd(bt.vr[q].as_mut_ptr().add(l), _mm256_sub_pd(vi[q], vj[q]));
+        }
+        if T {
+            let (oi, oj, sh) = (xyz4(op, i), xyz4(op, j), xyz4(sp, idx(&bt.k)));
+            for q in 0..3 {
+                _mm256_storeu_pd(bt.oi[q].as_mut_ptr().add(l), oi[q]);
+                _mm256_storeu_pd(bt.oj[q].as_mut_ptr().add(l), oj[q]);
+                _mm256_storeu_pd(bt.shear[q].as_mut_ptr().add(l), sh[q]);
+            }
+        }
+        l += 4;
+    }
+    l
 }
 
 /// The full candidate loop (`batched`) four candidates at a time (`candidates4::four`): the
@@ -863,7 +898,15 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             lean = 2 * n < kb - ka;
         }
         phase!(0);
-        // The rest of the touching pairs' inputs.
+        // The rest of the touching pairs' inputs: with AVX2 and the pairs' particles stored, the
+        // relative velocities, spins and histories of whole groups of four lanes at once.
+        #[allow(unused_mut)]
+        let mut l0 = 0;
+        #[cfg(target_arch = "x86_64")]
+        if simd && !recompute {
+            // SAFETY: V (so simd) only from `slab_hertz_avx2`; lanes 0..n hold pairs of this slab.
+            l0 = unsafe { gather_inputs_avx2::<T>(c, &mut bt, n) };
+        }
         for l in 0..n {
             let (k, ip, j) = if recompute {
                 let k = bt.k[l] as usize;
@@ -882,18 +925,20 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             } else {
                 (bt.k[l] as usize, bt.i[l] as usize, bt.j[l] as usize)
             };
-            let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
-            for q in 0..3 {
-                bt.vr[q][l] = vr[q];
-            }
-            if T {
-                let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
-                // SAFETY: pair k belongs to particle ip of this slab.
-                let sh = unsafe { v(&*c.shear.0.add(k)) };
+            if l >= l0 {
+                let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
                 for q in 0..3 {
-                    bt.oi[q][l] = oi[q];
-                    bt.oj[q][l] = oj[q];
-                    bt.shear[q][l] = sh[q];
+                    bt.vr[q][l] = vr[q];
+                }
+                if T {
+                    let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
+                    // SAFETY: pair k belongs to particle ip of this slab.
+                    let sh = unsafe { v(&*c.shear.0.add(k)) };
+                    for q in 0..3 {
+                        bt.oi[q][l] = oi[q];
+                        bt.oj[q][l] = oj[q];
+                        bt.shear[q][l] = sh[q];
+                    }
                 }
             }
             if D {
