@@ -534,8 +534,9 @@ mod candidates4 {
 }
 
 /// `batched`'s inputs of the touching lanes 0..n that only need their pair and particles (stored
-/// by the full candidate loop), for whole groups of four lanes: the relative velocity, and with
-/// `T` both spins and the history (`candidates4::xyz4` loads), stored as vectors. Returns the
+/// by the full candidate loop), for whole groups of four lanes: the relative velocity, with `T`
+/// both spins and the history (`candidates4::xyz4` loads), with `D` both masses, with `M` the
+/// material pair's constants, stored as vectors. Returns the
 /// lanes done; the scalar loop does the rest, the same values either way.
 ///
 /// # Safety
@@ -543,7 +544,7 @@ mod candidates4 {
 #[cfg(target_arch = "x86_64")]
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn gather_inputs_avx2<const T: bool>(c: &Ctx, bt: &mut Batch, n: usize) -> usize {
+unsafe fn gather_inputs_avx2<const T: bool, const M: bool, const D: bool>(c: &Ctx, bt: &mut Batch, n: usize) -> usize {
     use candidates4::xyz4;
     use std::arch::x86_64::*;
     let (vp, op, sp) = (c.v.as_ptr() as *const f64, c.omega.as_ptr() as *const f64, c.shear.0 as *const f64);
@@ -562,6 +563,22 @@ unsafe fn gather_inputs_avx2<const T: bool>(c: &Ctx, bt: &mut Batch, n: usize) -
                 _mm256_storeu_pd(bt.oj[q].as_mut_ptr().add(l), oj[q]);
                 _mm256_storeu_pd(bt.shear[q].as_mut_ptr().add(l), sh[q]);
             }
+        }
+        // Four lanes' scalars as one vector (lane q from element q).
+        let four = |f: &dyn Fn(usize) -> f64| _mm256_setr_pd(f(0), f(1), f(2), f(3));
+        if D {
+            _mm256_storeu_pd(bt.mi.as_mut_ptr().add(l), four(&|q| get(c.mass, i[q] as usize)));
+            _mm256_storeu_pd(bt.mj.as_mut_ptr().add(l), four(&|q| get(c.mass, j[q] as usize)));
+        }
+        if M {
+            let pp = [0, 1, 2, 3].map(|q| c.mats.pair(get(c.material, i[q] as usize), get(c.material, j[q] as usize)));
+            // LawConsts::new's products, lane by lane the same.
+            let (y, g) = (four(&|q| pp[q].y_eff), four(&|q| pp[q].g_eff));
+            _mm256_storeu_pd(bt.kn.as_mut_ptr().add(l), _mm256_mul_pd(_mm256_set1_pd(4.0 / 3.0), y));
+            _mm256_storeu_pd(bt.kt.as_mut_ptr().add(l), _mm256_mul_pd(_mm256_set1_pd(8.0), g));
+            _mm256_storeu_pd(bt.gn.as_mut_ptr().add(l), four(&|q| pp[q].gn_coef));
+            _mm256_storeu_pd(bt.gt.as_mut_ptr().add(l), four(&|q| pp[q].gt_coef));
+            _mm256_storeu_pd(bt.mu.as_mut_ptr().add(l), four(&|q| pp[q].mu));
         }
         l += 4;
     }
@@ -905,9 +922,10 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         #[cfg(target_arch = "x86_64")]
         if simd && !recompute {
             // SAFETY: V (so simd) only from `slab_hertz_avx2`; lanes 0..n hold pairs of this slab.
-            l0 = unsafe { gather_inputs_avx2::<T>(c, &mut bt, n) };
+            l0 = unsafe { gather_inputs_avx2::<T, M, D>(c, &mut bt, n) };
         }
-        for l in 0..n {
+        // (l0 is 0 when the lanes are recomputed.)
+        for l in l0..n {
             let (k, ip, j) = if recompute {
                 let k = bt.k[l] as usize;
                 let (ip, j, d) = displacement(k);
@@ -925,20 +943,18 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             } else {
                 (bt.k[l] as usize, bt.i[l] as usize, bt.j[l] as usize)
             };
-            if l >= l0 {
-                let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
+            let vr = fast::sub(v(&get(vel, ip)), v(&get(vel, j)));
+            for q in 0..3 {
+                bt.vr[q][l] = vr[q];
+            }
+            if T {
+                let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
+                // SAFETY: pair k belongs to particle ip of this slab.
+                let sh = unsafe { v(&*c.shear.0.add(k)) };
                 for q in 0..3 {
-                    bt.vr[q][l] = vr[q];
-                }
-                if T {
-                    let (oi, oj) = (v(&get(omega, ip)), v(&get(omega, j)));
-                    // SAFETY: pair k belongs to particle ip of this slab.
-                    let sh = unsafe { v(&*c.shear.0.add(k)) };
-                    for q in 0..3 {
-                        bt.oi[q][l] = oi[q];
-                        bt.oj[q][l] = oj[q];
-                        bt.shear[q][l] = sh[q];
-                    }
+                    bt.oi[q][l] = oi[q];
+                    bt.oj[q][l] = oj[q];
+                    bt.shear[q][l] = sh[q];
                 }
             }
             if D {
