@@ -103,14 +103,14 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
 
 /// The batched Hertz kernel's two candidate loops (all of a candidate stored, or only its pair
 /// index with the touching ones recomputed), each testing one candidate at a time or, with AVX2,
-/// four at a time (taking the minimum image of every candidate), give the same bits, alone or mixed per batch
+/// four at a time (taking the minimum image of every candidate, and prefetching), give the same bits, alone or mixed per batch
 /// as the kernel chooses them: on a bed with friction and polydisperse radii, a frictionless gas,
 /// a polydisperse gas with friction, and a periodic box so small that every particle takes the
 /// minimum image.
 #[test]
 fn both_candidate_loops_give_the_same_bits() {
     const STEPS_TINY: usize = 3000;
-    use dem_step_monitor::dem::forces::{CandidateLoop, CANDIDATE_LOOP, SIMD_CANDIDATES};
+    use dem_step_monitor::dem::forces::{CandidateLoop, CANDIDATE_LOOP, PREFETCH_FROM_PARTICLES, PREFETCH_MIN_PARTICLES, SIMD_CANDIDATES};
     use std::sync::atomic::Ordering;
     let scenes = [
         (lattice_scene(10, 10, true, true, false, 0.5, true), 200),
@@ -122,12 +122,15 @@ fn both_candidate_loops_give_the_same_bits() {
         let mut worlds = vec![];
         for simd in [false, true] {
             SIMD_CANDIDATES.store(simd, Ordering::Relaxed);
+            // Four at a time, the dense loop also prefetches (as from 50,000 particles on).
+            PREFETCH_FROM_PARTICLES.store(if simd { 0 } else { usize::MAX }, Ordering::Relaxed);
             for mode in [CandidateLoop::LEAN, CandidateLoop::FULL, CandidateLoop::ADAPTIVE] {
                 CANDIDATE_LOOP.store(mode, Ordering::Relaxed);
                 worlds.push(run(&scene, 1, false, steps));
             }
         }
         CANDIDATE_LOOP.store(CandidateLoop::ADAPTIVE, Ordering::Relaxed);
+        PREFETCH_FROM_PARTICLES.store(PREFETCH_MIN_PARTICLES, Ordering::Relaxed);
         assert!(worlds[0].stats.n_contacts > 0, "no contacts at the end: {}", scene.source);
         for w in &worlds[1..] {
             assert!(same_state(&worlds[0], w), "the candidate loops differ");

@@ -151,7 +151,20 @@ struct Ctx<'a> {
     /// Monodisperse, single-material constants (used when the features say so).
     r_eff0: f64,
     m_eff0: f64,
+    /// Prefetch the partners' lines in the dense candidate loop (`PREFETCH_FROM_PARTICLES`).
+    prefetch: bool,
 }
+
+/// From this many particles on (`PREFETCH_FROM_PARTICLES`, the default), the dense candidate
+/// loop prefetches the partners' velocities, spins, forces and torques (software prefetch changes
+/// no value). Measured with alternating `perf scaling-child` runs (docs/performance.md, ninth
+/// round): 1.07x at 10^6 particles, 1.02x at 10^5, none at 10^4, where the arrays are in the
+/// caches and the bed was up to 3% slower.
+pub const PREFETCH_MIN_PARTICLES: usize = 50_000;
+
+/// The particle count from which the dense candidate loop prefetches: `PREFETCH_MIN_PARTICLES`,
+/// changed only by tests (to run the prefetching path on small scenes: the same bits).
+pub static PREFETCH_FROM_PARTICLES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(PREFETCH_MIN_PARTICLES);
 
 unsafe impl Sync for Ctx<'_> {}
 
@@ -276,6 +289,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         // The same expressions as the polydisperse path computes for two equal particles.
         r_eff0: r0 * r0 / (r0 + r0),
         m_eff0: m0 * m0 / (m0 + m0),
+        prefetch: p.len() >= PREFETCH_FROM_PARTICLES.load(std::sync::atomic::Ordering::Relaxed),
     };
     let mut total = PassStats::default();
     let nslab = slabs.len();
@@ -606,6 +620,19 @@ unsafe fn full_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize,
     let mut k = ka;
     while k + 4 <= kb {
         let f = candidates4::four::<P, D>(c, k, &cs);
+        if c.prefetch {
+            // The partners' velocity, spin, force and torque, which the gather and the scatter of
+            // this batch read and write a little later: in a large scene their lines come from
+            // memory, and the hardware prefetchers do not follow that many streams.
+            let pp = c.partner.as_ptr().add(k);
+            for q in 0..4 {
+                let j = *pp.add(q) as usize;
+                _mm_prefetch::<_MM_HINT_T0>(c.v.as_ptr().add(j) as *const i8);
+                _mm_prefetch::<_MM_HINT_T0>(c.omega.as_ptr().add(j) as *const i8);
+                _mm_prefetch::<_MM_HINT_T0>(c.f.0.add(j) as *const i8);
+                _mm_prefetch::<_MM_HINT_T0>(c.torque.0.add(j) as *const i8);
+            }
+        }
         let m = f.mask;
         // n <= k - ka <= BATCH - 4 here.
         let at = |a: &mut [f64; BATCH]| a.as_mut_ptr().add(n);
