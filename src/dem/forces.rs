@@ -612,6 +612,7 @@ unsafe fn gather_inputs_avx2<const T: bool, const M: bool, const D: bool>(c: &Ct
 #[inline]
 #[target_feature(enable = "avx2")]
 unsafe fn full_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize, kb: usize, r0: f64, bt: &mut Batch, mut n: usize) -> (usize, usize) {
+    const AHEAD: usize = 32;
     use candidates4::{pack_epi32, pack_pd};
     use std::arch::x86_64::*;
     debug_assert!(kb - ka <= BATCH && n == 0);
@@ -621,10 +622,16 @@ unsafe fn full_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize,
     while k + 4 <= kb {
         let f = candidates4::four::<P, D>(c, k, &cs);
         if c.prefetch {
-            // The partners' velocity, spin, force and torque, which the gather and the scatter of
-            // this batch read and write a little later: in a large scene their lines come from
-            // memory, and the hardware prefetchers do not follow that many streams.
+            // The positions of the partners AHEAD candidates on, which this loop tests soon, and
+            // the velocity, spin, force and torque of these four, which the gather and the
+            // scatter of this batch read and write a little later: in a large scene their lines
+            // come from memory, and the hardware prefetchers do not follow that many streams.
             let pp = c.partner.as_ptr().add(k);
+            if k + AHEAD + 4 <= c.partner.len() {
+                for q in AHEAD..AHEAD + 4 {
+                    _mm_prefetch::<_MM_HINT_T0>(c.x.as_ptr().add(*pp.add(q) as usize) as *const i8);
+                }
+            }
             for q in 0..4 {
                 let j = *pp.add(q) as usize;
                 _mm_prefetch::<_MM_HINT_T0>(c.v.as_ptr().add(j) as *const i8);
