@@ -129,6 +129,50 @@ fn the_list_is_exactly_the_pairs_within_the_cutoff() {
     }
 }
 
+/// Every contact history survives a rebuild with its bits, attached to the same two particles
+/// (by id; negated where the two swap places in the order): at builds made between runs of steps
+/// in which the particles move and change places, monodisperse and polydisperse, periodic and
+/// walled. A history carried to the wrong pair, or lost, fails it.
+#[test]
+fn histories_are_carried_over_to_the_same_pairs() {
+    use std::collections::BTreeMap;
+    fn histories(w: &World) -> BTreeMap<(u32, u32), [u64; 3]> {
+        let (p, nl) = (&w.particles, &w.neighbor);
+        let mut out = BTreeMap::new();
+        for i in 0..p.len() {
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let (a, b, s) = (p.id[i], p.id[nl.partner[k] as usize], nl.shear[k]);
+                if s != Vec3::zeros() {
+                    let (key, s) = if a < b { ((a, b), s) } else { ((b, a), -s) };
+                    out.insert(key, [s.x.to_bits(), s.y.to_bits(), s.z.to_bits()]);
+                }
+            }
+        }
+        out
+    }
+    for (periodic, poly) in [([true; 3], false), ([true; 3], true), ([false; 3], true)] {
+        let mut w = World::new(&scene(periodic, poly, 0.034), 0.0005).unwrap();
+        let mut t = 0.0;
+        let (mut carried, mut reordered) = (0, 0);
+        for steps in [150, 37, 150, 61, 150, 23, 150, 89] {
+            for _ in 0..steps {
+                w.step(1e-5, t).unwrap();
+                t += 1e-5;
+            }
+            let before = histories(&w);
+            let ids_before = w.particles.id.clone();
+            let World { particles, neighbor, walls, geometry, .. } = &mut w;
+            neighbor.build(particles, walls, geometry);
+            if w.particles.id != ids_before {
+                reordered += 1;
+                carried += before.len();
+            }
+            assert_eq!(histories(&w), before, "periodic {periodic:?}, poly {poly}");
+        }
+        assert!(reordered >= 3 && carried > 100, "too few re-sorted histories to test: {reordered} builds that re-sorted, {carried} histories");
+    }
+}
+
 /// Particles in a small corner of a large domain (along the non-periodic axes): the cells are
 /// sized by the box the particles occupy, not by the domain (where they would all share a few
 /// huge cells and the search would be quadratic), and the list is still exact at every build; and

@@ -476,8 +476,10 @@ mod candidates4 {
         }
         let rsq = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])), _mm256_mul_pd(d[2], d[2]));
         let (ri, rj, cut) = if D {
+            // Loads by the unsigned indices (a gather would take them as signed 32-bit ones).
             let rp = c.radius.as_ptr();
-            let (ri, rj) = (_mm256_i32gather_pd::<8>(rp, i), _mm256_i32gather_pd::<8>(rp, j));
+            let r4 = |p: *const u32| _mm256_setr_pd(*rp.add(*p as usize), *rp.add(*p.add(1) as usize), *rp.add(*p.add(2) as usize), *rp.add(*p.add(3) as usize));
+            let (ri, rj) = (r4(op), r4(pp));
             let rs = _mm256_add_pd(ri, rj);
             (ri, rj, _mm256_mul_pd(rs, rs))
         } else {
@@ -619,7 +621,9 @@ unsafe fn full_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize,
     let cs = candidates4::consts(c, r0);
     let lanes = _mm_setr_epi32(0, 1, 2, 3);
     let mut k = ka;
-    while k + 4 <= kb {
+    // n + 4 <= BATCH follows from kb - ka <= BATCH (n <= k - ka), which rests on the owner array;
+    // tested here too, so that whole-vector stores stay inside the batch whatever the list holds.
+    while k + 4 <= kb && n + 4 <= BATCH {
         let f = candidates4::four::<P, D>(c, k, &cs);
         if c.prefetch {
             // The positions of the partners AHEAD candidates on, which this loop tests soon, and
