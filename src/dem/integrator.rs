@@ -470,6 +470,26 @@ mod simd {
     use crate::math::Vec3;
     use std::arch::x86_64::*;
 
+    /// In ranges of at least this many particles (the slabs of a large scene, whose arrays come
+    /// from memory), the passes prefetch their streams this many particles ahead. Software
+    /// prefetch changes no value. Measured at 10^6 particles (docs/performance.md, ninth round):
+    /// 1.02x - 1.05x in medians of alternating runs.
+    const PREFETCH_FROM: usize = crate::dem::forces::PREFETCH_MIN_PARTICLES;
+    const AHEAD: usize = 64;
+
+    /// Prefetch the lines of element i + AHEAD of each array (two 64-byte lines cover the 4
+    /// 3-vectors from there), if the range has it.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn prefetch_ahead<const K: usize>(arrays: [*const Vec3; K], i: usize, n: usize) {
+        if i + AHEAD + 4 <= n {
+            for a in arrays {
+                _mm_prefetch::<_MM_HINT_T0>(a.add(i + AHEAD) as *const i8);
+                _mm_prefetch::<_MM_HINT_T0>(a.add(i + AHEAD + 2) as *const i8);
+            }
+        }
+    }
+
     /// Four consecutive 3-vectors from `p` as (x, y, z) lanes.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -636,7 +656,11 @@ mod simd {
         let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
         let mut i = 0;
+        let pf = n >= PREFETCH_FROM;
         while i + 4 <= n {
+            if pf {
+                prefetch_ahead([x.as_ptr(), v.as_ptr(), f.as_ptr(), xb.as_ptr()], i, n);
+            }
             let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
             let fi = load::<UNIFORM>(f.as_ptr().add(i));
             let mut vi = load::<UNIFORM>(v.as_ptr().add(i));
@@ -686,7 +710,11 @@ mod simd {
         };
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
         let mut i = 0;
+        let pf = n >= PREFETCH_FROM;
         while i + 4 <= n {
+            if pf {
+                prefetch_ahead([omega.as_ptr(), torque.as_ptr()], i, n);
+            }
             let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i))) };
             let t = load::<UNIFORM>(torque.as_ptr().add(i));
             let mut o = load::<UNIFORM>(omega.as_ptr().add(i));
@@ -717,8 +745,9 @@ mod tests {
     use super::*;
 
     /// The AVX2 groups give the bits of the scalar pass, for every length (whole groups and a
-    /// remainder), and stop at the same place when a speed or a spin is not finite; with uniform
-    /// masses and radii the constants-once variant gives them too.
+    /// remainder, and ranges long enough to prefetch), and stop at the same place when a speed or
+    /// a spin is not finite; with uniform masses and radii the constants-once variant gives them
+    /// too.
     #[test]
     fn fused_simd_same_bits_as_scalar() {
         #[cfg(target_arch = "x86_64")]
@@ -730,7 +759,8 @@ mod tests {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
-        for (n, uniform) in [0usize, 1, 3, 4, 5, 8, 13, 64, 67].into_iter().flat_map(|n| [(n, false), (n, true)]) {
+        // (50,003: a range long enough for the passes to prefetch.)
+        for (n, uniform) in [0usize, 1, 3, 4, 5, 8, 13, 64, 67, 50_003].into_iter().flat_map(|n| [(n, false), (n, true)]) {
             for poison in [None, Some((n / 2, 0)), Some((n / 2, 1)), Some((n.saturating_sub(1), 0))] {
                 let mut v3 = |s: f64| (0..n).map(|_| Vec3::new(s * rnd(), s * rnd(), s * rnd())).collect::<Vec<_>>();
                 let (mut x, mut v, mut o) = (v3(0.1), v3(1.0), v3(50.0));
