@@ -1020,29 +1020,54 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         }
         phase!(2);
         bt.n = n;
-        // Evaluation and scatter interleaved, a chunk of lanes at a time: the scatter of chunk
-        // q - 1 (loads and stores, one lane at a time) runs beside the evaluation of chunk q
-        // (square roots and divisions), so the out-of-order core overlaps the two.
-        let mut sc = ScatterState::default();
-        let mut lo = 0;
-        while lo < n {
-            let hi = (lo + CHUNK).min(n);
-            evaluate::<T, M, D>(&mut bt, lo, hi, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
-            if lo > 0 {
-                scatter::<T, D>(c, &bt, lo - CHUNK, lo, &mut sc, &mut worst, &mut worst_deltan);
-            }
-            lo = hi;
-        }
-        if n > 0 {
-            let last = (n - 1) / CHUNK * CHUNK;
-            scatter::<T, D>(c, &bt, last, n, &mut sc, &mut worst, &mut worst_deltan);
-            sc.flush::<T>(c);
-        }
+        evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
         if T {
             phases::count_sliding(&bt.slide[..n]);
         }
         phase!(3);
+        // Scatter in pair order: the lanes of one particle are consecutive; its own force and
+        // torque are added once, after its partners', as `pairs` does.
+        let mut l = 0;
+        while l < n {
+            let p = bt.i[l] as usize;
+            let mut fi = [0.0; 3];
+            let mut ti = [0.0; 3];
+            while l < n && bt.i[l] as usize == p {
+                let j = bt.j[l] as usize;
+                let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
+                fi = fast::add(fi, force);
+                if T {
+                    let tor_i = [bt.tor_i[0][l], bt.tor_i[1][l], bt.tor_i[2][l]];
+                    let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
+                    sub_add(unsafe { c.f.0.add(j) }, force, unsafe { c.torque.0.add(j) }, tor_j);
+                    ti = fast::add(ti, tor_i);
+                    let k = bt.k[l] as usize;
+                    // SAFETY: pair k belongs to particle p of this slab.
+                    unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
+                } else {
+                    sub_from(unsafe { c.f.0.add(j) }, force);
+                }
+                if D {
+                    let ratio = bt.ratio[l];
+                    if ratio > worst.ratio {
+                        worst = Worst { ratio, i: p as u32, j: j as u32, deltan: bt.deltan[l] };
+                    }
+                } else {
+                    let deltan = bt.deltan[l];
+                    if deltan > worst_deltan {
+                        worst_deltan = deltan;
+                        worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
+                    }
+                }
+                l += 1;
+            }
+            if T {
+                add_add(unsafe { c.f.0.add(p) }, fi, unsafe { c.torque.0.add(p) }, ti);
+            } else {
+                add_to(unsafe { c.f.0.add(p) }, fi);
+            }
+        }
         phase!(4);
         n_contacts += n;
     }
@@ -1051,77 +1076,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
     PassStats { n_contacts, worst, wall_force: 0.0 }
-}
-
-/// Lanes per chunk of the interleaved evaluation and scatter.
-const CHUNK: usize = 4;
-
-/// The scatter's running sums for the particle whose lanes it is adding (`p`), kept from one
-/// chunk of lanes to the next.
-struct ScatterState {
-    p: usize,
-    fi: V,
-    ti: V,
-}
-
-impl Default for ScatterState {
-    fn default() -> Self {
-        ScatterState { p: usize::MAX, fi: [0.0; 3], ti: [0.0; 3] }
-    }
-}
-
-impl ScatterState {
-    /// Adds particle p's own force and torque (after its partners', as `pairs` does).
-    #[inline(always)]
-    fn flush<const T: bool>(&mut self, c: &Ctx) {
-        if self.p != usize::MAX {
-            if T {
-                add_add(unsafe { c.f.0.add(self.p) }, self.fi, unsafe { c.torque.0.add(self.p) }, self.ti);
-            } else {
-                add_to(unsafe { c.f.0.add(self.p) }, self.fi);
-            }
-        }
-    }
-}
-
-/// Scatter of lanes lo..hi in pair order: each lane's force and torque to its partner, its
-/// particle's sums carried in `sc`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn scatter<const T: bool, const D: bool>(c: &Ctx, bt: &Batch, lo: usize, hi: usize, sc: &mut ScatterState, worst: &mut Worst, worst_deltan: &mut f64) {
-    for l in lo..hi.min(BATCH) {
-        let p = bt.i[l] as usize;
-        if p != sc.p {
-            sc.flush::<T>(c);
-            *sc = ScatterState { p, fi: [0.0; 3], ti: [0.0; 3] };
-        }
-        let j = bt.j[l] as usize;
-        let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
-        sc.fi = fast::add(sc.fi, force);
-        if T {
-            let tor_i = [bt.tor_i[0][l], bt.tor_i[1][l], bt.tor_i[2][l]];
-            let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
-            sub_add(unsafe { c.f.0.add(j) }, force, unsafe { c.torque.0.add(j) }, tor_j);
-            sc.ti = fast::add(sc.ti, tor_i);
-            let k = bt.k[l] as usize;
-            // SAFETY: pair k belongs to particle p of this slab.
-            unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
-        } else {
-            sub_from(unsafe { c.f.0.add(j) }, force);
-        }
-        if D {
-            let ratio = bt.ratio[l];
-            if ratio > worst.ratio {
-                *worst = Worst { ratio, i: p as u32, j: j as u32, deltan: bt.deltan[l] };
-            }
-        } else {
-            let deltan = bt.deltan[l];
-            if deltan > *worst_deltan {
-                *worst_deltan = deltan;
-                *worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
-            }
-        }
-    }
 }
 
 thread_local! {
@@ -1134,9 +1088,9 @@ thread_local! {
 /// false; the batch then holds no radii).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, lo: usize, hi: usize, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-    let hi = hi.min(BATCH);
-    for l in lo..hi {
+fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+    let n = bt.n.min(BATCH);
+    for l in 0..n {
         let rsq = bt.rsq[l];
         let (ri, rj) = if D { (bt.ri[l], bt.rj[l]) } else { (r0, r0) };
         let radsum = ri + rj;
