@@ -139,6 +139,55 @@ fn both_candidate_loops_give_the_same_bits() {
     }
 }
 
+/// Every form of the batched kernel's evaluation (the compiler's vectorisation of its loop, and
+/// the four-lane intrinsics compiled for AVX2 and for AVX-512F/VL) gives the same bits, on the
+/// scenes of `both_candidate_loops_give_the_same_bits` and a bed with `limit_force`. A form runs where the processor has its
+/// instruction set: the AVX2 form is the same source as the AVX-512 one, so on a processor
+/// without AVX-512 the test still checks that source, and the test says which forms it ran.
+#[test]
+fn every_evaluation_form_gives_the_same_bits() {
+    use dem_step_monitor::dem::forces::{Evaluation, EVALUATION};
+    use std::sync::atomic::Ordering;
+    let scenes = [
+        (lattice_scene(10, 10, true, true, false, 0.5, true), 200),
+        (lattice_scene(12, 12, false, false, true, 0.0, false), 200),
+        (lattice_scene(12, 12, true, true, true, 0.5, false), 200),
+        (lattice_scene(3, 3, false, false, true, 0.5, false), 3000),
+        ({
+            // The normal force clamped at zero (`limit_force`).
+            let mut s = lattice_scene(10, 10, false, false, false, 0.5, true);
+            s.contact.limit_force = true;
+            s
+        }, 200),
+    ];
+    let mut ran = vec![];
+    for form in [Evaluation::LOOP, Evaluation::AVX2, Evaluation::AVX512] {
+        EVALUATION.store(form, Ordering::Relaxed);
+        if Evaluation::chosen() == form {
+            ran.push(form);
+        }
+    }
+    EVALUATION.store(Evaluation::AUTO, Ordering::Relaxed);
+    eprintln!("evaluation forms run (1 loop, 2 AVX2, 3 AVX-512): {ran:?}");
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        assert!(ran.contains(&Evaluation::AVX2), "the AVX2 form did not run on an AVX2 processor");
+    }
+    for (scene, steps) in scenes {
+        let mut worlds = vec![];
+        for &form in &ran {
+            EVALUATION.store(form, Ordering::Relaxed);
+            worlds.push(run(&scene, 1, false, steps));
+        }
+        EVALUATION.store(Evaluation::AUTO, Ordering::Relaxed);
+        assert!(worlds[0].stats.n_contacts > 0, "no contacts at the end: {}", scene.source);
+        for w in &worlds[1..] {
+            assert!(same_state(&worlds[0], w), "the evaluation forms differ: {}", scene.source);
+            assert_eq!(worlds[0].neighbor.shear, w.neighbor.shear);
+        }
+    }
+}
+
 #[test]
 fn automatic_thread_count_follows_the_measured_threshold() {
     use dem_step_monitor::dem::world::{auto_threads, AUTO_THREADS_MIN_PARTICLES};

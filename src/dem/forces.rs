@@ -153,6 +153,8 @@ struct Ctx<'a> {
     m_eff0: f64,
     /// Prefetch the partners' lines in the dense candidate loop (`PREFETCH_FROM_PARTICLES`).
     prefetch: bool,
+    /// The form of the batch evaluation (`Evaluation::chosen`).
+    evaluation: u8,
 }
 
 /// From this many particles on (`PREFETCH_FROM_PARTICLES`, the default), the dense candidate
@@ -290,6 +292,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         r_eff0: r0 * r0 / (r0 + r0),
         m_eff0: m0 * m0 / (m0 + m0),
         prefetch: p.len() >= PREFETCH_FROM_PARTICLES.load(std::sync::atomic::Ordering::Relaxed),
+        evaluation: Evaluation::chosen(),
     };
     let mut total = PassStats::default();
     let nslab = slabs.len();
@@ -836,6 +839,8 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
     let mut lean = forced == CandidateLoop::LEAN;
     #[allow(unused_variables)]
     let simd = V && SIMD_CANDIDATES.load(std::sync::atomic::Ordering::Relaxed);
+    // The vector forms of the evaluation only where AVX2 is known to be there (V).
+    let evaluation = if V { c.evaluation } else { Evaluation::LOOP };
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
@@ -1020,7 +1025,15 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         }
         phase!(2);
         bt.n = n;
-        evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt);
+        match evaluation {
+            // SAFETY: `Evaluation::chosen` picked these forms only where the processor has their
+            // instruction sets.
+            #[cfg(target_arch = "x86_64")]
+            Evaluation::AVX512 => unsafe { lanes4::avx512::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
+            #[cfg(target_arch = "x86_64")]
+            Evaluation::AVX2 => unsafe { lanes4::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
+            _ => evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
+        }
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
         if T {
             phases::count_sliding(&bt.slide[..n]);
@@ -1171,6 +1184,224 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
         if D {
             bt.ratio[l] = deltan / ri.min(rj);
         }
+    }
+}
+
+/// Which form of the batch evaluation the batched Hertz kernel runs (`EVALUATION`): `AUTO` (the
+/// default: `lanes4` compiled for AVX-512VL where the processor has it, else the compiler's
+/// vectorisation of `evaluate`), or one of them always (`LOOP`: `evaluate`; `AVX2`, `AVX512`:
+/// `lanes4` for that instruction set, if the processor has it). All give the same bits; the
+/// setting exists so that tests can show that.
+pub static EVALUATION: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(Evaluation::AUTO);
+
+/// Values of `EVALUATION`.
+pub struct Evaluation;
+
+impl Evaluation {
+    pub const AUTO: u8 = 0;
+    pub const LOOP: u8 = 1;
+    pub const AVX2: u8 = 2;
+    pub const AVX512: u8 = 3;
+
+    /// The form `batched` runs on this processor for the setting `EVALUATION` (AVX-512 needs
+    /// AVX-512F and -VL, AVX2 needs AVX2; without them, `LOOP`).
+    pub fn chosen() -> u8 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::is_x86_feature_detected!("avx2");
+            let avx512 = avx2 && std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl");
+            match EVALUATION.load(std::sync::atomic::Ordering::Relaxed) {
+                Evaluation::AUTO | Evaluation::AVX512 if avx512 => Evaluation::AVX512,
+                Evaluation::AVX2 if avx2 => Evaluation::AVX2,
+                _ => Evaluation::LOOP,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        Evaluation::LOOP
+    }
+}
+
+/// `evaluate` four lanes at a time in AVX intrinsics: the same operations in the same order (no
+/// fused multiply-add), the branches as the same selects, so the same bits. Compiled for
+/// AVX-512F/VL (`avx512`), the same 256-bit operations get 32 vector registers instead of 16 and
+/// mask-register selects, and the bed's evaluation takes about 15% fewer ticks; the compiler's own
+/// vectorisation of `evaluate` would use 512-bit vectors there, which were slower
+/// (docs/performance.md, sixth and tenth rounds). `avx2` is the same source for AVX2 alone (so
+/// that tests check it on any AVX2 processor).
+#[cfg(target_arch = "x86_64")]
+mod lanes4 {
+    use super::{Batch, LawConsts, BATCH};
+    use std::arch::x86_64::*;
+
+    type W = __m256d;
+
+    /// SAFETY (every function here): the processor has AVX2 (and the callers' features).
+    #[inline(always)]
+    unsafe fn ld(a: &[f64; BATCH], l: usize) -> W {
+        debug_assert!(l + 4 <= BATCH);
+        _mm256_loadu_pd(a.as_ptr().add(l))
+    }
+    #[inline(always)]
+    unsafe fn st(a: &mut [f64; BATCH], l: usize, v: W) {
+        debug_assert!(l + 4 <= BATCH);
+        _mm256_storeu_pd(a.as_mut_ptr().add(l), v)
+    }
+    #[inline(always)]
+    unsafe fn ld3(a: &[[f64; BATCH]; 3], l: usize) -> [W; 3] {
+        [ld(&a[0], l), ld(&a[1], l), ld(&a[2], l)]
+    }
+    #[inline(always)]
+    unsafe fn st3(a: &mut [[f64; BATCH]; 3], l: usize, v: [W; 3]) {
+        for q in 0..3 {
+            st(&mut a[q], l, v[q]);
+        }
+    }
+    #[inline(always)]
+    unsafe fn add(a: W, b: W) -> W {
+        _mm256_add_pd(a, b)
+    }
+    #[inline(always)]
+    unsafe fn sub(a: W, b: W) -> W {
+        _mm256_sub_pd(a, b)
+    }
+    #[inline(always)]
+    unsafe fn mul(a: W, b: W) -> W {
+        _mm256_mul_pd(a, b)
+    }
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> W {
+        _mm256_set1_pd(x)
+    }
+    // The 3-vector operations of `fast`, component by component in the same order.
+    #[inline(always)]
+    unsafe fn add3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [add(a[0], b[0]), add(a[1], b[1]), add(a[2], b[2])]
+    }
+    #[inline(always)]
+    unsafe fn sub3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])]
+    }
+    #[inline(always)]
+    unsafe fn scale3(a: [W; 3], s: W) -> [W; 3] {
+        [mul(a[0], s), mul(a[1], s), mul(a[2], s)]
+    }
+    #[inline(always)]
+    unsafe fn dot3(a: [W; 3], b: [W; 3]) -> W {
+        add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
+    }
+    #[inline(always)]
+    unsafe fn cross3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [sub(mul(a[1], b[2]), mul(a[2], b[1])), sub(mul(a[2], b[0]), mul(a[0], b[2])), sub(mul(a[0], b[1]), mul(a[1], b[0]))]
+    }
+
+    /// Every lane group 0, 4, .. below `bt.n`: lanes past `bt.n` in the last group hold stale
+    /// values of earlier candidates and are evaluated too, but nothing reads their results.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        const _: () = assert!(BATCH.is_multiple_of(4));
+        let n = bt.n.min(BATCH);
+        let zero = _mm256_setzero_pd();
+        let half = splat(0.5);
+        let one = splat(1.0);
+        let minus_one = splat(-1.0);
+        let sign = splat(-0.0);
+        let dtv = splat(dt);
+        let mut l = 0;
+        while l < n {
+            let rsq = ld(&bt.rsq, l);
+            let (ri, rj) = if D { (ld(&bt.ri, l), ld(&bt.rj, l)) } else { (splat(r0), splat(r0)) };
+            let radsum = add(ri, rj);
+            let r = _mm256_sqrt_pd(rsq);
+            let deltan = sub(radsum, r);
+            let (r_eff, m_eff) = if D {
+                let (mi, mj) = (ld(&bt.mi, l), ld(&bt.mj, l));
+                (_mm256_div_pd(mul(ri, rj), radsum), _mm256_div_pd(mul(mi, mj), add(mi, mj)))
+            } else {
+                (splat(r_eff0), splat(m_eff0))
+            };
+            let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M {
+                (ld(&bt.kn, l), ld(&bt.kt, l), ld(&bt.gn, l), ld(&bt.gt, l), ld(&bt.mu, l))
+            } else {
+                (splat(c0.kn_coef), splat(c0.kt_coef), splat(c0.gn_coef), splat(c0.gt_coef), splat(c0.mu))
+            };
+            let inv_r = _mm256_div_pd(one, r);
+            let d = ld3(&bt.d, l);
+            let en = [mul(d[0], inv_r), mul(d[1], inv_r), mul(d[2], inv_r)];
+            let vr = ld3(&bt.vr, l);
+            let vn = dot3(vr, en);
+            let sqrtval = _mm256_sqrt_pd(mul(r_eff, deltan));
+            let kn = mul(kn_coef, sqrtval);
+            let kt = mul(kt_coef, sqrtval);
+            let root = _mm256_sqrt_pd(mul(m_eff, sqrtval));
+            let gamman = mul(gn_coef, root);
+            let gammat = mul(gt_coef, root);
+            let fn_raw = sub(mul(kn, deltan), mul(gamman, vn));
+            // `limit && fn_raw < 0.0` (false for NaN): +0.0 there.
+            let fn_ = if limit { _mm256_andnot_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(fn_raw, zero), fn_raw) } else { fn_raw };
+            let mut force = scale3(en, fn_);
+            let cri = sub(ri, mul(half, deltan));
+            let crj = if D { sub(rj, mul(half, deltan)) } else { cri };
+            if T {
+                let oi = ld3(&bt.oi, l);
+                let oj = ld3(&bt.oj, l);
+                let vt = sub3(vr, scale3(en, vn));
+                let wr = add3(scale3(oi, cri), scale3(oj, crj));
+                let vtr = add3(vt, cross3(en, wr));
+                let sh = ld3(&bt.shear, l);
+                let mut s = add3(sh, scale3(vtr, dtv));
+                let rsht = dot3(s, en);
+                s = sub3(s, scale3(en, rsht));
+                let shrmag = _mm256_sqrt_pd(dot3(s, s));
+                let ft0 = scale3(s, _mm256_xor_pd(kt, sign));
+                let ft_shear = mul(kt, shrmag);
+                let ft_friction = mul(mu, _mm256_andnot_pd(sign, fn_));
+                // `ft_shear > ft_friction` (false for NaN), `shrmag != 0.0` (true for NaN).
+                let slide = _mm256_cmp_pd::<_CMP_GT_OQ>(ft_shear, ft_friction);
+                #[cfg(feature = "phase-timing")]
+                st(&mut bt.slide, l, _mm256_and_pd(slide, one));
+                let ft_stick = sub3(ft0, scale3(vtr, gammat));
+                let mut ft = ft_stick;
+                let mut s_out = s;
+                if _mm256_movemask_pd(slide) != 0 {
+                    let nonzero = _mm256_cmp_pd::<_CMP_NEQ_UQ>(shrmag, zero);
+                    let ft_slide = scale3(ft0, _mm256_div_pd(ft_friction, ft_shear));
+                    let s_slide = scale3(ft_slide, _mm256_div_pd(minus_one, kt));
+                    let slide_nonzero = _mm256_and_pd(slide, nonzero);
+                    for q in 0..3 {
+                        ft[q] = _mm256_blendv_pd(ft_stick[q], _mm256_and_pd(nonzero, ft_slide[q]), slide);
+                        s_out[q] = _mm256_blendv_pd(s[q], s_slide[q], slide_nonzero);
+                    }
+                }
+                st3(&mut bt.shear, l, s_out);
+                force = add3(force, ft);
+                let tor = cross3(en, ft);
+                st3(&mut bt.tor_i, l, scale3(tor, _mm256_xor_pd(cri, sign)));
+                if D {
+                    st3(&mut bt.tor_j, l, scale3(tor, _mm256_xor_pd(crj, sign)));
+                }
+            }
+            st3(&mut bt.force, l, force);
+            st(&mut bt.deltan, l, deltan);
+            if D {
+                st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(ri, rj)));
+            }
+            l += 4;
+        }
+    }
+
+    /// `lanes` for AVX-512F/VL (256-bit operations, 32 registers).
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn avx512<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
+    }
+
+    /// `lanes` for AVX2.
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn avx2<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
     }
 }
 

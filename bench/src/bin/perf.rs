@@ -105,6 +105,10 @@ enum Cmd {
         /// Force the general kernel (every feature on).
         #[arg(long)]
         general: bool,
+        /// The batch evaluation's form: auto (the default), loop, avx2 or avx512 (the same bits;
+        /// for timing them against each other).
+        #[arg(long, default_value = "auto")]
+        evaluation: String,
     },
 }
 
@@ -167,7 +171,23 @@ fn main() {
             }
         }
         Cmd::ScalingChild { n, steps, threads, frictionless, rotate } => scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate }),
-        Cmd::Run { scene, steps_scale, threads, general } => {
+        Cmd::Run { scene, steps_scale, threads, general, evaluation } => {
+            use dem_step_monitor::dem::forces::{Evaluation, EVALUATION};
+            let form = match evaluation.as_str() {
+                "auto" => Evaluation::AUTO,
+                "loop" => Evaluation::LOOP,
+                "avx2" => Evaluation::AVX2,
+                "avx512" => Evaluation::AVX512,
+                other => {
+                    eprintln!("--evaluation {other}: expected auto, loop, avx2 or avx512");
+                    std::process::exit(2);
+                }
+            };
+            EVALUATION.store(form, std::sync::atomic::Ordering::Relaxed);
+            if Evaluation::chosen() != form && form != Evaluation::AUTO {
+                eprintln!("--evaluation {evaluation}: this processor lacks its instruction set");
+                std::process::exit(2);
+            }
             let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
             let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
             w.set_threads(threads);
