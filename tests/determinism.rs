@@ -184,6 +184,9 @@ fn every_evaluation_form_gives_the_same_bits() {
         for w in &worlds[1..] {
             assert!(same_state(&worlds[0], w), "the evaluation forms differ: {}", scene.source);
             assert_eq!(worlds[0].neighbor.shear, w.neighbor.shear);
+            // The monitor's inputs: the worst overlap and the contact count.
+            assert_eq!(worlds[0].stats.max_overlap.to_bits(), w.stats.max_overlap.to_bits());
+            assert_eq!(worlds[0].stats.n_contacts, w.stats.n_contacts);
         }
     }
 }
