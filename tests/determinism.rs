@@ -161,9 +161,9 @@ fn every_evaluation_form_gives_the_same_bits() {
         }, 200),
     ];
     let mut ran = vec![];
-    for form in [Evaluation::LOOP, Evaluation::AVX2, Evaluation::AVX512, Evaluation::FUSED] {
+    for form in [Evaluation::LOOP, Evaluation::AVX2, Evaluation::AVX512] {
         EVALUATION.store(form, Ordering::Relaxed);
-        if Evaluation::chosen(false) == form {
+        if Evaluation::chosen() == form {
             ran.push(form);
         }
     }

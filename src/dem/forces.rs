@@ -292,7 +292,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         r_eff0: r0 * r0 / (r0 + r0),
         m_eff0: m0 * m0 / (m0 + m0),
         prefetch: p.len() >= PREFETCH_FROM_PARTICLES.load(std::sync::atomic::Ordering::Relaxed),
-        evaluation: Evaluation::chosen(D),
+        evaluation: Evaluation::chosen(),
     };
     let mut total = PassStats::default();
     let nslab = slabs.len();
@@ -1032,8 +1032,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             Evaluation::AVX512 => unsafe { lanes4::avx512::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
             #[cfg(target_arch = "x86_64")]
             Evaluation::AVX2 => unsafe { lanes4::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
-            #[cfg(target_arch = "x86_64")]
-            Evaluation::FUSED => unsafe { lanes4::avx512_fused::<T, M, D>(&mut bt, c, &consts0, r0, r_eff0, m_eff0, &mut worst, &mut worst_deltan) },
             _ => evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
         }
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
@@ -1041,11 +1039,47 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             phases::count_sliding(&bt.slide[..n]);
         }
         phase!(3);
-        // Scatter in pair order (the fused form has done it group by group).
-        if evaluation != Evaluation::FUSED {
-            let mut sc = ScatterState::default();
-            scatter::<T, D>(c, &bt, 0, n, &mut sc, &mut worst, &mut worst_deltan);
-            sc.flush::<T>(c);
+        // Scatter in pair order: the lanes of one particle are consecutive; its own force and
+        // torque are added once, after its partners', as `pairs` does.
+        let mut l = 0;
+        while l < n {
+            let p = bt.i[l] as usize;
+            let mut fi = [0.0; 3];
+            let mut ti = [0.0; 3];
+            while l < n && bt.i[l] as usize == p {
+                let j = bt.j[l] as usize;
+                let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
+                fi = fast::add(fi, force);
+                if T {
+                    let tor_i = [bt.tor_i[0][l], bt.tor_i[1][l], bt.tor_i[2][l]];
+                    let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
+                    sub_add(unsafe { c.f.0.add(j) }, force, unsafe { c.torque.0.add(j) }, tor_j);
+                    ti = fast::add(ti, tor_i);
+                    let k = bt.k[l] as usize;
+                    // SAFETY: pair k belongs to particle p of this slab.
+                    unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
+                } else {
+                    sub_from(unsafe { c.f.0.add(j) }, force);
+                }
+                if D {
+                    let ratio = bt.ratio[l];
+                    if ratio > worst.ratio {
+                        worst = Worst { ratio, i: p as u32, j: j as u32, deltan: bt.deltan[l] };
+                    }
+                } else {
+                    let deltan = bt.deltan[l];
+                    if deltan > worst_deltan {
+                        worst_deltan = deltan;
+                        worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
+                    }
+                }
+                l += 1;
+            }
+            if T {
+                add_add(unsafe { c.f.0.add(p) }, fi, unsafe { c.torque.0.add(p) }, ti);
+            } else {
+                add_to(unsafe { c.f.0.add(p) }, fi);
+            }
         }
         phase!(4);
         n_contacts += n;
@@ -1153,89 +1187,11 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
     }
 }
 
-/// The scatter's running sums for the particle whose lanes it is adding (`p`), kept from one
-/// call of `scatter` to the next within a batch (the fused evaluation scatters four lanes at a
-/// time).
-struct ScatterState {
-    p: usize,
-    fi: V,
-    ti: V,
-}
-
-impl Default for ScatterState {
-    fn default() -> Self {
-        ScatterState { p: usize::MAX, fi: [0.0; 3], ti: [0.0; 3] }
-    }
-}
-
-impl ScatterState {
-    /// Adds particle p's own force and torque (after its partners', as `pairs` does).
-    #[inline(always)]
-    fn flush<const T: bool>(&mut self, c: &Ctx) {
-        // SAFETY (the pointer offsets here and in `scatter`): p and the partners are particles of
-        // this slab's colour, which this thread owns (module docs).
-        if self.p != usize::MAX {
-            if T {
-                add_add(unsafe { c.f.0.add(self.p) }, self.fi, unsafe { c.torque.0.add(self.p) }, self.ti);
-            } else {
-                add_to(unsafe { c.f.0.add(self.p) }, self.fi);
-            }
-        }
-    }
-}
-
-/// Scatter of lanes lo..hi in pair order: each lane's force and torque added to its partner,
-/// its history written back, and its particle's sums carried in `sc`; a particle's own force and
-/// torque are added once, after all its partners' (`ScatterState::flush`), as `pairs` does, so
-/// the sums and their bits are those of the one-contact-at-a-time kernel. The lanes of one
-/// particle are consecutive.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn scatter<const T: bool, const D: bool>(c: &Ctx, bt: &Batch, lo: usize, hi: usize, sc: &mut ScatterState, worst: &mut Worst, worst_deltan: &mut f64) {
-    for l in lo..hi.min(BATCH) {
-        let p = bt.i[l] as usize;
-        if p != sc.p {
-            sc.flush::<T>(c);
-            *sc = ScatterState { p, fi: [0.0; 3], ti: [0.0; 3] };
-        }
-        let j = bt.j[l] as usize;
-        let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
-        sc.fi = fast::add(sc.fi, force);
-        if T {
-            let tor_i = [bt.tor_i[0][l], bt.tor_i[1][l], bt.tor_i[2][l]];
-            let tor_j = if D { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
-            sub_add(unsafe { c.f.0.add(j) }, force, unsafe { c.torque.0.add(j) }, tor_j);
-            sc.ti = fast::add(sc.ti, tor_i);
-            let k = bt.k[l] as usize;
-            // SAFETY: pair k belongs to particle p of this slab.
-            unsafe { *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]) };
-        } else {
-            sub_from(unsafe { c.f.0.add(j) }, force);
-        }
-        if D {
-            let ratio = bt.ratio[l];
-            if ratio > worst.ratio {
-                *worst = Worst { ratio, i: p as u32, j: j as u32, deltan: bt.deltan[l] };
-            }
-        } else {
-            let deltan = bt.deltan[l];
-            if deltan > *worst_deltan {
-                *worst_deltan = deltan;
-                *worst = Worst { ratio: 0.0, i: p as u32, j: j as u32, deltan };
-            }
-        }
-    }
-}
-
 /// Which form of the batch evaluation the batched Hertz kernel runs (`EVALUATION`): `AUTO` (the
-/// default), or one form always: `LOOP` (the compiler's vectorisation of `evaluate`, then the
-/// scatter), `AVX2` and `AVX512` (`lanes4` for that instruction set, then the scatter), `FUSED`
-/// (`lanes4` for AVX-512 with each group of four lanes scattered right after it, so that the
-/// scatter's loads and stores overlap the evaluation's square roots and divisions). `AUTO` is
-/// `FUSED` for monodisperse scenes and `AVX512` for polydisperse ones on processors with
-/// AVX-512F/VL (measured: bed 1.05x - 1.08x fused, poly 0.99x; docs/performance.md, tenth round),
-/// else `LOOP`. A forced form needs its instruction set, else `LOOP` runs. All give the same
-/// bits; the setting exists so that tests and benchmarks can compare them.
+/// default: `lanes4` compiled for AVX-512VL where the processor has it, else the compiler's
+/// vectorisation of `evaluate`), or one of them always (`LOOP`: `evaluate`; `AVX2`, `AVX512`:
+/// `lanes4` for that instruction set, if the processor has it). All give the same bits; the
+/// setting exists so that tests can show that.
 pub static EVALUATION: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(Evaluation::AUTO);
 
 /// Values of `EVALUATION`.
@@ -1246,29 +1202,22 @@ impl Evaluation {
     pub const LOOP: u8 = 1;
     pub const AVX2: u8 = 2;
     pub const AVX512: u8 = 3;
-    pub const FUSED: u8 = 4;
 
-    /// The form `batched` runs on this processor for the setting `EVALUATION`, in a scene that is
-    /// `polydisperse` or not (AVX-512 needs AVX-512F and -VL, AVX2 needs AVX2; without them,
-    /// `LOOP`).
-    pub fn chosen(polydisperse: bool) -> u8 {
+    /// The form `batched` runs on this processor for the setting `EVALUATION` (AVX-512 needs
+    /// AVX-512F and -VL, AVX2 needs AVX2; without them, `LOOP`).
+    pub fn chosen() -> u8 {
         #[cfg(target_arch = "x86_64")]
         {
             let avx2 = std::is_x86_feature_detected!("avx2");
             let avx512 = avx2 && std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl");
             match EVALUATION.load(std::sync::atomic::Ordering::Relaxed) {
-                Evaluation::AUTO if avx512 => if polydisperse { Evaluation::AVX512 } else { Evaluation::FUSED },
-                Evaluation::FUSED if avx512 => Evaluation::FUSED,
-                Evaluation::AVX512 if avx512 => Evaluation::AVX512,
+                Evaluation::AUTO | Evaluation::AVX512 if avx512 => Evaluation::AVX512,
                 Evaluation::AVX2 if avx2 => Evaluation::AVX2,
                 _ => Evaluation::LOOP,
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = polydisperse;
-            Evaluation::LOOP
-        }
+        Evaluation::LOOP
     }
 }
 
@@ -1281,7 +1230,7 @@ impl Evaluation {
 /// that tests check it on any AVX2 processor).
 #[cfg(target_arch = "x86_64")]
 mod lanes4 {
-    use super::{scatter, Batch, Ctx, LawConsts, ScatterState, Worst, BATCH};
+    use super::{Batch, LawConsts, BATCH};
     use std::arch::x86_64::*;
 
     type W = __m256d;
@@ -1349,7 +1298,7 @@ mod lanes4 {
     /// values of earlier candidates and are evaluated too, but nothing reads their results.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64, mut after: impl FnMut(&Batch, usize, usize)) {
+    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
         const _: () = assert!(BATCH.is_multiple_of(4));
         let n = bt.n.min(BATCH);
         let zero = _mm256_setzero_pd();
@@ -1437,7 +1386,6 @@ mod lanes4 {
             if D {
                 st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(ri, rj)));
             }
-            after(bt, l, (l + 4).min(n));
             l += 4;
         }
     }
@@ -1446,24 +1394,14 @@ mod lanes4 {
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn avx512<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt, |_, _, _| {})
-    }
-
-    /// `lanes` for AVX-512F/VL with each group's scatter right after it (`Evaluation::FUSED`),
-    /// in pair order as the separate scatter; `sc`'s last particle is flushed at the end.
-    #[target_feature(enable = "avx2,avx512f,avx512vl")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn avx512_fused<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c: &Ctx, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, worst: &mut Worst, worst_deltan: &mut f64) {
-        let mut sc = ScatterState::default();
-        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, c.limit, c.dt, |bt, lo, hi| scatter::<T, D>(c, bt, lo, hi, &mut sc, worst, worst_deltan));
-        sc.flush::<T>(c);
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
     }
 
     /// `lanes` for AVX2.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn avx2<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt, |_, _, _| {})
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
     }
 }
 

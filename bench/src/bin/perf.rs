@@ -105,7 +105,7 @@ enum Cmd {
         /// Force the general kernel (every feature on).
         #[arg(long)]
         general: bool,
-        /// The batch evaluation's form: auto (the default), loop, avx2, avx512 or fused (the same bits;
+        /// The batch evaluation's form: auto (the default), loop, avx2 or avx512 (the same bits;
         /// for timing them against each other).
         #[arg(long, default_value = "auto")]
         evaluation: String,
@@ -178,14 +178,13 @@ fn main() {
                 "loop" => Evaluation::LOOP,
                 "avx2" => Evaluation::AVX2,
                 "avx512" => Evaluation::AVX512,
-                "fused" => Evaluation::FUSED,
                 other => {
-                    eprintln!("--evaluation {other}: expected auto, loop, avx2, avx512 or fused");
+                    eprintln!("--evaluation {other}: expected auto, loop, avx2 or avx512");
                     std::process::exit(2);
                 }
             };
             EVALUATION.store(form, std::sync::atomic::Ordering::Relaxed);
-            if form != Evaluation::AUTO && Evaluation::chosen(false) != form {
+            if Evaluation::chosen() != form && form != Evaluation::AUTO {
                 eprintln!("--evaluation {evaluation}: this processor lacks its instruction set");
                 std::process::exit(2);
             }
