@@ -1190,8 +1190,10 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
 /// Which form of the batch evaluation the batched Hertz kernel runs (`EVALUATION`): `AUTO` (the
 /// default: `lanes4` compiled for AVX-512VL where the processor has it, else the compiler's
 /// vectorisation of `evaluate`), or one of them always (`LOOP`: `evaluate`; `AVX2`, `AVX512`:
-/// `lanes4` for that instruction set, if the processor has it). All give the same bits; the
-/// setting exists so that tests can show that.
+/// `lanes4` for that instruction set, if the processor has it). All give the same bits for
+/// every number (a NaN may come out with another sign bit: the compiler may swap the operands
+/// of an addition or multiplication, and x86 returns the first operand's NaN; a NaN state stops
+/// the run as non-finite anyway); the setting exists so that tests can show that.
 pub static EVALUATION: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(Evaluation::AUTO);
 
 /// Values of `EVALUATION`.
@@ -1222,7 +1224,8 @@ impl Evaluation {
 }
 
 /// `evaluate` four lanes at a time in AVX intrinsics: the same operations in the same order (no
-/// fused multiply-add), the branches as the same selects, so the same bits. Compiled for
+/// fused multiply-add), the branches as the same selects, so the same bits (for numbers; see
+/// `EVALUATION` on NaNs). Compiled for
 /// AVX-512F/VL (`avx512`), the same 256-bit operations get 32 vector registers instead of 16 and
 /// mask-register selects, and the bed's evaluation takes about 15% fewer ticks; the compiler's own
 /// vectorisation of `evaluate` would use 512-bit vectors there, which were slower
@@ -1384,7 +1387,9 @@ mod lanes4 {
             st3(&mut bt.force, l, force);
             st(&mut bt.deltan, l, deltan);
             if D {
-                st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(ri, rj)));
+                // `ri.min(rj)` as the loop's code gives it: ri when the two are equal (+0.0 and
+                // -0.0 included). `_mm256_min_pd(a, b)` is `a < b ? a : b`, so rj goes first.
+                st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(rj, ri)));
             }
             l += 4;
         }
