@@ -1188,8 +1188,8 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
 }
 
 /// Which form of the batch evaluation the batched Hertz kernel runs (`EVALUATION`): `AUTO` (the
-/// default: `lanes4` compiled for AVX-512VL where the processor has it, else the compiler's
-/// vectorisation of `evaluate`), or one of them always (`LOOP`: `evaluate`; `AVX2`, `AVX512`:
+/// default: `lanes4` compiled for AVX-512VL where the processor has it, else `lanes4` for AVX2
+/// where it has that, else the compiler's vectorisation of `evaluate`), or one of them always (`LOOP`: `evaluate`; `AVX2`, `AVX512`:
 /// `lanes4` for that instruction set, if the processor has it). All give the same bits for
 /// every number (a NaN may come out with another sign bit: the compiler may swap the operands
 /// of an addition or multiplication, and x86 returns the first operand's NaN; a NaN state stops
@@ -1206,7 +1206,10 @@ impl Evaluation {
     pub const AVX512: u8 = 3;
 
     /// The form `batched` runs on this processor for the setting `EVALUATION` (AVX-512 needs
-    /// AVX-512F and -VL, AVX2 needs AVX2; without them, `LOOP`).
+    /// AVX-512F and -VL, AVX2 needs AVX2; without them, `LOOP`). On an AVX2 processor without
+    /// AVX-512, `AUTO` is `AVX2`: on a first-generation EPYC (Zen 1, whose 256-bit operations
+    /// are two 128-bit halves) it ran the bed 1.05x - 1.08x and the poly 1.12x - 1.17x faster
+    /// than the loop; on a Zen 4 the two were level (docs/performance.md, eleventh round).
     pub fn chosen() -> u8 {
         #[cfg(target_arch = "x86_64")]
         {
@@ -1214,7 +1217,7 @@ impl Evaluation {
             let avx512 = avx2 && std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl");
             match EVALUATION.load(std::sync::atomic::Ordering::Relaxed) {
                 Evaluation::AUTO | Evaluation::AVX512 if avx512 => Evaluation::AVX512,
-                Evaluation::AVX2 if avx2 => Evaluation::AVX2,
+                Evaluation::AUTO | Evaluation::AVX2 if avx2 => Evaluation::AVX2,
                 _ => Evaluation::LOOP,
             }
         }
