@@ -10,6 +10,7 @@ pub mod forces;
 pub mod integrator;
 pub mod material;
 pub mod memory;
+pub mod near;
 pub mod neighbor;
 pub mod particles;
 pub mod scene;
