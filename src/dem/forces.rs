@@ -17,7 +17,6 @@
 use crate::dem::contact::fast::{self, Kin, LawConsts, V};
 use crate::dem::contact::NormalLaw;
 use crate::dem::material::MaterialTable;
-use crate::dem::near::NearList;
 use crate::dem::neighbor::{Geometry, NeighborList};
 use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
@@ -142,9 +141,6 @@ struct Ctx<'a> {
     partner: &'a [u32],
     /// The particle i of each pair (`NeighborList::owner`).
     owner: &'a [u32],
-    /// With a near list (`near`): the neighbour-list index of each of its pairs, where the pair's
-    /// history is kept (`start`, `partner` and `owner` are then the near list's).
-    pair: Option<&'a [u32]>,
     /// Per particle: take the minimum image of its pairs' displacements (`NeighborList::wrap`).
     wrap: &'a [bool],
     wall_pairs: &'a [(u32, u32)],
@@ -195,11 +191,10 @@ pub fn compute(
     slabs: &Slabs,
     exec: &Exec,
     dt: f64,
-    near: Option<&NearList>,
 ) -> PassStats {
     macro_rules! go {
         ($t:literal, $p:literal, $g:literal, $m:literal, $d:literal) => {
-            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt, near)
+            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
         };
     }
     macro_rules! d {
@@ -239,7 +234,6 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
     slabs: &Slabs,
     exec: &Exec,
     dt: f64,
-    near: Option<&NearList>,
 ) -> PassStats {
     let n = p.len();
     // Gravity (or zero) first, per slab in parallel (independent writes), unless the fused
@@ -285,10 +279,9 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         radius: &p.radius,
         mass: &p.mass,
         material: &p.material,
-        start: near.map_or(&nl.start, |q| &q.start),
-        partner: near.map_or(&nl.partner, |q| &q.partner),
-        owner: near.map_or(&nl.owner, |q| &q.owner),
-        pair: near.map(|q| &q.pair[..]),
+        start: &nl.start,
+        partner: &nl.partner,
+        owner: &nl.owner,
         wrap: &nl.wrap,
         wall_pairs: &nl.wall_pairs,
         f: SharedMut(p.f.as_mut_ptr()),
@@ -964,13 +957,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         if forced == CandidateLoop::ADAPTIVE {
             lean = 2 * n < kb - ka;
         }
-        // With a near list, the lanes' pairs become neighbour-list indices (where the histories
-        // are); the lean loop's lanes are recomputed from the near list's index first, below.
-        if let (Some(pm), false) = (c.pair, recompute) {
-            for l in 0..n {
-                bt.k[l] = get(pm, bt.k[l] as usize);
-            }
-        }
         phase!(0);
         // The rest of the touching pairs' inputs: with AVX2 and the pairs' particles stored, the
         // relative velocities, spins and histories of whole groups of four lanes at once.
@@ -986,11 +972,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             let (k, ip, j) = if recompute {
                 let k = bt.k[l] as usize;
                 let (ip, j, d) = displacement(k);
-                let k = match c.pair {
-                    Some(pm) => get(pm, k) as usize,
-                    None => k,
-                };
-                bt.k[l] = k as u32;
                 bt.i[l] = ip as u32;
                 bt.j[l] = j as u32;
                 for q in 0..3 {
@@ -1040,15 +1021,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             // scatter writes the touching ones back.
             // SAFETY: pairs ka..kb belong to particles i0..i1 of this slab; all-zero bytes are
             // Vec3::zeros() (+0.0 in every component), the value the history is reset to.
-            match c.pair {
-                None => unsafe { c.shear.0.add(ka).write_bytes(0, kb - ka) },
-                // SAFETY: as above, each pair's history at its neighbour-list index.
-                Some(pm) => {
-                    for m in ka..kb {
-                        unsafe { *c.shear.0.add(get(pm, m) as usize) = Vec3::zeros() };
-                    }
-                }
-            }
+            unsafe { c.shear.0.add(ka).write_bytes(0, kb - ka) };
         }
         phase!(2);
         bt.n = n;
@@ -1475,14 +1448,9 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             let radsum = ri + rj;
             // SAFETY (all raw writes below): pair k belongs to particle i of this slab; j lies in
             // this slab or one no other task of the colour writes (module docs).
-            // Where the pair's history is kept.
-            let kh = match c.pair {
-                Some(pm) => get(pm, k) as usize,
-                None => k,
-            };
             if rsq >= radsum * radsum {
                 if T {
-                    unsafe { *c.shear.0.add(kh) = Vec3::zeros() };
+                    unsafe { *c.shear.0.add(k) = Vec3::zeros() };
                 }
                 continue;
             }
@@ -1516,7 +1484,7 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             // Without tangential history the list keeps no histories (`NeighborList::no_history`):
             // the law does not touch this one.
             let mut unused: V = [0.0; 3];
-            let shear = if T { unsafe { &mut *(c.shear.0.add(kh) as *mut V) } } else { &mut unused };
+            let shear = if T { unsafe { &mut *(c.shear.0.add(k) as *mut V) } } else { &mut unused };
             let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
             fi = fast::add(fi, cf.force);
             sub_from(unsafe { c.f.0.add(j) }, cf.force);

@@ -10,7 +10,6 @@ pub mod forces;
 pub mod integrator;
 pub mod material;
 pub mod memory;
-pub mod near;
 pub mod neighbor;
 pub mod particles;
 pub mod scene;

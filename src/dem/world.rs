@@ -14,7 +14,6 @@ use crate::dem::contact::NormalLaw;
 use crate::dem::forces::{self, Exec, Features, Slabs, Worst, WALL_BASE};
 use crate::dem::integrator;
 use crate::dem::material::MaterialTable;
-use crate::dem::near::NearList;
 use crate::dem::neighbor::{Geometry, NeighborList};
 use crate::dem::particles::Particles;
 use crate::dem::scene::{NormalModel, Scene, TangentialModel};
@@ -124,10 +123,6 @@ pub struct World {
     /// Rotational kinetic energy when rotation is not integrated (it is then constant).
     frozen_rotational_energy: f64,
     worst: Worst,
-    /// The pairs of the neighbour list that can touch soon (`near`): a cache, not state.
-    pub near: NearList,
-    /// Steps since the last neighbour build.
-    age: u64,
 }
 
 fn validate_skin(skin: f64) -> Result<(), String> {
@@ -202,8 +197,6 @@ impl World {
             exec: Exec::Serial,
             frozen_rotational_energy: 0.0,
             worst: Worst::default(),
-            near: NearList::default(),
-            age: 0,
         };
         world.features = world.scene_features();
         world.neighbor.no_history = !world.features.tangential;
@@ -403,25 +396,8 @@ impl World {
             // Re-orders the particles but not their forces: the force pass resets them itself.
             self.forces_reset = false;
             self.rebuild();
-            self.compute_forces(dt);
-            return;
         }
-        self.age += 1;
-        // The near list (Hertz only: the batched kernel), if valid or worth building.
-        let d = max_disp_sq.sqrt();
-        let use_near = self.law == NormalLaw::Hertz
-            && crate::dem::near::ENABLED.load(std::sync::atomic::Ordering::Relaxed)
-            && (self.near.valid_for(&self.neighbor, d) || {
-                let skin = crate::dem::near::SKIN_FRACTION * self.neighbor.skin;
-                let build = self.near.worth_building(skin, self.age, d);
-                if build {
-                    self.near.build(&mut self.neighbor, &self.particles, &self.geometry, skin, d);
-                } else {
-                    self.near.invalidate();
-                }
-                build
-            });
-        self.compute_forces_with(dt, use_near);
+        self.compute_forces(dt);
     }
 
     /// Step parts 5 - 6: second half-kick with its measurements, time, checks. With `fuse_next`, the
@@ -574,16 +550,9 @@ impl World {
     fn rebuild(&mut self) {
         self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
         self.slabs = Slabs::new(&self.neighbor, self.particles.len());
-        self.near.invalidate();
-        self.age = 0;
     }
 
     fn compute_forces(&mut self, dt: f64) {
-        self.compute_forces_with(dt, false)
-    }
-
-    /// The force pass, over the near list if `near` (valid for this step), else the neighbour list.
-    fn compute_forces_with(&mut self, dt: f64, near: bool) {
         let reset_done = std::mem::take(&mut self.forces_reset);
         let st = forces::compute(
             reset_done,
@@ -599,7 +568,6 @@ impl World {
             &self.slabs,
             &self.exec,
             dt,
-            if near { Some(&self.near) } else { None },
         );
         self.worst = st.worst;
         self.stats.n_contacts = st.n_contacts;

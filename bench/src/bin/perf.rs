@@ -109,10 +109,6 @@ enum Cmd {
         /// for timing them against each other).
         #[arg(long, default_value = "auto")]
         evaluation: String,
-        /// Test every pair of the neighbour list at every step, without near lists (the same
-        /// bits; for timing the two against each other).
-        #[arg(long)]
-        no_near: bool,
     },
 }
 
@@ -175,8 +171,7 @@ fn main() {
             }
         }
         Cmd::ScalingChild { n, steps, threads, frictionless, rotate } => scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate }),
-        Cmd::Run { scene, steps_scale, threads, general, evaluation, no_near } => {
-            dem_step_monitor::dem::near::ENABLED.store(!no_near, std::sync::atomic::Ordering::Relaxed);
+        Cmd::Run { scene, steps_scale, threads, general, evaluation } => {
             use dem_step_monitor::dem::forces::{Evaluation, EVALUATION};
             let form = match evaluation.as_str() {
                 "auto" => Evaluation::AUTO,
@@ -204,13 +199,12 @@ fn main() {
             let secs = t0.elapsed().as_secs_f64();
             let c = common::Contacts::of(&w);
             println!(
-                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}, near lists = {}, state hash {:016x}",
+                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}, state hash {:016x}",
                 w.n_particles(),
                 secs / (w.n_particles() as f64 * steps as f64) * 1e9,
                 c.coordination(w.n_particles()),
                 2.0 * c.neighbor_pairs as f64 / w.n_particles() as f64,
                 w.neighbor.builds,
-                w.near.count,
                 state_hash(&w)
             );
         }
