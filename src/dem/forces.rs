@@ -1232,8 +1232,9 @@ impl Evaluation {
 /// AVX-512F/VL (`avx512`), the same 256-bit operations get 32 vector registers instead of 16 and
 /// mask-register selects, and the bed's evaluation takes about 15% fewer ticks; the compiler's own
 /// vectorisation of `evaluate` would use 512-bit vectors there, which were slower
-/// (docs/performance.md, sixth and tenth rounds). `avx2` is the same source for AVX2 alone (so
-/// that tests check it on any AVX2 processor).
+/// (docs/performance.md, sixth and tenth rounds). `avx2` is the same source for AVX2 alone: the
+/// default on AVX2 processors without AVX-512 (eleventh round), and checked by the tests on any
+/// AVX2 processor.
 #[cfg(target_arch = "x86_64")]
 mod lanes4 {
     use super::{Batch, LawConsts, BATCH};
