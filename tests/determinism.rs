@@ -172,6 +172,9 @@ fn every_evaluation_form_gives_the_same_bits() {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         assert!(ran.contains(&Evaluation::AVX2), "the AVX2 form did not run on an AVX2 processor");
+        // The default: the widest intrinsics form the processor has (AVX2 without AVX-512).
+        let best = if ran.contains(&Evaluation::AVX512) { Evaluation::AVX512 } else { Evaluation::AVX2 };
+        assert_eq!(Evaluation::chosen(), best, "the default evaluation form");
     }
     for (scene, steps) in scenes {
         let mut worlds = vec![];
