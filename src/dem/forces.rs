@@ -1040,9 +1040,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         }
         phase!(3);
         // Scatter in pair order: the lanes of one particle are consecutive; its own force and
-        // torque are added once, after its partners', as `pairs` does. (n <= kb - ka <= BATCH:
-        // the `min` changes nothing and lets the compiler drop the lane loops' bounds checks.)
-        let n = n.min(BATCH);
+        // torque are added once, after its partners', as `pairs` does.
         let mut l = 0;
         while l < n {
             let p = bt.i[l] as usize;
@@ -1361,40 +1359,25 @@ mod lanes4 {
                 let mut s = add3(sh, scale3(vtr, dtv));
                 let rsht = dot3(s, en);
                 s = sub3(s, scale3(en, rsht));
-                let ss = dot3(s, s);
+                let shrmag = _mm256_sqrt_pd(dot3(s, s));
                 let ft0 = scale3(s, _mm256_xor_pd(kt, sign));
+                let ft_shear = mul(kt, shrmag);
                 let ft_friction = mul(mu, _mm256_andnot_pd(sign, fn_));
+                // `ft_shear > ft_friction` (false for NaN), `shrmag != 0.0` (true for NaN).
+                let slide = _mm256_cmp_pd::<_CMP_GT_OQ>(ft_shear, ft_friction);
+                #[cfg(feature = "phase-timing")]
+                st(&mut bt.slide, l, _mm256_and_pd(slide, one));
                 let ft_stick = sub3(ft0, scale3(vtr, gammat));
                 let mut ft = ft_stick;
                 let mut s_out = s;
-                // A lane clearly sticks when kt^2 |s|^2 (1 + 1e-10) < ft_friction^2 with
-                // 1e-150 < ft_friction < 1e150: then kt |s| is below ft_friction by far more than
-                // the few roundings of either side, so `ft_shear > ft_friction` is false there
-                // (NaN and infinite values fail the test). A group of four lanes that all clearly
-                // stick needs neither |s| (a square root) nor the sliding form: the same bits,
-                // one square root fewer in most of a dense bed's groups.
-                let clearly = _mm256_and_pd(
-                    _mm256_cmp_pd::<_CMP_LT_OQ>(mul(mul(mul(kt, kt), ss), splat(1.0 + 1e-10)), mul(ft_friction, ft_friction)),
-                    _mm256_and_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(ft_friction, splat(1e-150)), _mm256_cmp_pd::<_CMP_LT_OQ>(ft_friction, splat(1e150))),
-                );
-                #[cfg(feature = "phase-timing")]
-                st(&mut bt.slide, l, zero);
-                if _mm256_movemask_pd(clearly) != 0b1111 {
-                    let shrmag = _mm256_sqrt_pd(ss);
-                    let ft_shear = mul(kt, shrmag);
-                    // `ft_shear > ft_friction` (false for NaN), `shrmag != 0.0` (true for NaN).
-                    let slide = _mm256_cmp_pd::<_CMP_GT_OQ>(ft_shear, ft_friction);
-                    #[cfg(feature = "phase-timing")]
-                    st(&mut bt.slide, l, _mm256_and_pd(slide, one));
-                    if _mm256_movemask_pd(slide) != 0 {
-                        let nonzero = _mm256_cmp_pd::<_CMP_NEQ_UQ>(shrmag, zero);
-                        let ft_slide = scale3(ft0, _mm256_div_pd(ft_friction, ft_shear));
-                        let s_slide = scale3(ft_slide, _mm256_div_pd(minus_one, kt));
-                        let slide_nonzero = _mm256_and_pd(slide, nonzero);
-                        for q in 0..3 {
-                            ft[q] = _mm256_blendv_pd(ft_stick[q], _mm256_and_pd(nonzero, ft_slide[q]), slide);
-                            s_out[q] = _mm256_blendv_pd(s[q], s_slide[q], slide_nonzero);
-                        }
+                if _mm256_movemask_pd(slide) != 0 {
+                    let nonzero = _mm256_cmp_pd::<_CMP_NEQ_UQ>(shrmag, zero);
+                    let ft_slide = scale3(ft0, _mm256_div_pd(ft_friction, ft_shear));
+                    let s_slide = scale3(ft_slide, _mm256_div_pd(minus_one, kt));
+                    let slide_nonzero = _mm256_and_pd(slide, nonzero);
+                    for q in 0..3 {
+                        ft[q] = _mm256_blendv_pd(ft_stick[q], _mm256_and_pd(nonzero, ft_slide[q]), slide);
+                        s_out[q] = _mm256_blendv_pd(s[q], s_slide[q], slide_nonzero);
                     }
                 }
                 st3(&mut bt.shear, l, s_out);
