@@ -808,10 +808,6 @@ struct Batch {
     /// The torque on j, tor * -crj (T and D; without D, crj = cri and this is tor_i).
     tor_j: [[f64; BATCH]; 3],
     deltan: [f64; BATCH],
-    /// Stage 1 of `lanes4`: 1 / |d|, sqrt(R* deltan), sqrt(m* sqrt(R* deltan)).
-    inv_r: [f64; BATCH],
-    sqrtval: [f64; BATCH],
-    root: [f64; BATCH],
     /// 1.0 where the lane slides (feature `phase-timing` only).
     #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
     slide: [f64; BATCH],
@@ -1318,9 +1314,6 @@ mod lanes4 {
         let minus_one = splat(-1.0);
         let sign = splat(-0.0);
         let dtv = splat(dt);
-        // Stage 1, the chain of square roots (|d|, sqrt(R* deltan), sqrt(m* sqrt(R* deltan))) for
-        // every group; stage 2 below, the rest. Split so that the short stage-1 body of several
-        // groups is in flight at once (the chain is about three square-root latencies long).
         let mut l = 0;
         while l < n {
             let rsq = ld(&bt.rsq, l);
@@ -1334,38 +1327,20 @@ mod lanes4 {
             } else {
                 (splat(r_eff0), splat(m_eff0))
             };
-            let inv_r = _mm256_div_pd(one, r);
-            let sqrtval = _mm256_sqrt_pd(mul(r_eff, deltan));
-            let root = _mm256_sqrt_pd(mul(m_eff, sqrtval));
-            st(&mut bt.deltan, l, deltan);
-            st(&mut bt.inv_r, l, inv_r);
-            st(&mut bt.sqrtval, l, sqrtval);
-            st(&mut bt.root, l, root);
-            if D {
-                // `ri.min(rj)` as the loop's code gives it: ri when the two are equal (+0.0 and
-                // -0.0 included). `_mm256_min_pd(a, b)` is `a < b ? a : b`, so rj goes first.
-                st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(rj, ri)));
-            }
-            l += 4;
-        }
-        let mut l = 0;
-        while l < n {
-            let (ri, rj) = if D { (ld(&bt.ri, l), ld(&bt.rj, l)) } else { (splat(r0), splat(r0)) };
-            let deltan = ld(&bt.deltan, l);
-            let inv_r = ld(&bt.inv_r, l);
-            let sqrtval = ld(&bt.sqrtval, l);
-            let root = ld(&bt.root, l);
             let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M {
                 (ld(&bt.kn, l), ld(&bt.kt, l), ld(&bt.gn, l), ld(&bt.gt, l), ld(&bt.mu, l))
             } else {
                 (splat(c0.kn_coef), splat(c0.kt_coef), splat(c0.gn_coef), splat(c0.gt_coef), splat(c0.mu))
             };
+            let inv_r = _mm256_div_pd(one, r);
             let d = ld3(&bt.d, l);
             let en = [mul(d[0], inv_r), mul(d[1], inv_r), mul(d[2], inv_r)];
             let vr = ld3(&bt.vr, l);
             let vn = dot3(vr, en);
+            let sqrtval = _mm256_sqrt_pd(mul(r_eff, deltan));
             let kn = mul(kn_coef, sqrtval);
             let kt = mul(kt_coef, sqrtval);
+            let root = _mm256_sqrt_pd(mul(m_eff, sqrtval));
             let gamman = mul(gn_coef, root);
             let gammat = mul(gt_coef, root);
             let fn_raw = sub(mul(kn, deltan), mul(gamman, vn));
@@ -1414,6 +1389,12 @@ mod lanes4 {
                 }
             }
             st3(&mut bt.force, l, force);
+            st(&mut bt.deltan, l, deltan);
+            if D {
+                // `ri.min(rj)` as the loop's code gives it: ri when the two are equal (+0.0 and
+                // -0.0 included). `_mm256_min_pd(a, b)` is `a < b ? a : b`, so rj goes first.
+                st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(rj, ri)));
+            }
             l += 4;
         }
     }
