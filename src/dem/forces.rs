@@ -1209,7 +1209,8 @@ impl Evaluation {
     /// AVX-512F and -VL, AVX2 needs AVX2; without them, `LOOP`). On an AVX2 processor without
     /// AVX-512, `AUTO` is `AVX2`: on a first-generation EPYC (Zen 1, whose 256-bit operations
     /// are two 128-bit halves) it ran the bed 1.05x - 1.08x and the poly 1.12x - 1.18x faster
-    /// than the loop; on the Intel Xeon (AVX-512) of the earlier rounds the two were level (docs/performance.md, eleventh round).
+    /// than the loop; on the Intel Xeon (AVX-512) of the earlier rounds the two were level
+    /// (docs/performance.md, eleventh round).
     pub fn chosen() -> u8 {
         #[cfg(target_arch = "x86_64")]
         {
