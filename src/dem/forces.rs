@@ -155,9 +155,6 @@ struct Ctx<'a> {
     prefetch: bool,
     /// The form of the batch evaluation (`Evaluation::chosen`).
     evaluation: u8,
-    /// Where to flag the particles a contact touches (one byte each; null: not flagged), for the
-    /// sparse integrator pass (`integrator::Touched`).
-    touched: SharedMut<u8>,
 }
 
 /// From this many particles on (`PREFETCH_FROM_PARTICLES`, the default), the dense candidate
@@ -180,11 +177,8 @@ pub use crate::dem::exec::Exec;
 ///
 /// `reset_done`: every force is already `gravity * mass` (or zero without gravity) and every
 /// torque zero, as the fused integrator pass leaves them; else this pass sets them first.
-/// `touched`: one byte per particle, set to 1 for every particle a contact touches (never
-/// cleared here).
 pub fn compute(
     reset_done: bool,
-    touched: Option<&mut [u8]>,
     features: Features,
     law: NormalLaw,
     limit: bool,
@@ -200,7 +194,7 @@ pub fn compute(
 ) -> PassStats {
     macro_rules! go {
         ($t:literal, $p:literal, $g:literal, $m:literal, $d:literal) => {
-            run::<$t, $p, $g, $m, $d>(reset_done, touched, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
+            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
         };
     }
     macro_rules! d {
@@ -229,7 +223,6 @@ pub fn compute(
 #[allow(clippy::too_many_arguments)]
 fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool>(
     reset_done: bool,
-    touched: Option<&mut [u8]>,
     law: NormalLaw,
     limit: bool,
     gravity: Vec3,
@@ -300,13 +293,6 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         m_eff0: m0 * m0 / (m0 + m0),
         prefetch: p.len() >= PREFETCH_FROM_PARTICLES.load(std::sync::atomic::Ordering::Relaxed),
         evaluation: Evaluation::chosen(),
-        touched: SharedMut(match touched {
-            Some(t) => {
-                assert_eq!(t.len(), n, "forces::compute: the touched flags are not sized for these particles");
-                t.as_mut_ptr()
-            }
-            None => std::ptr::null_mut(),
-        }),
     };
     let mut total = PassStats::default();
     let nslab = slabs.len();
@@ -330,17 +316,6 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         }
     }
     total
-}
-
-/// Flag particle i as touched by a contact of this pass (`Ctx::touched`), if flags are kept.
-#[inline(always)]
-fn mark(c: &Ctx, i: usize) {
-    if !c.touched.0.is_null() {
-        // SAFETY: i is a particle index and the flags have one byte per particle
-        // (`compute`); the task that writes particle i's force this colour is the only one
-        // that marks it (module docs).
-        unsafe { *c.touched.0.add(i) = 1 };
-    }
 }
 
 #[inline(always)]
@@ -1073,7 +1048,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             let mut ti = [0.0; 3];
             while l < n && bt.i[l] as usize == p {
                 let j = bt.j[l] as usize;
-                mark(c, j);
                 let force = [bt.force[0][l], bt.force[1][l], bt.force[2][l]];
                 fi = fast::add(fi, force);
                 if T {
@@ -1101,7 +1075,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
                 }
                 l += 1;
             }
-            mark(c, p);
             if T {
                 add_add(unsafe { c.f.0.add(p) }, fi, unsafe { c.torque.0.add(p) }, ti);
             } else {
@@ -1516,8 +1489,6 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
             let shear = if T { unsafe { &mut *(c.shear.0.add(k) as *mut V) } } else { &mut unused };
             let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
             fi = fast::add(fi, cf.force);
-            mark(c, i);
-            mark(c, j);
             sub_from(unsafe { c.f.0.add(j) }, cf.force);
             if T {
                 let tor_j = fast::scale(cf.tor, -crj);
@@ -1593,7 +1564,6 @@ fn wall_contacts<const T: bool, const M: bool, const HERTZ: bool>(c: &Ctx, a: us
         let mut unused: V = [0.0; 3];
         let shear = if T { unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) } } else { &mut unused };
         let cf = fast::contact::<T, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
-        mark(c, i);
         add_to(unsafe { c.f.0.add(i) }, cf.force);
         if T {
             add_to(unsafe { c.torque.0.add(i) }, fast::scale(cf.tor, -cri));

@@ -253,206 +253,6 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
     FusedStats { max_speed_sq, ke2: ke.total(), max_disp_sq: m, stopped: false }
 }
 
-/// Scratch of the sparse fused pass (`fused_par` with it): which particles a contact touched in
-/// the force pass just before (`forces::compute` marks them), and for those the final
-/// half-kick's |v|^2 and rotational energy. Not state: every flag is clear after a sparse pass,
-/// and a flag left set (after a step that did not use them, or a re-ordering) only sends an
-/// untouched particle down the touched particles' path, which gives it the same bits (its force
-/// and torque are zero). Never part of a comparison of worlds.
-#[derive(Clone, Default)]
-pub struct Touched {
-    pub(crate) flag: Vec<u8>,
-    sq: Vec<f64>,
-    e: Vec<f64>,
-    idx: Vec<u32>,
-}
-
-impl Touched {
-    /// Room for `n` particles (flags clear).
-    pub fn resize(&mut self, n: usize) {
-        if self.flag.len() != n {
-            *self = Touched { flag: vec![0; n], sq: vec![0.0; n], e: vec![0.0; n], idx: vec![0; n] };
-        }
-    }
-}
-
-impl PartialEq for Touched {
-    fn eq(&self, _: &Touched) -> bool {
-        true
-    }
-}
-
-impl std::fmt::Debug for Touched {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Touched({})", self.flag.len())
-    }
-}
-
-/// How many touched particles ahead `fused_range_sparse` prefetches.
-const PREFETCH_TOUCHED: usize = 8;
-
-/// Software prefetch of the line holding `r` (changes no value).
-#[inline(always)]
-fn prefetch<T>(r: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch of a valid address; it reads nothing the program sees.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(r as *const T as *const i8)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = r;
-}
-
-/// Whether this processor runs the sparse fused pass (it needs AVX2).
-pub fn sparse_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// `fused_range` for a scene without gravity whose particles all have one mass and radius, when
-/// the force pass has flagged the particles a contact touched (`Touched`). Every other particle
-/// has a zero force and torque, so both its half-kicks leave its velocity and spin as they are,
-/// and its force and torque already are the next pass's starting values: the pass reads only
-/// its position, velocity, build position and spin, and writes only its position. Per particle
-/// the same operations as `fused_range` (same bits): first the final half-kick of the touched
-/// particles, with their |v|^2 and spin energy kept; then, if all are finite, their initial
-/// half-kicks and force resets; then the drift and the measurements of every particle in index
-/// order, the kinetic energy summed as `fused_range` sums it.
-///
-/// A non-finite speed or spin energy after the final half-kick stops the pass before anything
-/// else is written: then every particle is at the full step (the untouched ones' final half-kick
-/// changes nothing), and the kinetic energy returned is that value, so the step's check reports
-/// the first non-finite particle, as after `fused_range`.
-#[cfg(target_arch = "x86_64")]
-#[allow(clippy::too_many_arguments)]
-fn fused_range_sparse<const ROTATION: bool>(
-    x: &mut [Vec3],
-    v: &mut [Vec3],
-    omega: &mut [Vec3],
-    f: &mut [Vec3],
-    torque: &mut [Vec3],
-    touched: (&mut [u8], &mut [f64], &mut [f64], &mut [u32]),
-    inv_mass: &[f64],
-    inv_inertia: &[f64],
-    mass: &[f64],
-    radius: &[f64],
-    xb: &[Vec3],
-    dt: f64,
-) -> FusedStats {
-    let n = x.len();
-    if n == 0 {
-        return FusedStats::default();
-    }
-    let (flag, sq, e, idx) = touched;
-    let (v, omega, f, torque, xb) = (&mut v[..n], &mut omega[..n], &mut f[..n], &mut torque[..n], &xb[..n]);
-    let (flag, sq, e, idx) = (&mut flag[..n], &mut sq[..n], &mut e[..n], &mut idx[..n]);
-    let half = 0.5 * dt;
-    // The same products as `fused_range` forms per particle (all equal here).
-    let h = half * inv_mass[0];
-    let m0 = mass[0];
-    let hr = half * inv_inertia[0];
-    let inertia = INERTIA * mass[0] * radius[0] * radius[0];
-    // The touched particles in order (branch-free: most flags are clear, at random).
-    let mut nt = 0usize;
-    for i in 0..n {
-        idx[nt] = i as u32;
-        nt += (flag[i] != 0) as usize;
-    }
-    let mut bad = None;
-    for k in 0..nt {
-        // The touched particles' lines come at random from memory (no hardware prefetcher
-        // follows them): prefetched a few particles ahead (no value changes).
-        if k + PREFETCH_TOUCHED < nt {
-            let q = idx[k + PREFETCH_TOUCHED] as usize;
-            prefetch(&v[q]);
-            prefetch(&f[q]);
-            if ROTATION {
-                prefetch(&omega[q]);
-                prefetch(&torque[q]);
-            }
-        }
-        let i = idx[k] as usize;
-        let fi = f[i];
-        let vi = &mut v[i];
-        vi.x += fi.x * h;
-        vi.y += fi.y * h;
-        vi.z += fi.z * h;
-        let s = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
-        sq[i] = s;
-        if !(s < f64::INFINITY) && bad.is_none() {
-            bad = Some(s);
-        }
-        if ROTATION {
-            let t = torque[i];
-            let o = &mut omega[i];
-            o.x += t.x * hr;
-            o.y += t.y * hr;
-            o.z += t.z * hr;
-            let en = (o.x * o.x + o.y * o.y + o.z * o.z) * inertia;
-            e[i] = en;
-            if !(en < f64::INFINITY) && bad.is_none() {
-                bad = Some(en);
-            }
-        }
-    }
-    if let Some(b) = bad {
-        return FusedStats { max_speed_sq: f64::NAN, ke2: b, max_disp_sq: 0.0, stopped: true };
-    }
-    for &i in &idx[..nt] {
-        let i = i as usize;
-        let fi = f[i];
-        let vi = &mut v[i];
-        vi.x += fi.x * h;
-        vi.y += fi.y * h;
-        vi.z += fi.z * h;
-        // The next force pass starts from this (gravity is zero).
-        f[i] = Vec3::zeros();
-        if ROTATION {
-            let t = torque[i];
-            let o = &mut omega[i];
-            o.x += t.x * hr;
-            o.y += t.y * hr;
-            o.z += t.z * hr;
-            torque[i] = Vec3::zeros();
-        }
-    }
-    // Drift and measurements of every particle. An untouched particle's |v|^2 is that of a
-    // velocity the previous step's check found finite, unchanged since.
-    let mut ke = Ke4::default();
-    // SAFETY: this function is only called where the processor has AVX2 (`fused_par`).
-    let (mut i, mut max_speed_sq, mut m) = unsafe { simd::drift_uniform(x, v, xb, flag, sq, m0, dt, &mut ke) };
-    while i < n {
-        let vi = v[i];
-        let s = if flag[i] != 0 { sq[i] } else { vi.x * vi.x + vi.y * vi.y + vi.z * vi.z };
-        max_speed_sq = max_nan_ignored(max_speed_sq, s);
-        ke.add(i, m0 * s);
-        let (xi, bi) = (&mut x[i], &xb[i]);
-        xi.x += vi.x * dt;
-        xi.y += vi.y * dt;
-        xi.z += vi.z * dt;
-        let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
-        m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
-        i += 1;
-    }
-    if ROTATION {
-        // SAFETY: as above.
-        let mut i = unsafe { simd::spin_energy_uniform(omega, flag, e, inertia, &mut ke) };
-        while i < n {
-            let o = omega[i];
-            ke.add(i, if flag[i] != 0 { e[i] } else { (o.x * o.x + o.y * o.y + o.z * o.z) * inertia });
-            i += 1;
-        }
-    }
-    flag.fill(0);
-    FusedStats { max_speed_sq, ke2: ke.total(), max_disp_sq: m, stopped: false }
-}
-
 /// The rotational half-kick of `finalize_range` alone (error path of `fused_range`): (0, its energy).
 fn finalize_rot(omega: &mut [Vec3], torque: &[Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64) -> (f64, f64) {
     let half = 0.5 * dt;
@@ -544,25 +344,15 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 /// forces and torques from that particle on are the step's, for the error report. `uniform`: every
 /// particle has the same mass and radius (a monodisperse single-density scene), so the AVX2 groups
 /// take the constants once instead of loading them per particle (same values, same bits).
-///
-/// `touched`: the force pass has flagged the particles its contacts touched (`Touched`); used
-/// only where gravity is zero and `uniform` holds, and the processor has AVX2
-/// (`sparse_available`). Then the pass is `fused_range_sparse`, with the same bits.
-#[allow(clippy::too_many_arguments)]
-pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3, uniform: bool, touched: Option<&mut Touched>) -> (KickStats, f64, bool) {
+pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3, uniform: bool) -> (KickStats, f64, bool) {
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
     let simd = false;
-    let sparse = touched.filter(|_| simd && uniform && gravity == Vec3::zeros());
-    if let Some(t) = &sparse {
-        assert_eq!(t.flag.len(), p.len(), "fused_par: the touched flags are not sized for these particles");
-    }
     #[allow(clippy::too_many_arguments)]
     fn range<const ROTATION: bool>(
         simd: bool,
         uniform: bool,
-        touched: Option<(&mut [u8], &mut [f64], &mut [f64], &mut [u32])>,
         x: &mut [Vec3],
         v: &mut [Vec3],
         omega: &mut [Vec3],
@@ -576,13 +366,6 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         dt: f64,
         gravity: Vec3,
     ) -> FusedStats {
-        #[cfg(target_arch = "x86_64")]
-        if let Some(t) = touched {
-            debug_assert!(simd && uniform && gravity == Vec3::zeros());
-            return fused_range_sparse::<ROTATION>(x, v, omega, f, torque, t, inv_mass, inv_inertia, mass, radius, xb, dt);
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = touched;
         match (simd, uniform) {
             (true, true) => fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
             (true, false) => fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
@@ -590,24 +373,20 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         }
     }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        let t = sparse.map(|t| (&mut t.flag[..], &mut t.sq[..], &mut t.e[..], &mut t.idx[..]));
-        vec![range::<ROTATION>(simd, uniform, t, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
+        vec![range::<ROTATION>(simd, uniform, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
         let (im, ii, mass, radius) = (&p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
-        let sp = sparse.map(|t| (SharedMut(t.flag.as_mut_ptr()), SharedMut(t.sq.as_mut_ptr()), SharedMut(t.e.as_mut_ptr()), SharedMut(t.idx.as_mut_ptr())));
         let tasks: Vec<usize> = (0..slabs.len()).collect();
         exec.run(&tasks, &|s| {
             let (x, v, o, f, t) = (x, v, o, f, t);
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
             // SAFETY: slabs are disjoint particle ranges.
             unsafe {
-                let sp = sp.map(|(fl, sq, e, ix)| (range_mut(fl, a, b - a), range_mut(sq, a, b - a), range_mut(e, a, b - a), range_mut(ix, a, b - a)));
                 range::<ROTATION>(
                     simd,
                     uniform,
-                    sp,
                     range_mut(x, a, b - a),
                     range_mut(v, a, b - a),
                     range_mut(o, a, b - a),
@@ -954,67 +733,6 @@ mod simd {
             kick(&mut o, &t, h);
             store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
             store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
-            i += 4;
-        }
-        ke.0 = lanes(kev);
-        i
-    }
-
-    /// Lanes whose flag (one byte per particle, from `flag`) is set, as a blend mask.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn flag_mask(flag: *const u8) -> __m256d {
-        let b = _mm_cvtsi32_si128((flag as *const i32).read_unaligned());
-        _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_cvtepu8_epi64(b), _mm256_setzero_si256()))
-    }
-
-    /// The sparse pass's drift (`fused_range_sparse`), whole groups of four: positions advanced by
-    /// the velocities as stored, |v|^2 from the velocity or, for a flagged particle, from `sq`,
-    /// the kinetic energy with the one mass `m0`. (particles done, largest |v|^2, largest
-    /// squared displacement since the build).
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn drift_uniform(x: &mut [Vec3], v: &[Vec3], xb: &[Vec3], flag: &[u8], sq: &[f64], m0: f64, dt: f64, ke: &mut Ke4) -> (usize, f64, f64) {
-        let n = x.len();
-        assert!(v.len() >= n && xb.len() >= n && flag.len() >= n && sq.len() >= n);
-        let dtv = _mm256_set1_pd(dt);
-        let mu = _mm256_set1_pd(m0);
-        let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let mut i = 0;
-        while i + 4 <= n {
-            let vi = load_aos(v.as_ptr().add(i));
-            let s = _mm256_blendv_pd(norm_sq_aos(&vi), _mm256_loadu_pd(sq.as_ptr().add(i)), flag_mask(flag.as_ptr().add(i)));
-            max_sq = max_lanes(max_sq, s);
-            kev = _mm256_add_pd(kev, _mm256_mul_pd(mu, s));
-            let mut xi = load_aos(x.as_ptr().add(i));
-            for q in 0..3 {
-                xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
-            }
-            let bi = load_aos(xb.as_ptr().add(i));
-            let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
-            max_d = max_lanes(max_d, norm_sq_aos(&d));
-            store_aos(x.as_mut_ptr().add(i), xi);
-            i += 4;
-        }
-        ke.0 = lanes(kev);
-        let (ms, md) = max_of_lanes(max_sq, max_d);
-        (i, ms, md)
-    }
-
-    /// The sparse pass's spin energies, whole groups of four: (o . o) I from the spin as stored
-    /// or, for a flagged particle, from `e`; added to `ke`. Particles done.
-    #[target_feature(enable = "avx2")]
-    pub unsafe fn spin_energy_uniform(omega: &[Vec3], flag: &[u8], e: &[f64], inertia: f64, ke: &mut Ke4) -> usize {
-        let n = omega.len();
-        assert!(flag.len() >= n && e.len() >= n);
-        let iu = _mm256_set1_pd(inertia);
-        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let mut i = 0;
-        while i + 4 <= n {
-            let o = load_aos(omega.as_ptr().add(i));
-            let ev = _mm256_blendv_pd(_mm256_mul_pd(norm_sq_aos(&o), iu), _mm256_loadu_pd(e.as_ptr().add(i)), flag_mask(flag.as_ptr().add(i)));
-            kev = _mm256_add_pd(kev, ev);
             i += 4;
         }
         ke.0 = lanes(kev);

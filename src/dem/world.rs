@@ -123,9 +123,6 @@ pub struct World {
     /// Rotational kinetic energy when rotation is not integrated (it is then constant).
     frozen_rotational_energy: f64,
     worst: Worst,
-    /// The particles the latest force pass's contacts touched, for the sparse fused pass (scenes
-    /// without gravity, one mass and radius: `sparse`). Not state (`integrator::Touched`).
-    touched: integrator::Touched,
 }
 
 fn validate_skin(skin: f64) -> Result<(), String> {
@@ -200,7 +197,6 @@ impl World {
             exec: Exec::Serial,
             frozen_rotational_energy: 0.0,
             worst: Worst::default(),
-            touched: integrator::Touched::default(),
         };
         world.features = world.scene_features();
         world.neighbor.no_history = !world.features.tangential;
@@ -412,11 +408,10 @@ impl World {
             let g = if self.features.gravity { self.gravity } else { Vec3::zeros() };
             // Monodisperse, one density: the integrator's per-particle constants are all equal.
             let uniform = !self.features.polydisperse;
-            let touched = if self.sparse() { Some(&mut self.touched) } else { None };
             let (kick, disp, reset) = if self.features.tangential {
-                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform, touched)
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
             } else {
-                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform, touched)
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
             };
             self.forces_reset = reset;
             (kick, Some(disp))
@@ -557,23 +552,10 @@ impl World {
         self.slabs = Slabs::new(&self.neighbor, self.particles.len());
     }
 
-    /// The fused pass reads the force pass's touched flags (`integrator::fused_range_sparse`): no
-    /// gravity, one mass and radius (the specialised kernel's features say so), AVX2.
-    fn sparse(&self) -> bool {
-        !self.features.gravity && !self.features.polydisperse && integrator::sparse_available()
-    }
-
     fn compute_forces(&mut self, dt: f64) {
         let reset_done = std::mem::take(&mut self.forces_reset);
-        let touched = if self.sparse() {
-            self.touched.resize(self.particles.len());
-            Some(&mut self.touched.flag[..])
-        } else {
-            None
-        };
         let st = forces::compute(
             reset_done,
-            touched,
             self.features,
             self.law,
             self.limit_force,
