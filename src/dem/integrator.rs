@@ -21,9 +21,6 @@ fn max_nan_ignored(m: f64, x: f64) -> f64 {
     }
 }
 
-pub static GROUPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-pub static CLEAN: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-pub static PARTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 /// Twice the kinetic energy of a range, summed in four interleaved partial sums (particle k of the
 /// range into sum k mod 4, translational parts first, then rotational ones), added up as
 /// (s0 + s1) + (s2 + s3). Every pass sums this way, scalar or AVX2 (one vector add per group of
@@ -666,14 +663,6 @@ mod simd {
             }
             let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
             let fi = load::<UNIFORM>(f.as_ptr().add(i));
-            {
-                let z = _mm256_setzero_pd();
-                let nz = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd::<_CMP_NEQ_UQ>(fi[0], z), _mm256_cmp_pd::<_CMP_NEQ_UQ>(fi[1], z)), _mm256_cmp_pd::<_CMP_NEQ_UQ>(fi[2], z));
-                crate::dem::integrator::GROUPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if _mm256_movemask_pd(nz) == 0 { crate::dem::integrator::CLEAN.fetch_add(1, std::sync::atomic::Ordering::Relaxed); }
-                let mut cnt = 0u64; for q in 0..4 { if (*f.as_ptr().add(i+q)).norm_squared() != 0.0 { cnt += 1; } }
-                crate::dem::integrator::PARTS.fetch_add(cnt, std::sync::atomic::Ordering::Relaxed);
-            }
             let mut vi = load::<UNIFORM>(v.as_ptr().add(i));
             kick(&mut vi, &fi, h);
             let sq = norm::<UNIFORM>(&vi);

@@ -207,8 +207,6 @@ fn main() {
                 w.neighbor.builds,
                 state_hash(&w)
             );
-            { use std::sync::atomic::Ordering::Relaxed; use dem_step_monitor::dem::integrator as q;
-              eprintln!("groups {} clean {} frac {:.3} particles touched {:.3}", q::GROUPS.load(Relaxed), q::CLEAN.load(Relaxed), q::CLEAN.load(Relaxed) as f64 / q::GROUPS.load(Relaxed) as f64, q::PARTS.load(Relaxed) as f64 / (4.0*q::GROUPS.load(Relaxed) as f64)); }
         }
     }
 }

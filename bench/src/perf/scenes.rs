@@ -158,11 +158,9 @@ pub const TILE_WIDTH: f64 = 0.025_298_221_281_347_036;
 /// gravity, e = 0.9; `friction`: mu = 0.5 with tangential history, else frictionless (no history).
 pub fn gas(friction: bool) -> Scene {
     let (mu, tangential) = if friction { (0.5, "history") } else { (0.0, "none") };
-    let nn: usize = std::env::var("GAS_N").ok().and_then(|s| s.parse().ok()).unwrap_or(4000);
-    let ll = 0.085 * (nn as f64 / 4000.0).powf(1.0 / 3.0);
     let text = format!(
         "gravity = [0.0, 0.0, 0.0]
-domain = {{ lo = [0.0, 0.0, 0.0], hi = [{ll}, {ll}, {ll}], periodic = [true, true, true] }}
+domain = {{ lo = [0.0, 0.0, 0.0], hi = [0.085, 0.085, 0.085], periodic = [true, true, true] }}
 contact = {{ normal = \"hertz\", tangential = \"{tangential}\" }}
 {MATERIAL}
 [pair]
@@ -170,10 +168,10 @@ restitution = [[0.9]]
 friction = [[{mu:?}]]
 
 [[particles]]
-count = {nn}
+count = 4000
 radius = 0.002
 material = 1
-region = {{ lo = [0.0, 0.0, 0.0], hi = [{ll}, {ll}, {ll}] }}
+region = {{ lo = [0.0, 0.0, 0.0], hi = [0.085, 0.085, 0.085] }}
 velocity = {{ mean = [0.0, 0.0, 0.0], sigma = 1.0 }}
 seed = 9
 "
