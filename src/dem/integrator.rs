@@ -655,12 +655,9 @@ mod simd {
         };
         let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let ng = n / 4;
-        let mut grp = ng;
+        let mut i = 0;
         let pf = n >= PREFETCH_FROM;
-        while grp > 0 {
-            grp -= 1;
-            let i = 4 * grp;
+        while i + 4 <= n {
             if pf {
                 prefetch_ahead([x.as_ptr(), v.as_ptr(), f.as_ptr(), xb.as_ptr()], i, n);
             }
@@ -688,8 +685,8 @@ mod simd {
             // gravity * mass, component by component, as the scalar pass.
             let reset = if UNIFORM { reset_u } else { [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)] };
             store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
+            i += 4;
         }
-        let i = 4 * ng;
         ke.0 = lanes(kev);
         let (ms, md) = max_of_lanes(max_sq, max_d);
         (i, ms, md)
@@ -712,12 +709,9 @@ mod simd {
             (half, half)
         };
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let ng = n / 4;
-        let mut grp = ng;
+        let mut i = 0;
         let pf = n >= PREFETCH_FROM;
-        while grp > 0 {
-            grp -= 1;
-            let i = 4 * grp;
+        while i + 4 <= n {
             if pf {
                 prefetch_ahead([omega.as_ptr(), torque.as_ptr()], i, n);
             }
@@ -739,8 +733,8 @@ mod simd {
             kick(&mut o, &t, h);
             store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
             store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
+            i += 4;
         }
-        let i = 4 * ng;
         ke.0 = lanes(kev);
         i
     }
