@@ -1032,8 +1032,6 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             Evaluation::AVX512 => unsafe { lanes4::avx512::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
             #[cfg(target_arch = "x86_64")]
             Evaluation::AVX2 => unsafe { lanes4::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
-            #[cfg(target_arch = "x86_64")]
-            Evaluation::AVX2X2 => unsafe { lanes4::avx2x2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
             _ => evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
         }
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
@@ -1206,7 +1204,6 @@ impl Evaluation {
     pub const LOOP: u8 = 1;
     pub const AVX2: u8 = 2;
     pub const AVX512: u8 = 3;
-    pub const AVX2X2: u8 = 4;
 
     /// The form `batched` runs on this processor for the setting `EVALUATION` (AVX-512 needs
     /// AVX-512F and -VL, AVX2 needs AVX2; without them, `LOOP`). On an AVX2 processor without
@@ -1222,7 +1219,6 @@ impl Evaluation {
             match EVALUATION.load(std::sync::atomic::Ordering::Relaxed) {
                 Evaluation::AUTO | Evaluation::AVX512 if avx512 => Evaluation::AVX512,
                 Evaluation::AUTO | Evaluation::AVX2 if avx2 => Evaluation::AVX2,
-                Evaluation::AVX2X2 if avx2 => Evaluation::AVX2X2,
                 _ => Evaluation::LOOP,
             }
         }
@@ -1245,241 +1241,64 @@ mod lanes4 {
     use super::{Batch, LawConsts, BATCH};
     use std::arch::x86_64::*;
 
-    /// The lane-wise operations `lanes` is written in: one vector of four lanes (`__m256d`), or
-    /// two of them side by side (`Two`, eight lanes: two groups whose chains of square roots and
-    /// divisions are independent, interleaved operation by operation so that the processor can
-    /// work on both at once). Every operation is the same per lane, so both give the same bits.
-    ///
+    type W = __m256d;
+
     /// SAFETY (every function here): the processor has AVX2 (and the callers' features).
-    pub trait Simd: Copy {
-        /// Lanes per value.
-        const N: usize;
-        unsafe fn ld(a: &[f64; BATCH], l: usize) -> Self;
-        unsafe fn st(a: &mut [f64; BATCH], l: usize, v: Self);
-        unsafe fn splat(x: f64) -> Self;
-        unsafe fn add(a: Self, b: Self) -> Self;
-        unsafe fn sub(a: Self, b: Self) -> Self;
-        unsafe fn mul(a: Self, b: Self) -> Self;
-        unsafe fn div(a: Self, b: Self) -> Self;
-        unsafe fn sqrt(a: Self) -> Self;
-        /// All-ones lanes where a < b (ordered, quiet).
-        unsafe fn lt(a: Self, b: Self) -> Self;
-        /// All-ones lanes where a > b (ordered, quiet).
-        unsafe fn gt(a: Self, b: Self) -> Self;
-        /// All-ones lanes where a != b (unordered, quiet).
-        unsafe fn neq(a: Self, b: Self) -> Self;
-        /// !a & b, bit by bit.
-        unsafe fn andnot(a: Self, b: Self) -> Self;
-        unsafe fn and(a: Self, b: Self) -> Self;
-        unsafe fn xor(a: Self, b: Self) -> Self;
-        /// b where the mask's sign bit is set, else a.
-        unsafe fn blendv(a: Self, b: Self, m: Self) -> Self;
-        /// `_mm256_min_pd`: a < b ? a : b.
-        unsafe fn min(a: Self, b: Self) -> Self;
-        /// Whether any lane's sign bit is set.
-        unsafe fn any(m: Self) -> bool;
-    }
-
-    impl Simd for __m256d {
-        const N: usize = 4;
-        #[inline(always)]
-        unsafe fn ld(a: &[f64; BATCH], l: usize) -> Self {
-            debug_assert!(l + 4 <= BATCH);
-            _mm256_loadu_pd(a.as_ptr().add(l))
-        }
-        #[inline(always)]
-        unsafe fn st(a: &mut [f64; BATCH], l: usize, v: Self) {
-            debug_assert!(l + 4 <= BATCH);
-            _mm256_storeu_pd(a.as_mut_ptr().add(l), v)
-        }
-        #[inline(always)]
-        unsafe fn splat(x: f64) -> Self {
-            _mm256_set1_pd(x)
-        }
-        #[inline(always)]
-        unsafe fn add(a: Self, b: Self) -> Self {
-            _mm256_add_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn sub(a: Self, b: Self) -> Self {
-            _mm256_sub_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn mul(a: Self, b: Self) -> Self {
-            _mm256_mul_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn div(a: Self, b: Self) -> Self {
-            _mm256_div_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn sqrt(a: Self) -> Self {
-            _mm256_sqrt_pd(a)
-        }
-        #[inline(always)]
-        unsafe fn lt(a: Self, b: Self) -> Self {
-            _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)
-        }
-        #[inline(always)]
-        unsafe fn gt(a: Self, b: Self) -> Self {
-            _mm256_cmp_pd::<_CMP_GT_OQ>(a, b)
-        }
-        #[inline(always)]
-        unsafe fn neq(a: Self, b: Self) -> Self {
-            _mm256_cmp_pd::<_CMP_NEQ_UQ>(a, b)
-        }
-        #[inline(always)]
-        unsafe fn andnot(a: Self, b: Self) -> Self {
-            _mm256_andnot_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn and(a: Self, b: Self) -> Self {
-            _mm256_and_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn xor(a: Self, b: Self) -> Self {
-            _mm256_xor_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn blendv(a: Self, b: Self, m: Self) -> Self {
-            _mm256_blendv_pd(a, b, m)
-        }
-        #[inline(always)]
-        unsafe fn min(a: Self, b: Self) -> Self {
-            _mm256_min_pd(a, b)
-        }
-        #[inline(always)]
-        unsafe fn any(m: Self) -> bool {
-            _mm256_movemask_pd(m) != 0
-        }
-    }
-
-    /// Two groups of four lanes (l..l + 4 and l + 4..l + 8).
-    #[derive(Clone, Copy)]
-    pub struct Two(__m256d, __m256d);
-
-    impl Simd for Two {
-        const N: usize = 8;
-        #[inline(always)]
-        unsafe fn ld(a: &[f64; BATCH], l: usize) -> Self {
-            Two(<__m256d as Simd>::ld(a, l), <__m256d as Simd>::ld(a, l + 4))
-        }
-        #[inline(always)]
-        unsafe fn st(a: &mut [f64; BATCH], l: usize, v: Self) {
-            <__m256d as Simd>::st(a, l, v.0);
-            <__m256d as Simd>::st(a, l + 4, v.1);
-        }
-        #[inline(always)]
-        unsafe fn splat(x: f64) -> Self {
-            let v = _mm256_set1_pd(x);
-            Two(v, v)
-        }
-        #[inline(always)]
-        unsafe fn add(a: Self, b: Self) -> Self {
-            Two(_mm256_add_pd(a.0, b.0), _mm256_add_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn sub(a: Self, b: Self) -> Self {
-            Two(_mm256_sub_pd(a.0, b.0), _mm256_sub_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn mul(a: Self, b: Self) -> Self {
-            Two(_mm256_mul_pd(a.0, b.0), _mm256_mul_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn div(a: Self, b: Self) -> Self {
-            Two(_mm256_div_pd(a.0, b.0), _mm256_div_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn sqrt(a: Self) -> Self {
-            Two(_mm256_sqrt_pd(a.0), _mm256_sqrt_pd(a.1))
-        }
-        #[inline(always)]
-        unsafe fn lt(a: Self, b: Self) -> Self {
-            Two(_mm256_cmp_pd::<_CMP_LT_OQ>(a.0, b.0), _mm256_cmp_pd::<_CMP_LT_OQ>(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn gt(a: Self, b: Self) -> Self {
-            Two(_mm256_cmp_pd::<_CMP_GT_OQ>(a.0, b.0), _mm256_cmp_pd::<_CMP_GT_OQ>(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn neq(a: Self, b: Self) -> Self {
-            Two(_mm256_cmp_pd::<_CMP_NEQ_UQ>(a.0, b.0), _mm256_cmp_pd::<_CMP_NEQ_UQ>(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn andnot(a: Self, b: Self) -> Self {
-            Two(_mm256_andnot_pd(a.0, b.0), _mm256_andnot_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn and(a: Self, b: Self) -> Self {
-            Two(_mm256_and_pd(a.0, b.0), _mm256_and_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn xor(a: Self, b: Self) -> Self {
-            Two(_mm256_xor_pd(a.0, b.0), _mm256_xor_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn blendv(a: Self, b: Self, m: Self) -> Self {
-            Two(_mm256_blendv_pd(a.0, b.0, m.0), _mm256_blendv_pd(a.1, b.1, m.1))
-        }
-        #[inline(always)]
-        unsafe fn min(a: Self, b: Self) -> Self {
-            Two(_mm256_min_pd(a.0, b.0), _mm256_min_pd(a.1, b.1))
-        }
-        #[inline(always)]
-        unsafe fn any(m: Self) -> bool {
-            (_mm256_movemask_pd(m.0) | _mm256_movemask_pd(m.1)) != 0
-        }
+    #[inline(always)]
+    unsafe fn ld(a: &[f64; BATCH], l: usize) -> W {
+        debug_assert!(l + 4 <= BATCH);
+        _mm256_loadu_pd(a.as_ptr().add(l))
     }
     #[inline(always)]
-    unsafe fn ld<W: Simd>(a: &[f64; BATCH], l: usize) -> W {
-        W::ld(a, l)
+    unsafe fn st(a: &mut [f64; BATCH], l: usize, v: W) {
+        debug_assert!(l + 4 <= BATCH);
+        _mm256_storeu_pd(a.as_mut_ptr().add(l), v)
     }
     #[inline(always)]
-    unsafe fn st<W: Simd>(a: &mut [f64; BATCH], l: usize, v: W) {
-        W::st(a, l, v)
-    }
-    #[inline(always)]
-    unsafe fn ld3<W: Simd>(a: &[[f64; BATCH]; 3], l: usize) -> [W; 3] {
+    unsafe fn ld3(a: &[[f64; BATCH]; 3], l: usize) -> [W; 3] {
         [ld(&a[0], l), ld(&a[1], l), ld(&a[2], l)]
     }
     #[inline(always)]
-    unsafe fn st3<W: Simd>(a: &mut [[f64; BATCH]; 3], l: usize, v: [W; 3]) {
+    unsafe fn st3(a: &mut [[f64; BATCH]; 3], l: usize, v: [W; 3]) {
         for q in 0..3 {
             st(&mut a[q], l, v[q]);
         }
     }
     #[inline(always)]
-    unsafe fn add<W: Simd>(a: W, b: W) -> W {
-        W::add(a, b)
+    unsafe fn add(a: W, b: W) -> W {
+        _mm256_add_pd(a, b)
     }
     #[inline(always)]
-    unsafe fn sub<W: Simd>(a: W, b: W) -> W {
-        W::sub(a, b)
+    unsafe fn sub(a: W, b: W) -> W {
+        _mm256_sub_pd(a, b)
     }
     #[inline(always)]
-    unsafe fn mul<W: Simd>(a: W, b: W) -> W {
-        W::mul(a, b)
+    unsafe fn mul(a: W, b: W) -> W {
+        _mm256_mul_pd(a, b)
+    }
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> W {
+        _mm256_set1_pd(x)
     }
     // The 3-vector operations of `fast`, component by component in the same order.
     #[inline(always)]
-    unsafe fn add3<W: Simd>(a: [W; 3], b: [W; 3]) -> [W; 3] {
+    unsafe fn add3(a: [W; 3], b: [W; 3]) -> [W; 3] {
         [add(a[0], b[0]), add(a[1], b[1]), add(a[2], b[2])]
     }
     #[inline(always)]
-    unsafe fn sub3<W: Simd>(a: [W; 3], b: [W; 3]) -> [W; 3] {
+    unsafe fn sub3(a: [W; 3], b: [W; 3]) -> [W; 3] {
         [sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])]
     }
     #[inline(always)]
-    unsafe fn scale3<W: Simd>(a: [W; 3], s: W) -> [W; 3] {
+    unsafe fn scale3(a: [W; 3], s: W) -> [W; 3] {
         [mul(a[0], s), mul(a[1], s), mul(a[2], s)]
     }
     #[inline(always)]
-    unsafe fn dot3<W: Simd>(a: [W; 3], b: [W; 3]) -> W {
+    unsafe fn dot3(a: [W; 3], b: [W; 3]) -> W {
         add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
     }
     #[inline(always)]
-    unsafe fn cross3<W: Simd>(a: [W; 3], b: [W; 3]) -> [W; 3] {
+    unsafe fn cross3(a: [W; 3], b: [W; 3]) -> [W; 3] {
         [sub(mul(a[1], b[2]), mul(a[2], b[1])), sub(mul(a[2], b[0]), mul(a[0], b[2])), sub(mul(a[0], b[1]), mul(a[1], b[0]))]
     }
 
@@ -1487,47 +1306,47 @@ mod lanes4 {
     /// values of earlier candidates and are evaluated too, but nothing reads their results.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn lanes<W: Simd, const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-        const _: () = assert!(BATCH.is_multiple_of(8));
+    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        const _: () = assert!(BATCH.is_multiple_of(4));
         let n = bt.n.min(BATCH);
-        let zero = W::splat(0.0);
-        let half = W::splat(0.5);
-        let one = W::splat(1.0);
-        let minus_one = W::splat(-1.0);
-        let sign = W::splat(-0.0);
-        let dtv = W::splat(dt);
+        let zero = _mm256_setzero_pd();
+        let half = splat(0.5);
+        let one = splat(1.0);
+        let minus_one = splat(-1.0);
+        let sign = splat(-0.0);
+        let dtv = splat(dt);
         let mut l = 0;
         while l < n {
             let rsq = ld(&bt.rsq, l);
-            let (ri, rj) = if D { (ld(&bt.ri, l), ld(&bt.rj, l)) } else { (W::splat(r0), W::splat(r0)) };
+            let (ri, rj) = if D { (ld(&bt.ri, l), ld(&bt.rj, l)) } else { (splat(r0), splat(r0)) };
             let radsum = add(ri, rj);
-            let r = W::sqrt(rsq);
+            let r = _mm256_sqrt_pd(rsq);
             let deltan = sub(radsum, r);
             let (r_eff, m_eff) = if D {
                 let (mi, mj) = (ld(&bt.mi, l), ld(&bt.mj, l));
-                (W::div(mul(ri, rj), radsum), W::div(mul(mi, mj), add(mi, mj)))
+                (_mm256_div_pd(mul(ri, rj), radsum), _mm256_div_pd(mul(mi, mj), add(mi, mj)))
             } else {
-                (W::splat(r_eff0), W::splat(m_eff0))
+                (splat(r_eff0), splat(m_eff0))
             };
             let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M {
                 (ld(&bt.kn, l), ld(&bt.kt, l), ld(&bt.gn, l), ld(&bt.gt, l), ld(&bt.mu, l))
             } else {
-                (W::splat(c0.kn_coef), W::splat(c0.kt_coef), W::splat(c0.gn_coef), W::splat(c0.gt_coef), W::splat(c0.mu))
+                (splat(c0.kn_coef), splat(c0.kt_coef), splat(c0.gn_coef), splat(c0.gt_coef), splat(c0.mu))
             };
-            let inv_r = W::div(one, r);
+            let inv_r = _mm256_div_pd(one, r);
             let d = ld3(&bt.d, l);
             let en = [mul(d[0], inv_r), mul(d[1], inv_r), mul(d[2], inv_r)];
             let vr = ld3(&bt.vr, l);
             let vn = dot3(vr, en);
-            let sqrtval = W::sqrt(mul(r_eff, deltan));
+            let sqrtval = _mm256_sqrt_pd(mul(r_eff, deltan));
             let kn = mul(kn_coef, sqrtval);
             let kt = mul(kt_coef, sqrtval);
-            let root = W::sqrt(mul(m_eff, sqrtval));
+            let root = _mm256_sqrt_pd(mul(m_eff, sqrtval));
             let gamman = mul(gn_coef, root);
             let gammat = mul(gt_coef, root);
             let fn_raw = sub(mul(kn, deltan), mul(gamman, vn));
             // `limit && fn_raw < 0.0` (false for NaN): +0.0 there.
-            let fn_ = if limit { W::andnot(W::lt(fn_raw, zero), fn_raw) } else { fn_raw };
+            let fn_ = if limit { _mm256_andnot_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(fn_raw, zero), fn_raw) } else { fn_raw };
             let mut force = scale3(en, fn_);
             let cri = sub(ri, mul(half, deltan));
             let crj = if D { sub(rj, mul(half, deltan)) } else { cri };
@@ -1541,33 +1360,33 @@ mod lanes4 {
                 let mut s = add3(sh, scale3(vtr, dtv));
                 let rsht = dot3(s, en);
                 s = sub3(s, scale3(en, rsht));
-                let shrmag = W::sqrt(dot3(s, s));
-                let ft0 = scale3(s, W::xor(kt, sign));
+                let shrmag = _mm256_sqrt_pd(dot3(s, s));
+                let ft0 = scale3(s, _mm256_xor_pd(kt, sign));
                 let ft_shear = mul(kt, shrmag);
-                let ft_friction = mul(mu, W::andnot(sign, fn_));
+                let ft_friction = mul(mu, _mm256_andnot_pd(sign, fn_));
                 // `ft_shear > ft_friction` (false for NaN), `shrmag != 0.0` (true for NaN).
-                let slide = W::gt(ft_shear, ft_friction);
+                let slide = _mm256_cmp_pd::<_CMP_GT_OQ>(ft_shear, ft_friction);
                 #[cfg(feature = "phase-timing")]
-                st(&mut bt.slide, l, W::and(slide, one));
+                st(&mut bt.slide, l, _mm256_and_pd(slide, one));
                 let ft_stick = sub3(ft0, scale3(vtr, gammat));
                 let mut ft = ft_stick;
                 let mut s_out = s;
-                if W::any(slide) {
-                    let nonzero = W::neq(shrmag, zero);
-                    let ft_slide = scale3(ft0, W::div(ft_friction, ft_shear));
-                    let s_slide = scale3(ft_slide, W::div(minus_one, kt));
-                    let slide_nonzero = W::and(slide, nonzero);
+                if _mm256_movemask_pd(slide) != 0 {
+                    let nonzero = _mm256_cmp_pd::<_CMP_NEQ_UQ>(shrmag, zero);
+                    let ft_slide = scale3(ft0, _mm256_div_pd(ft_friction, ft_shear));
+                    let s_slide = scale3(ft_slide, _mm256_div_pd(minus_one, kt));
+                    let slide_nonzero = _mm256_and_pd(slide, nonzero);
                     for q in 0..3 {
-                        ft[q] = W::blendv(ft_stick[q], W::and(nonzero, ft_slide[q]), slide);
-                        s_out[q] = W::blendv(s[q], s_slide[q], slide_nonzero);
+                        ft[q] = _mm256_blendv_pd(ft_stick[q], _mm256_and_pd(nonzero, ft_slide[q]), slide);
+                        s_out[q] = _mm256_blendv_pd(s[q], s_slide[q], slide_nonzero);
                     }
                 }
                 st3(&mut bt.shear, l, s_out);
                 force = add3(force, ft);
                 let tor = cross3(en, ft);
-                st3(&mut bt.tor_i, l, scale3(tor, W::xor(cri, sign)));
+                st3(&mut bt.tor_i, l, scale3(tor, _mm256_xor_pd(cri, sign)));
                 if D {
-                    st3(&mut bt.tor_j, l, scale3(tor, W::xor(crj, sign)));
+                    st3(&mut bt.tor_j, l, scale3(tor, _mm256_xor_pd(crj, sign)));
                 }
             }
             st3(&mut bt.force, l, force);
@@ -1575,9 +1394,9 @@ mod lanes4 {
             if D {
                 // `ri.min(rj)` as the loop's code gives it: ri when the two are equal (+0.0 and
                 // -0.0 included). `_mm256_min_pd(a, b)` is `a < b ? a : b`, so rj goes first.
-                st(&mut bt.ratio, l, W::div(deltan, W::min(rj, ri)));
+                st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(rj, ri)));
             }
-            l += W::N;
+            l += 4;
         }
     }
 
@@ -1585,21 +1404,14 @@ mod lanes4 {
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn avx512<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-        lanes::<__m256d, T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
     }
 
     /// `lanes` for AVX2.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn avx2<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-        lanes::<__m256d, T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
-    }
-
-    /// `lanes` for AVX2, eight lanes (two groups of four) at a time.
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn avx2x2<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
-        lanes::<Two, T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
     }
 }
 

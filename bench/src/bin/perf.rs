@@ -178,7 +178,6 @@ fn main() {
                 "loop" => Evaluation::LOOP,
                 "avx2" => Evaluation::AVX2,
                 "avx512" => Evaluation::AVX512,
-                "avx2x2" => Evaluation::AVX2X2,
                 other => {
                     eprintln!("--evaluation {other}: expected auto, loop, avx2 or avx512");
                     std::process::exit(2);
