@@ -229,19 +229,20 @@ fn state_hash(w: &dem_step_monitor::dem::world::World) -> u64 {
 fn print_compare(rows: &[compare::Row], runs: usize) {
     use common::median;
     println!("machine: {}", common::machine());
-    println!("median of {runs} runs; CPU time per particle-step (ns), one core; Z = particle-particle contacts per particle (coordination number) at the last step");
-    println!("| scene | particles | steps | this project (ns) | LIGGGHTS 3.8 serial (ns) | speed-up | speed-up (wall clock) | Z this project | Z LIGGGHTS | wall contacts/particle | neighbour builds (ours / LIGGGHTS) |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("median of {runs} runs; CPU time per particle-step (ns), one core; speed-up = ratio of the medians; paired = median of the runs' own ratios (each run of ours against the LIGGGHTS run right after it); Z = particle-particle contacts per particle (coordination number) at the last step");
+    println!("| scene | particles | steps | this project (ns) | LIGGGHTS 3.8 serial (ns) | speed-up | speed-up (paired) | speed-up (wall clock) | Z this project | Z LIGGGHTS | wall contacts/particle | neighbour builds (ours / LIGGGHTS) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut csv = Vec::new();
     for r in rows {
         println!(
-            "| {} | {} | {} | {:.1} | {:.1} | {:.1}x | {:.1}x | {:.3} | {:.3} | {:.3} | {} / {} |",
+            "| {} | {} | {} | {:.1} | {:.1} | {:.1}x | {:.1}x | {:.1}x | {:.3} | {:.3} | {:.3} | {} / {} |",
             r.scene,
             r.particles,
             r.steps,
             median(&r.ours_ns),
             median(&r.lig_ns),
             r.ratio(),
+            r.paired_ratio(),
             r.wall_ratio(),
             r.ours_z,
             r.lig_z,
@@ -250,7 +251,7 @@ fn print_compare(rows: &[compare::Row], runs: usize) {
             r.lig_builds
         );
         csv.push(format!(
-            "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{}",
+            "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{},{},{:.3}",
             r.scene,
             r.particles,
             r.steps,
@@ -262,12 +263,13 @@ fn print_compare(rows: &[compare::Row], runs: usize) {
             r.lig_z,
             r.ours_wall_contacts,
             r.ours_builds,
-            r.lig_builds
+            r.lig_builds,
+            r.paired_ratio()
         ));
     }
     common::write_csv(
         &scenes::out_dir().join("compare.csv"),
-        "scene,particles,steps,ours_cpu_ns,liggghts_cpu_ns,speedup_cpu,speedup_wall,z_ours,z_liggghts,wall_contacts_per_particle,builds_ours,builds_liggghts",
+        "scene,particles,steps,ours_cpu_ns,liggghts_cpu_ns,speedup_cpu,speedup_wall,z_ours,z_liggghts,wall_contacts_per_particle,builds_ours,builds_liggghts,speedup_cpu_paired",
         &csv,
     );
 }

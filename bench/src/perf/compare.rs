@@ -5,7 +5,10 @@
 //! clock) and LIGGGHTS (a fresh `liggghts -in in.script` process each run, its `Loop time`, which
 //! likewise covers the run loop and not the set-up) run the same number of steps with the same
 //! dt, skin and neighbour trigger. Reported: medians over the runs of the time per particle-step,
-//! the ratio, and the contacts per particle of both at the last step.
+//! the ratio of the medians, the median of the runs' own ratios (each of our runs against the
+//! LIGGGHTS run right after it, seconds apart: on a machine whose speed moves from minute to
+//! minute this pairs runs made at the same speed), and the contacts per particle of both at the
+//! last step.
 //!
 //! Two clocks: wall-clock loop times (ours: a monotonic clock around the step loop; LIGGGHTS:
 //! its `Loop time`), and CPU times, which a shared, loaded machine disturbs much less (ours: the
@@ -51,6 +54,18 @@ impl Row {
     pub fn wall_ratio(&self) -> f64 {
         median(&self.lig_wall_ns) / median(&self.ours_wall_ns)
     }
+
+    /// The median over the runs of each run's ratio (LIGGGHTS' CPU time / ours, the two runs
+    /// made one after the other).
+    pub fn paired_ratio(&self) -> f64 {
+        paired(&self.lig_ns, &self.ours_ns)
+    }
+}
+
+/// The median of a[r] / b[r] over the runs r both have.
+pub fn paired(a: &[f64], b: &[f64]) -> f64 {
+    let r: Vec<f64> = a.iter().zip(b).map(|(x, y)| x / y).collect();
+    median(&r)
 }
 
 /// Run this project once: seconds of the step loop, and the final world.
@@ -158,4 +173,20 @@ pub fn scenes(which: &[String], steps_scale: f64) -> Vec<(String, Scene, u64)> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::paired;
+
+    #[test]
+    fn paired_ratio_is_the_median_of_the_runs_ratios_not_the_ratio_of_medians() {
+        // The machine ran at two speeds: each pair at one of them.
+        let lig = [500.0, 520.0, 1000.0, 1040.0, 1020.0];
+        let ours = [100.0, 100.0, 250.0, 260.0, 100.0];
+        // Ratios 5.0, 5.2, 4.0, 4.0, 10.2: median 5.0; the ratio of the medians is 1020 / 100.
+        assert_eq!(paired(&lig, &ours), 5.0);
+        assert_eq!(paired(&[6.0, 9.0], &[2.0, 3.0]), 3.0);
+        assert!(paired(&[], &[]).is_nan());
+    }
 }
