@@ -613,15 +613,6 @@ mod simd {
         }
     }
 
-    /// Whether the two hold the same twelve values bit for bit.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn same_bits(a: &[__m256d; 3], b: &[__m256d; 3]) -> bool {
-        let eq = |p: __m256d, q: __m256d| _mm256_cmpeq_epi64(_mm256_castpd_si256(p), _mm256_castpd_si256(q));
-        let all = _mm256_and_si256(_mm256_and_si256(eq(a[0], b[0]), eq(a[1], b[1])), eq(a[2], b[2]));
-        _mm256_movemask_pd(_mm256_castsi256_pd(all)) == 0b1111
-    }
-
     /// Per particle (x x + y y) + z z of what `load` gave.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -672,8 +663,7 @@ mod simd {
             }
             let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
             let fi = load::<UNIFORM>(f.as_ptr().add(i));
-            let v0 = load::<UNIFORM>(v.as_ptr().add(i));
-            let mut vi = v0;
+            let mut vi = load::<UNIFORM>(v.as_ptr().add(i));
             kick(&mut vi, &fi, h);
             let sq = norm::<UNIFORM>(&vi);
             if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
@@ -690,16 +680,11 @@ mod simd {
             let bi = load::<UNIFORM>(xb.as_ptr().add(i));
             let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
             max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
+            store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
             store::<UNIFORM>(x.as_mut_ptr().add(i), xi);
             // gravity * mass, component by component, as the scalar pass.
             let reset = if UNIFORM { reset_u } else { [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)] };
-            // Velocities and forces the stores would leave as they are (no force but the reset
-            // value, as in a gas without gravity where no contact touches these four): not
-            // written, so that their lines stay clean.
-            if !(same_bits(&fi, &reset) && same_bits(&vi, &v0)) {
-                store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
-                store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
-            }
+            store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
             i += 4;
         }
         ke.0 = lanes(kev);
@@ -732,8 +717,7 @@ mod simd {
             }
             let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i))) };
             let t = load::<UNIFORM>(torque.as_ptr().add(i));
-            let o0 = load::<UNIFORM>(omega.as_ptr().add(i));
-            let mut o = o0;
+            let mut o = load::<UNIFORM>(omega.as_ptr().add(i));
             kick(&mut o, &t, h);
             let inertia = if UNIFORM {
                 inertia_u
@@ -747,12 +731,8 @@ mod simd {
             }
             kev = _mm256_add_pd(kev, ev);
             kick(&mut o, &t, h);
-            let zero = [_mm256_setzero_pd(); 3];
-            // As in `translational`: nothing written where the stores would change nothing.
-            if !(same_bits(&t, &zero) && same_bits(&o, &o0)) {
-                store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
-                store::<UNIFORM>(torque.as_mut_ptr().add(i), zero);
-            }
+            store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
+            store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
             i += 4;
         }
         ke.0 = lanes(kev);
