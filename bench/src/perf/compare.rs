@@ -184,7 +184,7 @@ mod tests {
         // The machine ran at two speeds: each pair at one of them.
         let lig = [500.0, 520.0, 1000.0, 1040.0, 1020.0];
         let ours = [100.0, 100.0, 250.0, 260.0, 100.0];
-        // Ratios 5.0, 5.2, 4.0, 4.0, 10.2: median 5.0; the ratio of the medians is 1020 / 100.
+        // Ratios 5.0, 5.2, 4.0, 4.0, 10.2: median 5.0; the ratio of the medians is 1000 / 100 = 10.
         assert_eq!(paired(&lig, &ours), 5.0);
         assert_eq!(paired(&[6.0, 9.0], &[2.0, 3.0]), 3.0);
         assert!(paired(&[], &[]).is_nan());
