@@ -131,20 +131,14 @@ fn finalize_range<const ROTATION: bool>(
     (max_speed_sq, ke.total())
 }
 
-/// What `fused_range` measured: the final half-kick's (largest |v|^2, 2 x kinetic energy), after
-/// the next drift either (`EXACT`) the largest squared displacement since the last build or
-/// (otherwise) the largest squared drift speed and the largest coordinate magnitude, and whether
-/// the pass stopped at a non-finite speed.
+/// What `fused_range` measured: the final half-kick's (largest |v|^2, 2 x kinetic energy), the
+/// largest squared displacement since the last build after the next drift, and whether the pass
+/// stopped at a non-finite speed.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FusedStats {
     pub max_speed_sq: f64,
     pub ke2: f64,
-    /// `EXACT`: the largest |x - x_build|^2 after the drift (else 0).
     pub max_disp_sq: f64,
-    /// Not `EXACT`: the largest |v|^2 of the velocities the drift used (else 0).
-    pub max_drift_sq: f64,
-    /// Not `EXACT`: the largest |x|, |y| or |z| after the drift (else 0).
-    pub max_coord: f64,
     /// A particle's speed after the final half-kick was not finite: from that particle on, only the
     /// final half-kick was done (the state is the full step's, for the error report).
     pub stopped: bool,
@@ -158,14 +152,9 @@ pub struct FusedStats {
 /// only, so the first non-finite particle is reported with its full-step state. `SIMD`: whole
 /// groups of four particles with AVX2 first (`simd`: the same operations lane by lane, the kinetic
 /// energy still summed particle by particle), the rest one at a time.
-///
-/// `EXACT`: the drift is measured against the build positions `xb`. Otherwise `xb` is not read
-/// (one stream of the pass fewer): the pass measures what a bound on the distance moved needs
-/// (`DriftBound`), the largest drift speed and coordinate. Positions, velocities, spins, forces
-/// and torques are the same bits either way.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool, const EXACT: bool>(
+fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -181,24 +170,21 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool, cons
 ) -> FusedStats {
     let half = 0.5 * dt;
     let n = x.len();
-    let (v, f, inv_mass, mass) = (&mut v[..n], &mut f[..n], &inv_mass[..n], &mass[..n]);
-    let xb = if EXACT { &xb[..n] } else { xb };
+    let (v, f, inv_mass, mass, xb) = (&mut v[..n], &mut f[..n], &inv_mass[..n], &mass[..n], &xb[..n]);
     let mut max_speed_sq = 0.0f64;
     let mut ke = Ke4::default();
-    // EXACT: the largest squared displacement; else the largest squared drift speed and `mc`, the
-    // largest coordinate magnitude.
-    let (mut m, mut mc) = (0.0f64, 0.0f64);
+    let mut m = 0.0f64;
     let mut i = 0;
     #[cfg(target_arch = "x86_64")]
     if SIMD {
         // SAFETY: SIMD is only set where the processor has AVX2 (`fused_par`); UNIFORM only where
         // every particle has the same mass and radius.
-        (i, max_speed_sq, m, mc) = unsafe { simd::translational::<UNIFORM, EXACT>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke) };
+        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke) };
     }
     while i < n {
         let h = half * inv_mass[i];
         let fi = f[i];
-        let (vi, xi) = (&mut v[i], &mut x[i]);
+        let (vi, xi, bi) = (&mut v[i], &mut x[i], &xb[i]);
         // finalize
         vi.x += fi.x * h;
         vi.y += fi.y * h;
@@ -216,14 +202,8 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool, cons
         xi.x += vi.x * dt;
         xi.y += vi.y * dt;
         xi.z += vi.z * dt;
-        if EXACT {
-            let bi = &xb[i];
-            let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
-            m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
-        } else {
-            m = max_nan_ignored(m, vi.x * vi.x + vi.y * vi.y + vi.z * vi.z);
-            mc = max_nan_ignored(max_nan_ignored(max_nan_ignored(mc, xi.x.abs()), xi.y.abs()), xi.z.abs());
-        }
+        let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
+        m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
         // The next force pass starts from this (`forces::compute` with `reset_done`).
         f[i] = gravity * mass[i];
         i += 1;
@@ -236,7 +216,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool, cons
             ms = ms.max(m0);
             k2 += r0;
         }
-        return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke.total() + k2, ..measured::<EXACT>(m, mc, true) };
+        return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke.total() + k2, max_disp_sq: m, stopped: true };
     }
     if ROTATION {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &mut torque[..n], &inv_inertia[..n], &radius[..n]);
@@ -267,20 +247,10 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool, cons
         }
         if i < n {
             let (_, k2) = finalize_rot(&mut omega[i + 1..], &torque[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
-            return FusedStats { max_speed_sq, ke2: ke.total() + k2, ..measured::<EXACT>(m, mc, true) };
+            return FusedStats { max_speed_sq, ke2: ke.total() + k2, max_disp_sq: m, stopped: true };
         }
     }
-    FusedStats { max_speed_sq, ke2: ke.total(), ..measured::<EXACT>(m, mc, false) }
-}
-
-/// The drift measurements of `fused_range::<.., EXACT>` as `FusedStats` fields.
-#[inline(always)]
-fn measured<const EXACT: bool>(m: f64, mc: f64, stopped: bool) -> FusedStats {
-    if EXACT {
-        FusedStats { max_disp_sq: m, stopped, ..FusedStats::default() }
-    } else {
-        FusedStats { max_drift_sq: m, max_coord: mc, stopped, ..FusedStats::default() }
-    }
+    FusedStats { max_speed_sq, ke2: ke.total(), max_disp_sq: m, stopped: false }
 }
 
 /// The rotational half-kick of `finalize_range` alone (error path of `fused_range`): (0, its energy).
@@ -364,11 +334,9 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 }
 
 /// The final half-kick of this step and the initial half-kick and drift of the next (see
-/// `fused_range`) over the slabs: (the final half-kick's measurements, what the drift measured).
-/// Per-slab results are combined in slab order, as `finalize_par` and `initial_par` do, so the
-/// result is theirs bit for bit. `exact`: the drift is measured against the build positions
-/// (`Drift::Exact`, the largest squared displacement since the last build, as `initial_par`
-/// returns it); otherwise they are not read (`Drift::Bounded`, for `DriftBound`).
+/// `fused_range`) over the slabs: (the final half-kick's measurements, the largest squared
+/// displacement since the last build after the drift). Per-slab results are combined in slab order,
+/// as `finalize_par` and `initial_par` do, so the result is theirs bit for bit.
 ///
 /// It also leaves every force at `gravity * mass` and every torque (with `ROTATION`) at zero, the
 /// values the next force pass starts from, while they are in the cache: one pass over the arrays
@@ -376,8 +344,7 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 /// forces and torques from that particle on are the step's, for the error report. `uniform`: every
 /// particle has the same mass and radius (a monodisperse single-density scene), so the AVX2 groups
 /// take the constants once instead of loading them per particle (same values, same bits).
-#[allow(clippy::too_many_arguments)]
-pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3, uniform: bool, exact: bool) -> (KickStats, Drift, bool) {
+pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3, uniform: bool) -> (KickStats, f64, bool) {
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
@@ -386,7 +353,6 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
     fn range<const ROTATION: bool>(
         simd: bool,
         uniform: bool,
-        exact: bool,
         x: &mut [Vec3],
         v: &mut [Vec3],
         omega: &mut [Vec3],
@@ -400,17 +366,14 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         dt: f64,
         gravity: Vec3,
     ) -> FusedStats {
-        match (simd, uniform, exact) {
-            (true, true, true) => fused_range::<ROTATION, true, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
-            (true, false, true) => fused_range::<ROTATION, true, false, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
-            (_, _, true) => fused_range::<ROTATION, false, false, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
-            (true, true, false) => fused_range::<ROTATION, true, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
-            (true, false, false) => fused_range::<ROTATION, true, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
-            _ => fused_range::<ROTATION, false, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+        match (simd, uniform) {
+            (true, true) => fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            (true, false) => fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            _ => fused_range::<ROTATION, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
         }
     }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        vec![range::<ROTATION>(simd, uniform, exact, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
+        vec![range::<ROTATION>(simd, uniform, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
@@ -424,7 +387,6 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
                 range::<ROTATION>(
                     simd,
                     uniform,
-                    exact,
                     range_mut(x, a, b - a),
                     range_mut(v, a, b - a),
                     range_mut(o, a, b - a),
@@ -442,93 +404,16 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         })
     };
     let (mut max_speed_sq, mut ke2, mut disp, mut reset) = (0.0f64, 0.0f64, 0.0f64, true);
-    let (mut drift_sq, mut coord) = (0.0f64, 0.0f64);
     for r in parts {
         max_speed_sq = max_speed_sq.max(r.max_speed_sq);
         ke2 += r.ke2;
         disp = disp.max(r.max_disp_sq);
-        drift_sq = drift_sq.max(r.max_drift_sq);
-        coord = coord.max(r.max_coord);
         reset &= !r.stopped;
     }
     if ke2.is_nan() {
         max_speed_sq = f64::NAN;
     }
-    let drift = if exact { Drift::Exact(disp) } else { Drift::Bounded { drift_sq, coord } };
-    (KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }, drift, reset)
-}
-
-/// What a fused pass measured of its drift (`fused_par`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Drift {
-    /// The largest squared displacement since the last build.
-    Exact(f64),
-    /// The build positions were not read: the largest squared drift speed and the largest
-    /// coordinate magnitude after the drift.
-    Bounded { drift_sq: f64, coord: f64 },
-}
-
-/// The largest squared displacement since the last build, `max |x - x_build|^2`, computed as the
-/// integrator's passes compute it (the same bits).
-pub fn max_disp_sq(x: &[Vec3], x_build: &[Vec3]) -> f64 {
-    x.iter().zip(x_build).fold(0.0f64, |m, (a, b)| {
-        let (dx, dy, dz) = (a.x - b.x, a.y - b.y, a.z - b.z);
-        max_nan_ignored(m, dx * dx + dy * dy + dz * dz)
-    })
-}
-
-/// A rigorous upper bound on the distance of every particle from its position at the last
-/// neighbour build, kept by `World::step_many` between fused passes, so that a pass reads the
-/// build positions (`Drift::Exact`) only when that distance could come near skin/2. The rebuild
-/// decisions are the same as with an exact measurement at every step: whenever the exact test
-/// could pass, the bound says so, and the exact value is measured (`max_disp_sq`).
-///
-/// Sources of the bound: after an exact measurement d, sqrt(d) (1 + 1e-12) (the measured value's
-/// rounding is a few 1e-16 relative); after a build, 0 (the build positions are the positions);
-/// each drift adds the largest drift speed times dt (1 + 1e-12), plus 2^-52 times the largest
-/// coordinate (the rounding of x + v dt, at most half an ulp per component), and the sum is
-/// rounded up by a relative 4 * 2^-52.
-#[derive(Clone, Copy, Debug)]
-pub struct DriftBound {
-    bound: f64,
-}
-
-impl DriftBound {
-    /// Nothing known: the next pass measures exactly.
-    pub fn unknown() -> DriftBound {
-        DriftBound { bound: f64::INFINITY }
-    }
-
-    /// Right after a build.
-    pub fn zero() -> DriftBound {
-        DriftBound { bound: 0.0 }
-    }
-
-    /// From an exact measurement (the largest squared displacement since the build).
-    pub fn exact(disp_sq: f64) -> DriftBound {
-        // NaN stays NaN: every comparison below is then false, so the next pass measures exactly.
-        DriftBound { bound: disp_sq.sqrt() * (1.0 + 1e-12) }
-    }
-
-    /// Whether the next pass should measure exactly: when the bound could reach `half` (skin/2)
-    /// within two more drifts of `step` (a guess of one drift's length; NaN means "measure").
-    pub fn measure_next(&self, step: f64, half: f64) -> bool {
-        !(self.bound + 2.0 * step < half)
-    }
-
-    /// After a drift that was not measured exactly. Returns the squared bound when it shows that
-    /// the exact test cannot pass (so no rebuild is due for the displacements), else None: then
-    /// the exact value must be measured (`max_disp_sq`) and given to `exact`.
-    pub fn advance(&mut self, drift_sq: f64, coord: f64, dt: f64, half: f64) -> Option<f64> {
-        let step = drift_sq.sqrt() * dt * (1.0 + 1e-12) + coord * f64::EPSILON;
-        self.bound = (self.bound + step) * (1.0 + 4.0 * f64::EPSILON);
-        // The exact squared value is at most the bound's square times (1 + a few 1e-16).
-        if self.bound * (1.0 + 1e-9) < half {
-            Some(self.bound * self.bound)
-        } else {
-            None
-        }
-    }
+    (KickStats { max_speed_sq, kinetic_energy: 0.5 * ke2 }, disp, reset)
 }
 
 /// First half-kick and drift. Returns the largest squared displacement since the last neighbour
@@ -739,9 +624,8 @@ mod simd {
         }
     }
 
-    /// Translational part: (particles done, largest |v|^2, then with `EXACT` the largest squared
-    /// displacement since the build and 0, else the largest squared drift speed and the largest
-    /// coordinate magnitude, `xb` unread); 2 x kinetic energy added to `ke`. `UNIFORM`: every particle has the mass and
+    /// Translational part: (particles done, largest |v|^2, largest squared displacement since the
+    /// build); 2 x kinetic energy added to `ke`. `UNIFORM`: every particle has the mass and
     /// inverse mass of the first (the caller guarantees it), so they are taken once, and then the
     /// kicks, the drift and the force reset are the same operation on every component: the arrays
     /// are used as stored, and only |v|^2 and |x - x_build|^2 need a particle's components
@@ -750,9 +634,9 @@ mod simd {
     /// the same bits.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn translational<const UNIFORM: bool, const EXACT: bool>(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64, f64) {
+    pub unsafe fn translational<const UNIFORM: bool>(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64) {
         let n = x.len();
-        assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && (!EXACT || xb.len() >= n));
+        assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
         let half = _mm256_set1_pd(0.5 * dt);
         let dtv = _mm256_set1_pd(dt);
         let inf = _mm256_set1_pd(f64::INFINITY);
@@ -769,18 +653,13 @@ mod simd {
         } else {
             (half, half, g)
         };
-        let (mut max_sq, mut max_d, mut max_c) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-        let sign = _mm256_set1_pd(-0.0);
+        let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
         let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
         let mut i = 0;
         let pf = n >= PREFETCH_FROM;
         while i + 4 <= n {
             if pf {
-                if EXACT {
-                    prefetch_ahead([x.as_ptr(), v.as_ptr(), f.as_ptr(), xb.as_ptr()], i, n);
-                } else {
-                    prefetch_ahead([x.as_ptr(), v.as_ptr(), f.as_ptr()], i, n);
-                }
+                prefetch_ahead([x.as_ptr(), v.as_ptr(), f.as_ptr(), xb.as_ptr()], i, n);
             }
             let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
             let fi = load::<UNIFORM>(f.as_ptr().add(i));
@@ -798,17 +677,9 @@ mod simd {
             for q in 0..3 {
                 xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
             }
-            if EXACT {
-                let bi = load::<UNIFORM>(xb.as_ptr().add(i));
-                let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
-                max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
-            } else {
-                // The drift's speed and |x|, |y|, |z| (any lane order: only the maxima count).
-                max_d = max_lanes(max_d, norm::<UNIFORM>(&vi));
-                for q in 0..3 {
-                    max_c = max_lanes(max_c, _mm256_andnot_pd(sign, xi[q]));
-                }
-            }
+            let bi = load::<UNIFORM>(xb.as_ptr().add(i));
+            let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
+            max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
             store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
             store::<UNIFORM>(x.as_mut_ptr().add(i), xi);
             // gravity * mass, component by component, as the scalar pass.
@@ -818,8 +689,7 @@ mod simd {
         }
         ke.0 = lanes(kev);
         let (ms, md) = max_of_lanes(max_sq, max_d);
-        let (mc, _) = max_of_lanes(max_c, max_c);
-        (i, ms, md, mc)
+        (i, ms, md)
     }
 
     /// Rotational part: particles done; 2 x kinetic energy added to `ke`. `UNIFORM`: as for
@@ -913,23 +783,12 @@ mod tests {
                 let (mut fa, mut ta, mut fb, mut tb) = (f.clone(), t.clone(), f.clone(), t.clone());
                 let (mut xc, mut vc, mut oc, mut fc, mut tc) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
                 let g = Vec3::new(0.0, -0.5, -9.81);
-                // Unmeasured drifts (`EXACT` false) from copies of the inputs, scalar and AVX2.
-                let mut unmeasured = Vec::new();
-                for form in [0, 1, 2].into_iter().filter(|&k| k < 2 || uniform) {
-                    let (mut xd, mut vd, mut od, mut fd, mut td) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
-                    let s = match form {
-                        0 => fused_range::<true, false, false, false>(&mut xd, &mut vd, &mut od, &mut fd, &mut td, &inv_mass, &inv_inertia, &mass, &radius, &[], 1e-5, g),
-                        1 => fused_range::<true, true, false, false>(&mut xd, &mut vd, &mut od, &mut fd, &mut td, &inv_mass, &inv_inertia, &mass, &radius, &[], 1e-5, g),
-                        _ => fused_range::<true, true, true, false>(&mut xd, &mut vd, &mut od, &mut fd, &mut td, &inv_mass, &inv_inertia, &mass, &radius, &[], 1e-5, g),
-                    };
-                    unmeasured.push((s, xd, vd, od, fd, td));
-                }
-                let a = fused_range::<true, false, false, true>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
-                let b = fused_range::<true, true, false, true>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let a = fused_range::<true, false, false>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let b = fused_range::<true, true, false>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
                 let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
                 assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
                 if uniform {
-                    let c = fused_range::<true, true, true, true>(&mut xc, &mut vc, &mut oc, &mut fc, &mut tc, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                    let c = fused_range::<true, true, true>(&mut xc, &mut vc, &mut oc, &mut fc, &mut tc, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
                     assert_eq!(bits(&a), bits(&c), "uniform: n = {n}, {poison:?}");
                     let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
                     assert!(eq(&xa, &xc) && eq(&va, &vc) && eq(&oa, &oc) && eq(&fa, &fc) && eq(&ta, &tc), "uniform: n = {n}, {poison:?}");
@@ -941,17 +800,6 @@ mod tests {
                     assert!(fb.iter().zip(&mass).all(|(fi, &m)| *fi == g * m) && tb.iter().all(|t| *t == Vec3::zeros()), "reset: n = {n}");
                 }
                 assert_eq!(a.stopped, poison.is_some(), "n = {n}");
-                // Without the build positions: the same state bits, and the drift speed and
-                // coordinate maxima of the scalar pass (checked against the state it left).
-                for (s, xd, vd, od, fd, td) in &unmeasured {
-                    assert!(eq(&xa, xd) && eq(&va, vd) && eq(&oa, od) && eq(&fa, fd) && eq(&ta, td), "unmeasured: n = {n}, {poison:?}");
-                    assert_eq!((s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.stopped, s.max_disp_sq), (a.max_speed_sq.to_bits(), a.ke2.to_bits(), a.stopped, 0.0), "unmeasured: n = {n}, {poison:?}");
-                    if poison.is_none() {
-                        let drift = va.iter().map(|w| w.x * w.x + w.y * w.y + w.z * w.z).fold(0.0f64, f64::max);
-                        let coord = xa.iter().map(|p| p.x.abs().max(p.y.abs()).max(p.z.abs())).fold(0.0f64, f64::max);
-                        assert_eq!((s.max_drift_sq.to_bits(), s.max_coord.to_bits()), (drift.to_bits(), coord.to_bits()), "unmeasured: n = {n}");
-                    }
-                }
             }
         }
     }

@@ -12,7 +12,7 @@
 
 use crate::dem::contact::NormalLaw;
 use crate::dem::forces::{self, Exec, Features, Slabs, Worst, WALL_BASE};
-use crate::dem::integrator::{self, Drift, DriftBound};
+use crate::dem::integrator;
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::{Geometry, NeighborList};
 use crate::dem::particles::Particles;
@@ -339,7 +339,7 @@ impl World {
     pub fn step(&mut self, dt: f64, t: f64) -> Result<(), StepError> {
         let max_disp_sq = self.initial(dt);
         self.forces_of_step(dt, t, max_disp_sq);
-        self.finish_step(dt, t, None)?;
+        self.finish_step(dt, t, false)?;
         Ok(())
     }
 
@@ -356,48 +356,20 @@ impl World {
     /// `fuse` is set (a break would leave the particles half a step ahead: debug builds panic);
     /// callers that may stop early pass `fuse = false`. Fusion is off while `check_neighbors` is on
     /// (that check reads the full-step positions).
-    ///
-    /// A fused pass reads the build positions only when the displacement since the last build
-    /// could come near skin/2 (`integrator::DriftBound`, kept for this call only: the first step
-    /// measures exactly); the rebuilds are the same as with an exact measurement at every step.
     pub fn step_many(&mut self, dt: f64, t0: f64, n: u64, fuse: bool, mut on_step: impl FnMut(&World, u64) -> ControlFlow<()>) -> Result<u64, StepError> {
         let fuse = fuse && !self.check_neighbors;
-        let half = 0.5 * self.neighbor.skin;
-        let mut bound = DriftBound::unknown();
         let mut next: Option<f64> = None;
         for k in 0..n {
             let t = t0 + k as f64 * dt;
             // 1. first half-kick and drift (done by the previous step's fused pass, if fused)
             let max_disp_sq = match next.take() {
                 Some(d) => d,
-                None => {
-                    let d = self.initial(dt);
-                    bound = DriftBound::exact(d);
-                    d
-                }
+                None => self.initial(dt),
             };
             // 2. - 4.
-            if self.forces_of_step(dt, t, max_disp_sq) {
-                bound = DriftBound::zero();
-            }
-            // 5. - 6. (and 1. of the next step when fused): measured exactly when the bound could
-            // reach skin/2 within two drifts as long as the last step's fastest particle's.
-            let fused = (fuse && k + 1 < n).then(|| bound.measure_next(self.stats.max_speed_sq.sqrt() * dt, half));
-            next = match self.finish_step(dt, t, fused)? {
-                None => None,
-                Some(Drift::Exact(d)) => {
-                    bound = DriftBound::exact(d);
-                    Some(d)
-                }
-                Some(Drift::Bounded { drift_sq, coord }) => match bound.advance(drift_sq, coord, dt, half) {
-                    Some(upper_sq) => Some(upper_sq),
-                    None => {
-                        let d = integrator::max_disp_sq(&self.particles.x, &self.neighbor.x_build);
-                        bound = DriftBound::exact(d);
-                        Some(d)
-                    }
-                },
-            };
+            self.forces_of_step(dt, t, max_disp_sq);
+            // 5. - 6. (and 1. of the next step when fused)
+            next = self.finish_step(dt, t, fuse && k + 1 < n)?;
             if on_step(self, k).is_break() {
                 debug_assert!(next.is_none(), "step_many: on_step broke while fused (pass fuse = false)");
                 return Ok(k + 1);
@@ -416,35 +388,30 @@ impl World {
     }
 
     /// Step parts 2 - 4: the driven wall moves, the neighbour lists are rebuilt if due, forces.
-    /// Returns whether the lists were rebuilt. `max_disp_sq`: the largest squared displacement
-    /// since the last build, or an upper bound on it below (skin/2)^2.
-    fn forces_of_step(&mut self, dt: f64, t: f64, max_disp_sq: f64) -> bool {
+    fn forces_of_step(&mut self, dt: f64, t: f64, max_disp_sq: f64) {
         if let Some(k) = self.driven_wall {
             self.walls[k].advance(self.wall_input, t, dt);
         }
-        let rebuild = self.neighbor.needs_rebuild(max_disp_sq, &self.walls) || max_disp_sq.is_nan();
-        if rebuild {
+        if self.neighbor.needs_rebuild(max_disp_sq, &self.walls) || max_disp_sq.is_nan() {
             // Re-orders the particles but not their forces: the force pass resets them itself.
             self.forces_reset = false;
             self.rebuild();
         }
         self.compute_forces(dt);
-        rebuild
     }
 
-    /// Step parts 5 - 6: second half-kick with its measurements, time, checks. With `fuse_next`,
-    /// the same pass also does part 1 of the next step (returned: what it measured of the drift,
-    /// exactly against the build positions when `fuse_next` is `Some(true)`).
-    fn finish_step(&mut self, dt: f64, t: f64, fuse_next: Option<bool>) -> Result<Option<Drift>, StepError> {
-        let (kick, next) = if let Some(exact) = fuse_next {
+    /// Step parts 5 - 6: second half-kick with its measurements, time, checks. With `fuse_next`, the
+    /// same pass also does part 1 of the next step (returned: its largest squared displacement).
+    fn finish_step(&mut self, dt: f64, t: f64, fuse_next: bool) -> Result<Option<f64>, StepError> {
+        let (kick, next) = if fuse_next {
             // The force pass's starting values, exactly as `forces::compute` writes them.
             let g = if self.features.gravity { self.gravity } else { Vec3::zeros() };
             // Monodisperse, one density: the integrator's per-particle constants are all equal.
             let uniform = !self.features.polydisperse;
             let (kick, disp, reset) = if self.features.tangential {
-                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform, exact)
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
             } else {
-                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform, exact)
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
             };
             self.forces_reset = reset;
             (kick, Some(disp))
