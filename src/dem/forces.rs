@@ -887,6 +887,32 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         };
         phase!(start);
         let mut n = 0usize;
+        let replay = V && !P && !D && trial::replay();
+        let replayed = replay && trial::SAVED.with(|sv| {
+            let mut sv = sv.borrow_mut();
+            let np = c.partner.len();
+            if sv.0.len() != np + 1 {
+                sv.0 = vec![0; np + 1];
+                sv.1 = vec![u32::MAX; np + 1];
+                sv.2 = vec![0; np + 1];
+            }
+            sv.2[ka] += 1;
+            if sv.1[ka] == u32::MAX || sv.2[ka] % 50 == 0 {
+                return false;
+            }
+            let m = sv.1[ka] as usize;
+            #[cfg(target_arch = "x86_64")]
+            if m == 0 || !unsafe { replay_avx2(c, &sv.0[ka..ka + m], r0, &mut bt) } {
+                return false;
+            }
+            n = m;
+            trial::REPLAYED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            true
+        });
+        if replay {
+            trial::BATCHES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        if !replayed {
         // Without a branch: the candidate is written to the next lane whether or not it touches,
         // and the lane is kept only if it does (else the next candidate overwrites it). A branch
         // on touching is mispredicted often (a third of the candidates of a dense bed do not
@@ -949,6 +975,17 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
                 }
                 n += touching as usize;
             }
+        }
+        if replay {
+            trial::SAVED.with(|sv| {
+                let mut sv = sv.borrow_mut();
+                for l in 0..n {
+                    let v = bt.k[l];
+                    sv.0[ka + l] = v;
+                }
+                sv.1[ka] = n as u32;
+            });
+        }
         }
         // Dilute neighbourhoods (under half of the candidates touching, as in the previous
         // batch) take the lean candidate loop: most of the full loop's stores would be
@@ -1031,7 +1068,13 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
             #[cfg(target_arch = "x86_64")]
             Evaluation::AVX512 => unsafe { lanes4::avx512::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
             #[cfg(target_arch = "x86_64")]
-            Evaluation::AVX2 => unsafe { lanes4::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
+            Evaluation::AVX2 => unsafe {
+                match trial::evaluation() {
+                    1 => lanes4fma::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
+                    2 => lanes8::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
+                    _ => lanes4::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
+                }
+            },
             _ => evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
         }
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
@@ -1089,6 +1132,65 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
     PassStats { n_contacts, worst, wall_force: 0.0 }
+}
+
+/// TRIAL (timing only, docs/performance.md, sixteenth round): switches read once from the
+/// environment, and the saved touching pairs of each batch for `TRIAL_REPLAY=1`.
+pub mod trial {
+    use std::sync::atomic::AtomicUsize;
+    use std::sync::OnceLock;
+    pub static REPLAYED: AtomicUsize = AtomicUsize::new(0);
+    pub static BATCHES: AtomicUsize = AtomicUsize::new(0);
+    fn on(name: &str) -> bool {
+        std::env::var_os(name).is_some()
+    }
+    pub fn evaluation() -> u8 {
+        static E: OnceLock<u8> = OnceLock::new();
+        *E.get_or_init(|| if on("TRIAL_FMA") { 1 } else if on("TRIAL_F32") { 2 } else { 0 })
+    }
+    pub fn replay() -> bool {
+        static R: OnceLock<bool> = OnceLock::new();
+        *R.get_or_init(|| on("TRIAL_REPLAY"))
+    }
+    type Saved = (Vec<u32>, Vec<u32>, Vec<u32>);
+    thread_local! {
+        /// Per first pair index of a batch: its touching pair indices (from that index on), their
+        /// number (u32::MAX: none saved), and the batch's visits.
+        pub static SAVED: std::cell::RefCell<Saved> = const { std::cell::RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
+    }
+}
+
+/// TRIAL: the batch's lanes from saved touching pairs (monodisperse, no periodic axes): pair,
+/// particles, displacement, squared distance, four at a time. False if one no longer touches.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn replay_avx2(c: &Ctx, ks: &[u32], r0: f64, bt: &mut Batch) -> bool {
+    use std::arch::x86_64::*;
+    let n = ks.len();
+    let xp = c.x.as_ptr() as *const f64;
+    let cut = _mm256_set1_pd(4.0 * r0 * r0);
+    let mut all = true;
+    let mut l = 0;
+    while l < n {
+        let kk = [0, 1, 2, 3].map(|q| *ks.get_unchecked((l + q).min(n - 1)));
+        let i = kk.map(|k| *c.owner.get_unchecked(k as usize));
+        let j = kk.map(|k| *c.partner.get_unchecked(k as usize));
+        let xi = candidates4::xyz4(xp, i);
+        let xj = candidates4::xyz4(xp, j);
+        let d = [_mm256_sub_pd(xi[0], xj[0]), _mm256_sub_pd(xi[1], xj[1]), _mm256_sub_pd(xi[2], xj[2])];
+        let rsq = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])), _mm256_mul_pd(d[2], d[2]));
+        _mm_storeu_si128(bt.k.as_mut_ptr().add(l) as *mut __m128i, _mm_loadu_si128(kk.as_ptr() as *const __m128i));
+        _mm_storeu_si128(bt.i.as_mut_ptr().add(l) as *mut __m128i, _mm_loadu_si128(i.as_ptr() as *const __m128i));
+        _mm_storeu_si128(bt.j.as_mut_ptr().add(l) as *mut __m128i, _mm_loadu_si128(j.as_ptr() as *const __m128i));
+        for q in 0..3 {
+            _mm256_storeu_pd(bt.d[q].as_mut_ptr().add(l), d[q]);
+        }
+        _mm256_storeu_pd(bt.rsq.as_mut_ptr().add(l), rsq);
+        all &= _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(rsq, cut)) == 15;
+        l += 4;
+    }
+    all
 }
 
 thread_local! {
@@ -1397,6 +1499,381 @@ mod lanes4 {
                 st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(rj, ri)));
             }
             l += 4;
+        }
+    }
+
+    /// `lanes` for AVX-512F/VL (256-bit operations, 32 registers).
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn avx512<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
+    }
+
+    /// `lanes` for AVX2.
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn avx2<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
+    }
+}
+
+/// TRIAL (timing only, docs/performance.md, sixteenth round): `lanes4` with fused multiply-adds
+/// (`TRIAL_FMA=1`; other bits) and in single precision (`lanes8`, `TRIAL_F32=1`; other results).
+#[cfg(target_arch = "x86_64")]
+mod lanes4fma {
+    use super::{Batch, LawConsts, BATCH};
+    use std::arch::x86_64::*;
+
+    type W = __m256d;
+
+    /// SAFETY (every function here): the processor has AVX2 (and the callers' features).
+    #[inline(always)]
+    unsafe fn ld(a: &[f64; BATCH], l: usize) -> W {
+        debug_assert!(l + 4 <= BATCH);
+        _mm256_loadu_pd(a.as_ptr().add(l))
+    }
+    #[inline(always)]
+    unsafe fn st(a: &mut [f64; BATCH], l: usize, v: W) {
+        debug_assert!(l + 4 <= BATCH);
+        _mm256_storeu_pd(a.as_mut_ptr().add(l), v)
+    }
+    #[inline(always)]
+    unsafe fn ld3(a: &[[f64; BATCH]; 3], l: usize) -> [W; 3] {
+        [ld(&a[0], l), ld(&a[1], l), ld(&a[2], l)]
+    }
+    #[inline(always)]
+    unsafe fn st3(a: &mut [[f64; BATCH]; 3], l: usize, v: [W; 3]) {
+        for q in 0..3 {
+            st(&mut a[q], l, v[q]);
+        }
+    }
+    #[inline(always)]
+    unsafe fn add(a: W, b: W) -> W {
+        _mm256_add_pd(a, b)
+    }
+    #[inline(always)]
+    unsafe fn sub(a: W, b: W) -> W {
+        _mm256_sub_pd(a, b)
+    }
+    #[inline(always)]
+    unsafe fn mul(a: W, b: W) -> W {
+        _mm256_mul_pd(a, b)
+    }
+    #[inline(always)]
+    unsafe fn fma(a: W, b: W, c: W) -> W {
+        _mm256_fmadd_pd(a, b, c)
+    }
+    #[inline(always)]
+    unsafe fn fms(a: W, b: W, c: W) -> W {
+        _mm256_fmsub_pd(a, b, c)
+    }
+    #[inline(always)]
+    unsafe fn fnm(a: W, b: W, c: W) -> W {
+        _mm256_fnmadd_pd(a, b, c)
+    }
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> W {
+        _mm256_set1_pd(x)
+    }
+    // The 3-vector operations of `fast`, component by component in the same order.
+    #[inline(always)]
+    unsafe fn add3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [add(a[0], b[0]), add(a[1], b[1]), add(a[2], b[2])]
+    }
+    #[inline(always)]
+    unsafe fn sub3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])]
+    }
+    #[inline(always)]
+    unsafe fn scale3(a: [W; 3], s: W) -> [W; 3] {
+        [mul(a[0], s), mul(a[1], s), mul(a[2], s)]
+    }
+    #[inline(always)]
+    unsafe fn dot3(a: [W; 3], b: [W; 3]) -> W {
+        fma(a[2], b[2], fma(a[1], b[1], mul(a[0], b[0])))
+    }
+    #[inline(always)]
+    unsafe fn cross3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [fms(a[1], b[2], mul(a[2], b[1])), fms(a[2], b[0], mul(a[0], b[2])), fms(a[0], b[1], mul(a[1], b[0]))]
+    }
+
+    /// Every lane group 0, 4, .. below `bt.n`: lanes past `bt.n` in the last group hold stale
+    /// values of earlier candidates and are evaluated too, but nothing reads their results.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        const _: () = assert!(BATCH.is_multiple_of(4));
+        let n = bt.n.min(BATCH);
+        let zero = _mm256_setzero_pd();
+        let half = splat(0.5);
+        let one = splat(1.0);
+        let minus_one = splat(-1.0);
+        let sign = splat(-0.0);
+        let dtv = splat(dt);
+        let mut l = 0;
+        while l < n {
+            let rsq = ld(&bt.rsq, l);
+            let (ri, rj) = if D { (ld(&bt.ri, l), ld(&bt.rj, l)) } else { (splat(r0), splat(r0)) };
+            let radsum = add(ri, rj);
+            let r = _mm256_sqrt_pd(rsq);
+            let deltan = sub(radsum, r);
+            let (r_eff, m_eff) = if D {
+                let (mi, mj) = (ld(&bt.mi, l), ld(&bt.mj, l));
+                (_mm256_div_pd(mul(ri, rj), radsum), _mm256_div_pd(mul(mi, mj), add(mi, mj)))
+            } else {
+                (splat(r_eff0), splat(m_eff0))
+            };
+            let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M {
+                (ld(&bt.kn, l), ld(&bt.kt, l), ld(&bt.gn, l), ld(&bt.gt, l), ld(&bt.mu, l))
+            } else {
+                (splat(c0.kn_coef), splat(c0.kt_coef), splat(c0.gn_coef), splat(c0.gt_coef), splat(c0.mu))
+            };
+            let inv_r = _mm256_div_pd(one, r);
+            let d = ld3(&bt.d, l);
+            let en = [mul(d[0], inv_r), mul(d[1], inv_r), mul(d[2], inv_r)];
+            let vr = ld3(&bt.vr, l);
+            let vn = dot3(vr, en);
+            let sqrtval = _mm256_sqrt_pd(mul(r_eff, deltan));
+            let kn = mul(kn_coef, sqrtval);
+            let kt = mul(kt_coef, sqrtval);
+            let root = _mm256_sqrt_pd(mul(m_eff, sqrtval));
+            let gamman = mul(gn_coef, root);
+            let gammat = mul(gt_coef, root);
+            let fn_raw = fms(kn, deltan, mul(gamman, vn));
+            // `limit && fn_raw < 0.0` (false for NaN): +0.0 there.
+            let fn_ = if limit { _mm256_andnot_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(fn_raw, zero), fn_raw) } else { fn_raw };
+            let mut force = scale3(en, fn_);
+            let cri = fnm(half, deltan, ri);
+            let crj = if D { fnm(half, deltan, rj) } else { cri };
+            if T {
+                let oi = ld3(&bt.oi, l);
+                let oj = ld3(&bt.oj, l);
+                let vt = [fnm(en[0], vn, vr[0]), fnm(en[1], vn, vr[1]), fnm(en[2], vn, vr[2])];
+                let wr = [fma(oi[0], cri, mul(oj[0], crj)), fma(oi[1], cri, mul(oj[1], crj)), fma(oi[2], cri, mul(oj[2], crj))];
+                let vtr = add3(vt, cross3(en, wr));
+                let sh = ld3(&bt.shear, l);
+                let mut s = [fma(vtr[0], dtv, sh[0]), fma(vtr[1], dtv, sh[1]), fma(vtr[2], dtv, sh[2])];
+                let rsht = dot3(s, en);
+                s = [fnm(en[0], rsht, s[0]), fnm(en[1], rsht, s[1]), fnm(en[2], rsht, s[2])];
+                let shrmag = _mm256_sqrt_pd(dot3(s, s));
+                let ft0 = scale3(s, _mm256_xor_pd(kt, sign));
+                let ft_shear = mul(kt, shrmag);
+                let ft_friction = mul(mu, _mm256_andnot_pd(sign, fn_));
+                // `ft_shear > ft_friction` (false for NaN), `shrmag != 0.0` (true for NaN).
+                let slide = _mm256_cmp_pd::<_CMP_GT_OQ>(ft_shear, ft_friction);
+                #[cfg(feature = "phase-timing")]
+                st(&mut bt.slide, l, _mm256_and_pd(slide, one));
+                let ft_stick = [fnm(vtr[0], gammat, ft0[0]), fnm(vtr[1], gammat, ft0[1]), fnm(vtr[2], gammat, ft0[2])];
+                let mut ft = ft_stick;
+                let mut s_out = s;
+                if _mm256_movemask_pd(slide) != 0 {
+                    let nonzero = _mm256_cmp_pd::<_CMP_NEQ_UQ>(shrmag, zero);
+                    let ft_slide = scale3(ft0, _mm256_div_pd(ft_friction, ft_shear));
+                    let s_slide = scale3(ft_slide, _mm256_div_pd(minus_one, kt));
+                    let slide_nonzero = _mm256_and_pd(slide, nonzero);
+                    for q in 0..3 {
+                        ft[q] = _mm256_blendv_pd(ft_stick[q], _mm256_and_pd(nonzero, ft_slide[q]), slide);
+                        s_out[q] = _mm256_blendv_pd(s[q], s_slide[q], slide_nonzero);
+                    }
+                }
+                st3(&mut bt.shear, l, s_out);
+                force = [fma(en[0], fn_, ft[0]), fma(en[1], fn_, ft[1]), fma(en[2], fn_, ft[2])];
+                let tor = cross3(en, ft);
+                st3(&mut bt.tor_i, l, scale3(tor, _mm256_xor_pd(cri, sign)));
+                if D {
+                    st3(&mut bt.tor_j, l, scale3(tor, _mm256_xor_pd(crj, sign)));
+                }
+            }
+            st3(&mut bt.force, l, force);
+            st(&mut bt.deltan, l, deltan);
+            if D {
+                // `ri.min(rj)` as the loop's code gives it: ri when the two are equal (+0.0 and
+                // -0.0 included). `_mm256_min_pd(a, b)` is `a < b ? a : b`, so rj goes first.
+                st(&mut bt.ratio, l, _mm256_div_pd(deltan, _mm256_min_pd(rj, ri)));
+            }
+            l += 4;
+        }
+    }
+
+    /// `lanes` for AVX-512F/VL (256-bit operations, 32 registers).
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn avx512<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
+    }
+
+    /// `lanes` for AVX2.
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn avx2<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod lanes8 {
+    use super::{Batch, LawConsts, BATCH};
+    use std::arch::x86_64::*;
+
+    type W = __m256;
+
+    /// SAFETY (every function here): the processor has AVX2 (and the callers' features).
+    #[inline(always)]
+    unsafe fn ld(a: &[f64; BATCH], l: usize) -> W {
+        debug_assert!(l + 8 <= BATCH);
+        let lo = _mm256_cvtpd_ps(_mm256_loadu_pd(a.as_ptr().add(l)));
+        let hi = _mm256_cvtpd_ps(_mm256_loadu_pd(a.as_ptr().add(l + 4)));
+        _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(lo), hi)
+    }
+    #[inline(always)]
+    unsafe fn st(a: &mut [f64; BATCH], l: usize, v: W) {
+        debug_assert!(l + 8 <= BATCH);
+        _mm256_storeu_pd(a.as_mut_ptr().add(l), _mm256_cvtps_pd(_mm256_castps256_ps128(v)));
+        _mm256_storeu_pd(a.as_mut_ptr().add(l + 4), _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v)))
+    }
+    #[inline(always)]
+    unsafe fn ld3(a: &[[f64; BATCH]; 3], l: usize) -> [W; 3] {
+        [ld(&a[0], l), ld(&a[1], l), ld(&a[2], l)]
+    }
+    #[inline(always)]
+    unsafe fn st3(a: &mut [[f64; BATCH]; 3], l: usize, v: [W; 3]) {
+        for q in 0..3 {
+            st(&mut a[q], l, v[q]);
+        }
+    }
+    #[inline(always)]
+    unsafe fn add(a: W, b: W) -> W {
+        _mm256_add_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn sub(a: W, b: W) -> W {
+        _mm256_sub_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn mul(a: W, b: W) -> W {
+        _mm256_mul_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> W {
+        _mm256_set1_ps(x as f32)
+    }
+    // The 3-vector operations of `fast`, component by component in the same order.
+    #[inline(always)]
+    unsafe fn add3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [add(a[0], b[0]), add(a[1], b[1]), add(a[2], b[2])]
+    }
+    #[inline(always)]
+    unsafe fn sub3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])]
+    }
+    #[inline(always)]
+    unsafe fn scale3(a: [W; 3], s: W) -> [W; 3] {
+        [mul(a[0], s), mul(a[1], s), mul(a[2], s)]
+    }
+    #[inline(always)]
+    unsafe fn dot3(a: [W; 3], b: [W; 3]) -> W {
+        add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
+    }
+    #[inline(always)]
+    unsafe fn cross3(a: [W; 3], b: [W; 3]) -> [W; 3] {
+        [sub(mul(a[1], b[2]), mul(a[2], b[1])), sub(mul(a[2], b[0]), mul(a[0], b[2])), sub(mul(a[0], b[1]), mul(a[1], b[0]))]
+    }
+
+    /// Every lane group 0, 4, .. below `bt.n`: lanes past `bt.n` in the last group hold stale
+    /// values of earlier candidates and are evaluated too, but nothing reads their results.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+        const _: () = assert!(BATCH.is_multiple_of(8));
+        let n = bt.n.min(BATCH);
+        let zero = _mm256_setzero_ps();
+        let half = splat(0.5);
+        let one = splat(1.0);
+        let minus_one = splat(-1.0);
+        let sign = splat(-0.0);
+        let dtv = splat(dt);
+        let mut l = 0;
+        while l < n {
+            let rsq = ld(&bt.rsq, l);
+            let (ri, rj) = if D { (ld(&bt.ri, l), ld(&bt.rj, l)) } else { (splat(r0), splat(r0)) };
+            let radsum = add(ri, rj);
+            let r = _mm256_sqrt_ps(rsq);
+            let deltan = sub(radsum, r);
+            let (r_eff, m_eff) = if D {
+                let (mi, mj) = (ld(&bt.mi, l), ld(&bt.mj, l));
+                (_mm256_div_ps(mul(ri, rj), radsum), _mm256_div_ps(mul(mi, mj), add(mi, mj)))
+            } else {
+                (splat(r_eff0), splat(m_eff0))
+            };
+            let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M {
+                (ld(&bt.kn, l), ld(&bt.kt, l), ld(&bt.gn, l), ld(&bt.gt, l), ld(&bt.mu, l))
+            } else {
+                (splat(c0.kn_coef), splat(c0.kt_coef), splat(c0.gn_coef), splat(c0.gt_coef), splat(c0.mu))
+            };
+            let inv_r = _mm256_div_ps(one, r);
+            let d = ld3(&bt.d, l);
+            let en = [mul(d[0], inv_r), mul(d[1], inv_r), mul(d[2], inv_r)];
+            let vr = ld3(&bt.vr, l);
+            let vn = dot3(vr, en);
+            let sqrtval = _mm256_sqrt_ps(mul(r_eff, deltan));
+            let kn = mul(kn_coef, sqrtval);
+            let kt = mul(kt_coef, sqrtval);
+            let root = _mm256_sqrt_ps(mul(m_eff, sqrtval));
+            let gamman = mul(gn_coef, root);
+            let gammat = mul(gt_coef, root);
+            let fn_raw = sub(mul(kn, deltan), mul(gamman, vn));
+            // `limit && fn_raw < 0.0` (false for NaN): +0.0 there.
+            let fn_ = if limit { _mm256_andnot_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(fn_raw, zero), fn_raw) } else { fn_raw };
+            let mut force = scale3(en, fn_);
+            let cri = sub(ri, mul(half, deltan));
+            let crj = if D { sub(rj, mul(half, deltan)) } else { cri };
+            if T {
+                let oi = ld3(&bt.oi, l);
+                let oj = ld3(&bt.oj, l);
+                let vt = sub3(vr, scale3(en, vn));
+                let wr = add3(scale3(oi, cri), scale3(oj, crj));
+                let vtr = add3(vt, cross3(en, wr));
+                let sh = ld3(&bt.shear, l);
+                let mut s = add3(sh, scale3(vtr, dtv));
+                let rsht = dot3(s, en);
+                s = sub3(s, scale3(en, rsht));
+                let shrmag = _mm256_sqrt_ps(dot3(s, s));
+                let ft0 = scale3(s, _mm256_xor_ps(kt, sign));
+                let ft_shear = mul(kt, shrmag);
+                let ft_friction = mul(mu, _mm256_andnot_ps(sign, fn_));
+                // `ft_shear > ft_friction` (false for NaN), `shrmag != 0.0` (true for NaN).
+                let slide = _mm256_cmp_ps::<_CMP_GT_OQ>(ft_shear, ft_friction);
+                #[cfg(feature = "phase-timing")]
+                st(&mut bt.slide, l, _mm256_and_ps(slide, one));
+                let ft_stick = sub3(ft0, scale3(vtr, gammat));
+                let mut ft = ft_stick;
+                let mut s_out = s;
+                if _mm256_movemask_ps(slide) != 0 {
+                    let nonzero = _mm256_cmp_ps::<_CMP_NEQ_UQ>(shrmag, zero);
+                    let ft_slide = scale3(ft0, _mm256_div_ps(ft_friction, ft_shear));
+                    let s_slide = scale3(ft_slide, _mm256_div_ps(minus_one, kt));
+                    let slide_nonzero = _mm256_and_ps(slide, nonzero);
+                    for q in 0..3 {
+                        ft[q] = _mm256_blendv_ps(ft_stick[q], _mm256_and_ps(nonzero, ft_slide[q]), slide);
+                        s_out[q] = _mm256_blendv_ps(s[q], s_slide[q], slide_nonzero);
+                    }
+                }
+                st3(&mut bt.shear, l, s_out);
+                force = add3(force, ft);
+                let tor = cross3(en, ft);
+                st3(&mut bt.tor_i, l, scale3(tor, _mm256_xor_ps(cri, sign)));
+                if D {
+                    st3(&mut bt.tor_j, l, scale3(tor, _mm256_xor_ps(crj, sign)));
+                }
+            }
+            st3(&mut bt.force, l, force);
+            st(&mut bt.deltan, l, deltan);
+            if D {
+                // `ri.min(rj)` as the loop's code gives it: ri when the two are equal (+0.0 and
+                // -0.0 included). `_mm256_min_ps(a, b)` is `a < b ? a : b`, so rj goes first.
+                st(&mut bt.ratio, l, _mm256_div_ps(deltan, _mm256_min_ps(rj, ri)));
+            }
+            l += 8;
         }
     }
 
