@@ -207,11 +207,6 @@ fn main() {
                 w.neighbor.builds,
                 state_hash(&w)
             );
-            if dem_step_monitor::dem::forces::trial::replay() {
-                use std::sync::atomic::Ordering::Relaxed;
-                let t = &dem_step_monitor::dem::forces::trial::REPLAYED;
-                eprintln!("trial replay: {} of {} batches", t.load(Relaxed), dem_step_monitor::dem::forces::trial::BATCHES.load(Relaxed));
-            }
         }
     }
 }
