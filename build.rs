@@ -109,13 +109,7 @@ fn generate(md: &model_description::ModelDescription) -> Result<String, String> 
         }
         // This FMU has no aliases: a value reference is unique within its base type.
         if let Some(other) = refs.insert((t.name(), v.value_reference), &v.name) {
-            return Err(format!(
-                "{} value reference {} is used by both '{}' and '{}'",
-                t.name(),
-                v.value_reference,
-                other,
-                v.name
-            ));
+            return Err(format!("{} value reference {} is used by both '{}' and '{}'", t.name(), v.value_reference, other, v.name));
         }
         let c = v.causality();
         if (c == "parameter" || c == "input") && v.start_text().is_none() {

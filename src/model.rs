@@ -386,7 +386,12 @@ pub fn violation_messages(c: &Check, flags: u32, dt: f64, at: f64, s: &MonitorSe
     if flags & FLAG_RAYLEIGH != 0 {
         push(format!(
             "t = {:.6e} s: time step {:.4e} s is {} of the Rayleigh time {:.4e} s, above fraction_r = {} (use dt <= {:.4e} s)",
-            at, dt, ratio(c.fraction_rayleigh), c.rayleigh_time, s.fraction_r, s.fraction_r * c.rayleigh_time
+            at,
+            dt,
+            ratio(c.fraction_rayleigh),
+            c.rayleigh_time,
+            s.fraction_r,
+            s.fraction_r * c.rayleigh_time
         ));
     }
     if flags & FLAG_HERTZ != 0 {
@@ -404,7 +409,10 @@ pub fn violation_messages(c: &Check, flags: u32, dt: f64, at: f64, s: &MonitorSe
     if flags & FLAG_RMIN != 0 {
         push(format!(
             "t = {:.6e} s: particles can travel v_rel dt = {:.4e} m per step, more than the smallest radius {:.4e} m (use dt <= {:.4e} s)",
-            at, c.v_rel * dt, c.r_min, c.r_min / c.v_rel
+            at,
+            c.v_rel * dt,
+            c.r_min,
+            c.r_min / c.v_rel
         ));
     }
     out

@@ -453,8 +453,7 @@ mod tests {
 
     #[test]
     fn every_settable_variable_maps_to_its_own_field() {
-        let settable: Vec<Var> =
-            Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
+        let settable: Vec<Var> = Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
         assert_eq!(settable.len(), 13);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
@@ -539,10 +538,24 @@ mod tests {
     fn every_output_reads_its_own_field() {
         let mut m = new_model();
         m.outputs = crate::model::Outputs {
-            fraction_rayleigh: 101.0, fraction_hertz: 102.0, skin_ratio: 103.0, violation: true,
-            violation_flags: 105, violation_count: 106, rayleigh_time: 107.0, hertz_time: 108.0,
-            v_rel_max: 109.0, dt_limit: 110.0, dt_used: 111.0, kinetic_energy: 112.0, n_particles: 113,
-            n_contacts: 114, max_overlap: 115.0, wall_force: 116.0, wall_position: 117.0, n_steps: 118,
+            fraction_rayleigh: 101.0,
+            fraction_hertz: 102.0,
+            skin_ratio: 103.0,
+            violation: true,
+            violation_flags: 105,
+            violation_count: 106,
+            rayleigh_time: 107.0,
+            hertz_time: 108.0,
+            v_rel_max: 109.0,
+            dt_limit: 110.0,
+            dt_used: 111.0,
+            kinetic_energy: 112.0,
+            n_particles: 113,
+            n_contacts: 114,
+            max_overlap: 115.0,
+            wall_force: 116.0,
+            wall_position: 117.0,
+            n_steps: 118,
         };
         let debug = format!("{:?}", m.outputs);
         let inner = &debug[debug.find('{').unwrap() + 1..debug.rfind('}').unwrap()];

@@ -26,8 +26,13 @@ fn lattice_scene(n: usize, layers: usize, poly: bool, multi: bool, periodic: boo
         s.gravity = v3(0.0, 0.0, -9.81);
     }
     if !periodic {
-        for (p, nn) in [(Vec3::zeros(), v3(0.0, 0.0, 1.0)), (Vec3::zeros(), v3(1.0, 0.0, 0.0)), (Vec3::zeros(), v3(0.0, 1.0, 0.0)),
-                        (hi, v3(-1.0, 0.0, 0.0)), (hi, v3(0.0, -1.0, 0.0))] {
+        for (p, nn) in [
+            (Vec3::zeros(), v3(0.0, 0.0, 1.0)),
+            (Vec3::zeros(), v3(1.0, 0.0, 0.0)),
+            (Vec3::zeros(), v3(0.0, 1.0, 0.0)),
+            (hi, v3(-1.0, 0.0, 0.0)),
+            (hi, v3(0.0, -1.0, 0.0)),
+        ] {
             s.walls.push(WallSpec { point: p, normal: nn, material: 0, driven: false, drive: None });
         }
     }
@@ -36,7 +41,8 @@ fn lattice_scene(n: usize, layers: usize, poly: bool, multi: bool, periodic: boo
         for j in 0..n {
             for k in 0..layers {
                 let rad = if poly { rng.gen_range(r..1.5 * r) } else { r };
-                let x = v3(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * a + v3(rng.gen_range(-1e-4..1e-4), rng.gen_range(-1e-4..1e-4), 0.0);
+                let x = v3(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * a
+                    + v3(rng.gen_range(-1e-4..1e-4), rng.gen_range(-1e-4..1e-4), 0.0);
                 let v = v3(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
                 let mat = if multi { (i + j + k) % 2 } else { 0 };
                 s.particles.push(particle(rad, mat, x, v, Vec3::zeros()));
@@ -61,7 +67,10 @@ fn run(scene: &Scene, threads: usize, general: bool, steps: usize) -> World {
 }
 
 fn same_state(a: &World, b: &World) -> bool {
-    a.particles.x == b.particles.x && a.particles.v == b.particles.v && a.particles.omega == b.particles.omega && a.particles.id == b.particles.id
+    a.particles.x == b.particles.x
+        && a.particles.v == b.particles.v
+        && a.particles.omega == b.particles.omega
+        && a.particles.id == b.particles.id
 }
 
 #[test]
@@ -98,7 +107,10 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
     let bed = lattice_scene(10, 10, true, true, false, 0.5, true);
     let bed_world = run(&bed, 1, false, 200);
     assert!(!bed_world.neighbor.uniform && !bed_world.neighbor.no_history);
-    assert_eq!(bed_world.features, dem_step_monitor::dem::forces::Features { periodic: false, ..dem_step_monitor::dem::forces::Features::GENERAL });
+    assert_eq!(
+        bed_world.features,
+        dem_step_monitor::dem::forces::Features { periodic: false, ..dem_step_monitor::dem::forces::Features::GENERAL }
+    );
 }
 
 /// The batched Hertz kernel's two candidate loops (all of a candidate stored, or only its pair
@@ -153,12 +165,15 @@ fn every_evaluation_form_gives_the_same_bits() {
         (lattice_scene(12, 12, false, false, true, 0.0, false), 200),
         (lattice_scene(12, 12, true, true, true, 0.5, false), 200),
         (lattice_scene(3, 3, false, false, true, 0.5, false), 3000),
-        ({
-            // The normal force clamped at zero (`limit_force`).
-            let mut s = lattice_scene(10, 10, false, false, false, 0.5, true);
-            s.contact.limit_force = true;
-            s
-        }, 200),
+        (
+            {
+                // The normal force clamped at zero (`limit_force`).
+                let mut s = lattice_scene(10, 10, false, false, false, 0.5, true);
+                s.contact.limit_force = true;
+                s
+            },
+            200,
+        ),
     ];
     let mut ran = vec![];
     for form in [Evaluation::LOOP, Evaluation::AVX2, Evaluation::AVX512] {

@@ -80,7 +80,11 @@ fn side_by_side(name: &str, scene: &Scene, dt: f64, steps: u64, skin: f64) -> Ag
         let p = &world.particles;
         let start = &scene.particles[lig.id as usize - 1];
         // The contact must have changed the motion, or the comparison is empty.
-        assert!((lig.v - start.velocity).norm() > 0.1 * start.velocity.norm().max(lig.v.norm()), "{name}: particle {} kept its velocity", lig.id);
+        assert!(
+            (lig.v - start.velocity).norm() > 0.1 * start.velocity.norm().max(lig.v.norm()),
+            "{name}: particle {} kept its velocity",
+            lig.id
+        );
         let dv = rel_vec(&p.v[k], &lig.v, 0.0);
         let dw = rel_vec(&p.omega[k], &lig.omega, lig.v.norm() / lig.radius);
         let dx = (p.x[k] - lig.x).norm() / lig.radius;
@@ -110,7 +114,8 @@ fn side_by_side(name: &str, scene: &Scene, dt: f64, steps: u64, skin: f64) -> Ag
 /// LIGGGHTS run.
 fn sphere_sphere_oblique(name: &str, normal: NormalModel) -> Agreement {
     let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
-    let mut s = scene("sphere-sphere oblique", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], normal);
+    let mut s =
+        scene("sphere-sphere oblique", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], normal);
     let (r1, r2) = (0.002, 0.0015);
     // Approach direction (normal at first touch) and a relative tangential velocity.
     let n = v3(1.0, 0.4, -0.3).normalize();
@@ -240,7 +245,10 @@ fn settling_pile_agrees_until_chaos_amplifies_rounding() {
         contacts = contacts.max(world.stats.n_contacts);
         if step % 1000 == 0 {
             let (dv, dw, dx) = frame_difference(&world, out.frame(step));
-            eprintln!("pile step {step}: {} contacts; max difference: v {dv:.2e}, omega r {dw:.2e} (of the largest speed), x {dx:.2e} (of r)", world.stats.n_contacts);
+            eprintln!(
+                "pile step {step}: {} contacts; max difference: v {dv:.2e}, omega r {dw:.2e} (of the largest speed), x {dx:.2e} (of r)",
+                world.stats.n_contacts
+            );
             worst = worst.max(dv).max(dw);
             assert!(dv <= TOL && dw <= TOL, "pile step {step}: states differ by {:.3e}", dv.max(dw));
         }
@@ -322,7 +330,13 @@ fn recontact_before_a_rebuild_reuses_the_old_history_in_liggghts() {
 #[test]
 fn moving_mesh_wall_hits_sphere() {
     let m = vec![mat(1e7, 0.3, 2500.0), mat(7e7, 0.2, 2700.0)];
-    let mut s = scene("moving wall impact", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.8]], vec![vec![0.6, 0.3], vec![0.3, 0.1]], NormalModel::Hertz);
+    let mut s = scene(
+        "moving wall impact",
+        m.clone(),
+        vec![vec![0.9, 0.5], vec![0.5, 0.8]],
+        vec![vec![0.6, 0.3], vec![0.3, 0.1]],
+        NormalModel::Hertz,
+    );
     s.gravity = v3(0.0, 0.0, -9.81);
     s.domain = Domain { lo: v3(0.0, 0.0, 0.0), hi: v3(0.02, 0.02, 0.02), periodic: [false; 3] };
     s.walls.push(WallSpec { point: v3(0.0, 0.0, 0.001), normal: v3(0.0, 0.0, 1.0), material: 1, driven: true, drive: None });
@@ -380,7 +394,13 @@ fn moving_mesh_wall_hits_sphere() {
 #[test]
 fn sphere_sphere_frictionless_limit_force() {
     let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
-    let mut s = scene("frictionless, limitForce", m.clone(), vec![vec![0.9, 0.4], vec![0.4, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], NormalModel::Hertz);
+    let mut s = scene(
+        "frictionless, limitForce",
+        m.clone(),
+        vec![vec![0.9, 0.4], vec![0.4, 0.7]],
+        vec![vec![0.1, 0.3], vec![0.3, 0.6]],
+        NormalModel::Hertz,
+    );
     s.contact.tangential = TangentialModel::None;
     s.contact.limit_force = true;
     let (r1, r2) = (0.002, 0.0015);
@@ -460,7 +480,13 @@ fn sphere_sphere_oblique_hooke_history() {
 #[test]
 fn big_sphere_with_more_partners_than_a_batch() {
     let m = vec![mat(1e7, 0.3, 2500.0), mat(5e7, 0.25, 7800.0)];
-    let mut s = scene("big sphere, 500 partners", m.clone(), vec![vec![0.9, 0.5], vec![0.5, 0.7]], vec![vec![0.1, 0.3], vec![0.3, 0.6]], NormalModel::Hertz);
+    let mut s = scene(
+        "big sphere, 500 partners",
+        m.clone(),
+        vec![vec![0.9, 0.5], vec![0.5, 0.7]],
+        vec![vec![0.1, 0.3], vec![0.3, 0.6]],
+        NormalModel::Hertz,
+    );
     let (big, small) = (0.008, 0.0005);
     s.particles.push(sphere(big, 1, Vec3::zeros(), v3(0.01, 0.0, 0.0), v3(0.0, 0.0, 5.0)));
     let count = 500;

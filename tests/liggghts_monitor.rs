@@ -152,16 +152,24 @@ fn compare(case: &Case) {
         assert_eq!(th.get(0, c), 0.0, "{}: LIGGGHTS evaluates check/timestep/gran only at end_of_step; step 0 should print 0", case.name);
     }
     // The crate's reader (the scene loader's) reads LIGGGHTS' write_data output too.
-    let crate_read = dem_step_monitor::dem::scene::data_file::read(&out.dir.join("written.data")).unwrap_or_else(|e| panic!("{}: written.data: {e}", case.name));
+    let crate_read = dem_step_monitor::dem::scene::data_file::read(&out.dir.join("written.data"))
+        .unwrap_or_else(|e| panic!("{}: written.data: {e}", case.name));
     assert_eq!(crate_read.atoms.len(), scene.particles.len());
     for (a, p) in crate_read.atoms.iter().zip(&scene.particles) {
-        assert_eq!((0.5 * a.diameter, a.atom_type - 1, v3a(a.x), v3a(a.v), v3a(a.omega)), (p.radius, p.material, p.position, p.velocity, p.omega));
+        assert_eq!(
+            (0.5 * a.diameter, a.atom_type - 1, v3a(a.x), v3a(a.v), v3a(a.omega)),
+            (p.radius, p.material, p.position, p.velocity, p.omega)
+        );
         assert_eq!(a.image, Some([0, 0, 0]));
     }
     let written = liggghts::read_data(&out.dir.join("written.data"));
     let back = liggghts::particles_from_data(&written, &scene.materials, 1e-15);
     for (a, b) in back.iter().zip(&scene.particles) {
-        assert_eq!((a.radius, a.material, a.position, a.velocity, a.omega), (b.radius, b.material, b.position, b.velocity, b.omega), "LIGGGHTS' write_data read back differently");
+        assert_eq!(
+            (a.radius, a.material, a.position, a.velocity, a.omega),
+            (b.radius, b.material, b.position, b.velocity, b.omega),
+            "LIGGGHTS' write_data read back differently"
+        );
     }
 
     // Ours, with both settings.
@@ -172,7 +180,13 @@ fn compare(case: &Case) {
         let mut world = World::new(&scene, SKIN).expect("world");
         world.set_wall_velocity(case.wall_velocity);
         let monitor = Monitor::new(&world, compatible);
-        let settings = MonitorSettings { fraction_r: FRACTION_R, fraction_h: FRACTION_H, vmax: case.vmax, skin: SKIN, liggghts_compatible: compatible };
+        let settings = MonitorSettings {
+            fraction_r: FRACTION_R,
+            fraction_h: FRACTION_H,
+            vmax: case.vmax,
+            skin: SKIN,
+            liggghts_compatible: compatible,
+        };
         let mut t = 0.0;
         for step in 1..=STEPS {
             world.step(DT, t).expect("step");
@@ -242,7 +256,13 @@ fn nothing_moves_placeholder() {
     let mut s = frame("resting spheres");
     s.gravity = Vec3::zeros();
     for k in 0..4 {
-        s.particles.push(ParticleSpec { radius: 0.001, material: k % 2, position: v3(0.005 + 0.005 * k as f64, 0.01, 0.02), velocity: Vec3::zeros(), omega: Vec3::zeros() });
+        s.particles.push(ParticleSpec {
+            radius: 0.001,
+            material: k % 2,
+            position: v3(0.005 + 0.005 * k as f64, 0.01, 0.02),
+            velocity: Vec3::zeros(),
+            omega: Vec3::zeros(),
+        });
     }
     let (scene, data) = through_data_file("monitor_resting", &s);
     let mut setup = Setup::new(DT, SKIN, 2);
@@ -259,7 +279,11 @@ fn nothing_moves_placeholder() {
     let monitor = Monitor::new(&world, true);
     world.step(DT, 0.0).unwrap();
     world.step(DT, DT).unwrap();
-    let c = monitor.check(&world, DT, &MonitorSettings { fraction_r: FRACTION_R, fraction_h: FRACTION_H, vmax: 0.0, skin: SKIN, liggghts_compatible: true });
+    let c = monitor.check(
+        &world,
+        DT,
+        &MonitorSettings { fraction_r: FRACTION_R, fraction_h: FRACTION_H, vmax: 0.0, skin: SKIN, liggghts_compatible: true },
+    );
     assert!(rel(c.fraction_rayleigh, th.get(2, "f_ts[1]")) <= TOL);
     assert_eq!(c.fraction_hertz, 0.0);
     assert_eq!(c.skin_ratio, f64::MAX);

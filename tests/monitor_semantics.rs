@@ -56,7 +56,11 @@ fn formulas_single_particle() {
     let m = 4.0 / 3.0 * std::f64::consts::PI * 0.002f64.powi(3) * 2500.0;
     assert!(close(2.87 * monitor::hertz_prefactor(0.002, m, 5e6, 0.45, false), TH_1, 1e-12));
     // LIGGGHTS 3.8 uses m_eff = m: t_h is 2^0.4 times longer.
-    assert!(close(monitor::hertz_prefactor(0.002, m, 5e6, 0.45, true) / monitor::hertz_prefactor(0.002, m, 5e6, 0.45, false), 2f64.powf(0.4), 1e-14));
+    assert!(close(
+        monitor::hertz_prefactor(0.002, m, 5e6, 0.45, true) / monitor::hertz_prefactor(0.002, m, 5e6, 0.45, false),
+        2f64.powf(0.4),
+        1e-14
+    ));
 
     // One particle at 1 m/s: v_rel = 2 m/s.
     let mut s = empty_scene(vec![soft()], 0.9, 0.5, contact(true));
@@ -143,7 +147,11 @@ fn moving_wall_enters_the_relative_velocity() {
     m.inputs.wall_velocity = -0.5;
     m.do_step(0.0, 1e-4).unwrap();
     assert!(close(m.outputs.v_rel_max, 2.0, 1e-12));
-    assert!(close(m.outputs.wall_position, 3.0 * 0.0 - 0.5 * 1e-4, 1e-9), "the driven wall moved by -0.5 m/s * 1e-4 s: {}", m.outputs.wall_position);
+    assert!(
+        close(m.outputs.wall_position, 3.0 * 0.0 - 0.5 * 1e-4, 1e-9),
+        "the driven wall moved by -0.5 m/s * 1e-4 s: {}",
+        m.outputs.wall_position
+    );
 }
 
 #[test]
@@ -256,7 +264,13 @@ fn each_criterion_raises_its_own_flag() {
 fn drive_velocity_and_displacement() {
     let mut s = empty_scene(vec![soft()], 0.9, 0.5, contact(true));
     let (a, f) = (0.001, 20.0);
-    s.walls.push(WallSpec { point: v3(0.0, 0.0, -0.1), normal: v3(0.0, 0.0, 1.0), material: 0, driven: true, drive: Some(Drive { amplitude: a, frequency: f }) });
+    s.walls.push(WallSpec {
+        point: v3(0.0, 0.0, -0.1),
+        normal: v3(0.0, 0.0, 1.0),
+        material: 0,
+        driven: true,
+        drive: Some(Drive { amplitude: a, frequency: f }),
+    });
     s.particles.push(particle(0.002, 0, Vec3::zeros(), Vec3::zeros(), Vec3::zeros()));
     let mut m = model(&s, params(1e-5));
     let w = 2.0 * std::f64::consts::PI * f;
@@ -264,7 +278,13 @@ fn drive_velocity_and_displacement() {
         let t = (k - 1) as f64 * 1e-3;
         m.do_step(t, 1e-3).unwrap();
         let t1 = k as f64 * 1e-3;
-        println!("t {t1}: v_rel {} (A w cos {}), position {} (A sin {})", m.outputs.v_rel_max, a * w * (w * t1).cos(), m.outputs.wall_position, a * (w * t1).sin());
+        println!(
+            "t {t1}: v_rel {} (A w cos {}), position {} (A sin {})",
+            m.outputs.v_rel_max,
+            a * w * (w * t1).cos(),
+            m.outputs.wall_position,
+            a * (w * t1).sin()
+        );
         assert!(close(m.outputs.v_rel_max, a * w * (w * t1).cos().abs(), 1e-9));
         assert!(close(m.outputs.wall_position, a * (w * t1).sin(), 1e-9));
     }
@@ -278,12 +298,9 @@ fn dt_limit_is_the_smallest_of_all_four() {
     s.particles.push(particle(0.002, 0, Vec3::zeros(), v3(1.0, 0.0, 0.0), Vec3::zeros()));
     let t_h = TH_1 * 2f64.powf(-0.2);
     // (fraction_r, fraction_h, skin, expected dt_limit)
-    for (fr, fh, skin, expected) in [
-        (0.1, 0.1, 0.0005, 0.1 * T_R),
-        (1.0, 0.1, 0.0005, 0.1 * t_h),
-        (10.0, 10.0, 0.0005, 0.0005 / 2.0),
-        (10.0, 10.0, 0.005, 0.002 / 2.0),
-    ] {
+    for (fr, fh, skin, expected) in
+        [(0.1, 0.1, 0.0005, 0.1 * T_R), (1.0, 0.1, 0.0005, 0.1 * t_h), (10.0, 10.0, 0.0005, 0.0005 / 2.0), (10.0, 10.0, 0.005, 0.002 / 2.0)]
+    {
         let mut p = params(1e-6);
         p.fraction_r = fr;
         p.fraction_h = fh;
@@ -332,7 +349,12 @@ fn wall_force_counts_only_the_driven_wall() {
         s.particles.push(particle(r, 0, v3(0.0, 0.0, r), Vec3::zeros(), Vec3::zeros()));
         let mut md = model(&s, params(1e-5));
         md.do_step(0.0, 0.05).unwrap();
-        println!("floor driven {floor_driven}: wall_force {} (m g {}), contacts {}", md.outputs.wall_force, m * 9.81, md.outputs.n_contacts);
+        println!(
+            "floor driven {floor_driven}: wall_force {} (m g {}), contacts {}",
+            md.outputs.wall_force,
+            m * 9.81,
+            md.outputs.n_contacts
+        );
         assert_eq!(md.outputs.n_contacts, 1);
         if floor_driven {
             assert!(close(md.outputs.wall_force, m * 9.81, 1e-3));

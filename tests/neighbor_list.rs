@@ -169,7 +169,10 @@ fn histories_are_carried_over_to_the_same_pairs() {
             }
             assert_eq!(histories(&w), before, "periodic {periodic:?}, poly {poly}");
         }
-        assert!(reordered >= 3 && carried > 100, "too few re-sorted histories to test: {reordered} builds that re-sorted, {carried} histories");
+        assert!(
+            reordered >= 3 && carried > 100,
+            "too few re-sorted histories to test: {reordered} builds that re-sorted, {carried} histories"
+        );
     }
 }
 
@@ -186,7 +189,11 @@ fn cells_follow_the_particles_not_an_empty_domain() {
         let mut w = World::new(&s, 0.0005).unwrap();
         let cut = 2.0 * 0.0015 + 0.0005;
         for a in 0..3 {
-            assert!(w.neighbor.cell_size[a] < 3.0 * cut, "periodic {periodic:?}: cell size {:?} for a cut-off of {cut}", w.neighbor.cell_size);
+            assert!(
+                w.neighbor.cell_size[a] < 3.0 * cut,
+                "periodic {periodic:?}: cell size {:?} for a cut-off of {cut}",
+                w.neighbor.cell_size
+            );
         }
         let mut t = 0.0;
         for _ in 0..100 {
@@ -220,9 +227,16 @@ fn a_moving_wall_alone_triggers_rebuilds() {
     let mut s = scene([false; 3], false, 0.02);
     let r = 0.0015;
     let skin = 0.0005;
-    s.particles = vec![ParticleSpec { radius: r, material: 0, position: v3(0.01, 0.01, 0.01), velocity: Vec3::zeros(), omega: Vec3::zeros() }];
+    s.particles =
+        vec![ParticleSpec { radius: r, material: 0, position: v3(0.01, 0.01, 0.01), velocity: Vec3::zeros(), omega: Vec3::zeros() }];
     // The plane starts 3 skins below the sphere's bottom and moves up at 0.5 m/s.
-    s.walls.push(WallSpec { point: v3(0.0, 0.0, 0.01 - r - 3.0 * skin), normal: v3(0.0, 0.0, 1.0), material: 0, driven: true, drive: None });
+    s.walls.push(WallSpec {
+        point: v3(0.0, 0.0, 0.01 - r - 3.0 * skin),
+        normal: v3(0.0, 0.0, 1.0),
+        material: 0,
+        driven: true,
+        drive: None,
+    });
     let mut w = World::new(&s, skin).unwrap();
     w.set_wall_velocity(0.5);
     let dt = 1e-6;

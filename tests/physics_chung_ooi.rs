@@ -43,8 +43,13 @@ fn chung_ooi_test1_elastic_sphere_sphere() {
         let c = run_collision(&mut w, dt, 10_000, gap, |w| w.particles.f[0].norm());
         // Peak force from the peak overlap: F = 4/3 Y* sqrt(R*) delta^1.5 (sampled peaks are lower).
         let f_max = 4.0 / 3.0 * y_eff * r_eff.sqrt() * c.max_overlap.powf(1.5);
-        println!("{name}: F_max {f_max:.1} N (paper {f_exp}), delta_max {:.2} um (paper {}), t_c {:.2} us (paper {})",
-            c.max_overlap * 1e6, d_exp * 1e6, c.duration * 1e6, tc_exp * 1e6);
+        println!(
+            "{name}: F_max {f_max:.1} N (paper {f_exp}), delta_max {:.2} um (paper {}), t_c {:.2} us (paper {})",
+            c.max_overlap * 1e6,
+            d_exp * 1e6,
+            c.duration * 1e6,
+            tc_exp * 1e6
+        );
         // The paper's values are given to 3-4 digits.
         assert!(rel(f_max, f_exp) < 5e-3, "{name}: F_max {f_max}");
         assert!(rel(c.max_overlap, d_exp) < 5e-3, "{name}: delta_max {}", c.max_overlap);
@@ -60,10 +65,9 @@ fn chung_ooi_test1_elastic_sphere_sphere() {
 /// (40 GPa, 0.35, 1800): F_max 7.233 kN.
 #[test]
 fn chung_ooi_test2_sphere_on_rigid_plane() {
-    for (name, mat, f_exp, tc_exp) in [
-        ("Al alloy", material(70e9, 0.30, 2699.0), 11.37e3, Some(732e-6)),
-        ("Mg alloy", material(40e9, 0.35, 1800.0), 7.233e3, None),
-    ] {
+    for (name, mat, f_exp, tc_exp) in
+        [("Al alloy", material(70e9, 0.30, 2699.0), 11.37e3, Some(732e-6)), ("Mg alloy", material(40e9, 0.35, 1800.0), 7.233e3, None)]
+    {
         let r = 0.1;
         let v = 0.2;
         let y_eff = y_star(&mat, &rigid());
@@ -154,8 +158,14 @@ fn chung_ooi_test4_oblique_impact() {
         let (vt2, vn2, wy) = (w.particles.v[0].x, w.particles.v[0].z, w.particles.omega[0].y);
         let sliding_vt = vt - mu * (1.0 + e) * vn;
         let sliding_w = 2.5 * mu * (1.0 + e) * vn / r;
-        println!("{deg:>4} deg: e_n {:.5}, v_t'/v_t {:.4} (sliding {:.4}), omega' {:.2} rad/s (sliding {:.2})",
-            vn2 / vn, vt2 / vt, sliding_vt / vt, wy, sliding_w);
+        println!(
+            "{deg:>4} deg: e_n {:.5}, v_t'/v_t {:.4} (sliding {:.4}), omega' {:.2} rad/s (sliding {:.2})",
+            vn2 / vn,
+            vt2 / vt,
+            sliding_vt / vt,
+            wy,
+            sliding_w
+        );
         assert!((vn2 / vn - e).abs() < 2e-3, "{deg} deg: normal restitution {}", vn2 / vn);
         // Angular momentum about the contact point (lever arm r - delta/2 in the model: ~0.1%).
         assert!(rel(wy * r, 2.5 * (vt - vt2)) < 5e-3, "{deg} deg: omega r {} vs 5/2 (v_t - v_t') {}", wy * r, 2.5 * (vt - vt2));
@@ -168,4 +178,3 @@ fn chung_ooi_test4_oblique_impact() {
         }
     }
 }
-

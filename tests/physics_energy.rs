@@ -18,7 +18,8 @@ fn lattice(n_side: [usize; 3], lo: Vec3, a: f64, r: f64, sigma_v: f64, seed: u64
         for j in 0..n_side[1] {
             for k in 0..n_side[2] {
                 let jitter = 0.1 * (a - 2.0 * r);
-                let x = lo + v3(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * a
+                let x = lo
+                    + v3(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * a
                     + v3(rng.gen_range(-jitter..jitter), rng.gen_range(-jitter..jitter), rng.gen_range(-jitter..jitter));
                 let v = v3(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)) * sigma_v;
                 out.push(particle(r, 0, x, v, Vec3::zeros()));
@@ -91,8 +92,13 @@ fn damped_bed_loses_energy_monotonically_and_comes_to_rest() {
     let mut scene = empty_scene(vec![material(5e6, 0.45, 2500.0)], 0.5, 0.5, contact(true));
     scene.gravity = v3(0.0, 0.0, -9.81);
     scene.domain = Domain { lo: Vec3::zeros(), hi: v3(0.03, 0.03, 0.06), periodic: [false; 3] };
-    for (p, n) in [(Vec3::zeros(), v3(0.0, 0.0, 1.0)), (Vec3::zeros(), v3(1.0, 0.0, 0.0)), (Vec3::zeros(), v3(0.0, 1.0, 0.0)),
-                   (v3(0.03, 0.03, 0.0), v3(-1.0, 0.0, 0.0)), (v3(0.03, 0.03, 0.0), v3(0.0, -1.0, 0.0))] {
+    for (p, n) in [
+        (Vec3::zeros(), v3(0.0, 0.0, 1.0)),
+        (Vec3::zeros(), v3(1.0, 0.0, 0.0)),
+        (Vec3::zeros(), v3(0.0, 1.0, 0.0)),
+        (v3(0.03, 0.03, 0.0), v3(-1.0, 0.0, 0.0)),
+        (v3(0.03, 0.03, 0.0), v3(0.0, -1.0, 0.0)),
+    ] {
         scene.walls.push(WallSpec { point: p, normal: n, material: 0, driven: false, drive: None });
     }
     scene.particles = lattice([6, 6, 10], Vec3::zeros(), 0.005, r, 0.2, 3);
@@ -119,11 +125,12 @@ fn damped_bed_loses_energy_monotonically_and_comes_to_rest() {
     }
     let ke = w.stats.kinetic_energy;
     let pe_drop = e0 - w.energy().total();
-    println!("damped bed: {} samples, {rises} rises (largest {max_rise:.3e} J), final KE {ke:.3e} J, energy lost {pe_drop:.3e} J, contacts {}",
-        samples, w.stats.n_contacts);
+    println!(
+        "damped bed: {} samples, {rises} rises (largest {max_rise:.3e} J), final KE {ke:.3e} J, energy lost {pe_drop:.3e} J, contacts {}",
+        samples, w.stats.n_contacts
+    );
     // Monotonic up to the O(dt^2) fluctuation of the contacts' elastic energy: any rise between
     // samples is below 1e-6 of the energy dissipated.
     assert!(max_rise < 1e-6 * pe_drop, "total energy rose by {max_rise:.3e} J between samples (energy lost {pe_drop:.3e} J)");
     assert!(ke < 1e-6 * pe_drop, "the bed must come to rest: KE {ke:.3e} J vs energy lost {pe_drop:.3e} J");
 }
-

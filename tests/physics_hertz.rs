@@ -85,7 +85,11 @@ fn check(name: &str, run: fn(f64, f64) -> (Measured, [f64; 3])) {
             let order: Vec<f64> = (0..2).map(|k| (p[k] / e[k]).log2()).collect();
             println!("{name}: {spc} steps/contact: errors {:?}, observed order (duration, overlap) {:?}", e, order);
             for (k, o) in order.iter().enumerate() {
-                assert!((1.6..2.6).contains(o), "{name}: observed order {o:.2} for error {k} between {} and {spc} steps per contact", spc / 2.0);
+                assert!(
+                    (1.6..2.6).contains(o),
+                    "{name}: observed order {o:.2} for error {k} between {} and {spc} steps per contact",
+                    spc / 2.0
+                );
             }
         }
         prev = Some(e);

@@ -92,7 +92,8 @@ fn committed_liggghts_sample() {
     let df = data_file::read(&data_dir().join("liggghts_bed.data")).unwrap();
     assert!(df.atoms.iter().any(|a| a.image.map(|i| i != [0, 0, 0]).unwrap_or(false)));
     let text = std::fs::read_to_string(data_dir().join("liggghts_bed.data")).unwrap();
-    let first_id: u64 = text.lines().skip_while(|l| !l.starts_with("Atoms")).nth(2).unwrap().split_whitespace().next().unwrap().parse().unwrap();
+    let first_id: u64 =
+        text.lines().skip_while(|l| !l.starts_with("Atoms")).nth(2).unwrap().split_whitespace().next().unwrap().parse().unwrap();
     assert_ne!(first_id, 1);
     assert_matches_dump(&s, &read_dump(&data_dir().join("liggghts_bed.dump")));
     run_a_little(&s);
@@ -150,13 +151,29 @@ fn data_errors_name_file_and_line() {
     assert!(s.lines().nth(9).unwrap().starts_with("Atoms"));
     check(with_line(&s, 12, "12 1 4.0e-03 2500 0.003 0.029 zzz 1 -1 0"), "line 12: column 7 (z) is 'zzz', not a number");
     check(with_line(&s, 12, "12 1 4.0e-03 2500 0.003 0.029"), "line 12: an Atoms line has 6 columns, expected 7");
-    check(with_line(&s, 12, "12 1 4.0e-03 2600 0.0034 0.0293 0.0019 1 -1 0"), "line 12: density 2600 differs from the density 2500 of material 1");
-    check(with_line(&s, 12, "12 1 4.0e-03 2500 0.0034 0.0293 0.031 1 -1 0"), "line 12: the centre [0.0034, 0.0293, 0.031] is outside the domain along z");
-    check(with_line(&s, 12, "12 1 4.0e-03 2500 0.0034 0.0293 -0.001 1 -1 0"), "line 12: the centre [0.0034, 0.0293, -0.001] is outside the domain along z");
+    check(
+        with_line(&s, 12, "12 1 4.0e-03 2600 0.0034 0.0293 0.0019 1 -1 0"),
+        "line 12: density 2600 differs from the density 2500 of material 1",
+    );
+    check(
+        with_line(&s, 12, "12 1 4.0e-03 2500 0.0034 0.0293 0.031 1 -1 0"),
+        "line 12: the centre [0.0034, 0.0293, 0.031] is outside the domain along z",
+    );
+    check(
+        with_line(&s, 12, "12 1 4.0e-03 2500 0.0034 0.0293 -0.001 1 -1 0"),
+        "line 12: the centre [0.0034, 0.0293, -0.001] is outside the domain along z",
+    );
     check(with_line(&s, 6, "0.0 0.04 xlo xhi"), "its box along x is [0, 0.04] but the scene's domain, periodic along x, is [0, 0.03]");
-    check(s.replace("2 atom types", "3 atom types").replacen(" 2 4.0000000000000001e-03", " 3 4.0000000000000001e-03", 1), "atom type 3 has no material: the scene defines 2");
+    check(
+        s.replace("2 atom types", "3 atom types").replacen(" 2 4.0000000000000001e-03", " 3 4.0000000000000001e-03", 1),
+        "atom type 3 has no material: the scene defines 2",
+    );
     // Missing file.
-    std::fs::write(dir.0.join("s2.toml"), std::fs::read_to_string(data_dir().join("liggghts_bed.toml")).unwrap().replace("liggghts_bed.data", "nowhere.data")).unwrap();
+    std::fs::write(
+        dir.0.join("s2.toml"),
+        std::fs::read_to_string(data_dir().join("liggghts_bed.toml")).unwrap().replace("liggghts_bed.data", "nowhere.data"),
+    )
+    .unwrap();
     let e = scene::load_file(&dir.0.join("s2.toml")).unwrap_err().to_string();
     assert!(e.contains(&format!("data file {}: cannot read", dir.0.join("nowhere.data").display())), "{e}");
 }

@@ -160,9 +160,15 @@ fn pair_values_and_shapes() {
     let two = BASE.replace("[pair]", "[[material]]\nyoungs_modulus = 1e7\npoisson_ratio = 0.3\ndensity = 2000.0\n[pair]");
     let e = error_of("shape", &two.replace("restitution = [[0.9]]", "restitution = [[0.9], [0.8]]"));
     has(&e, &["[pair] restitution: matrix is 2x1, expected 2x2 (one row per material)"]);
-    let e = error_of("shape1", &two.replace("restitution = [[0.9]]", "restitution = [[0.9, 0.9], [0.9, 0.9]]").replace("friction = [[0.5]]", "friction = [[0.5, 0.5], [0.5]]"));
+    let e = error_of(
+        "shape1",
+        &two.replace("restitution = [[0.9]]", "restitution = [[0.9, 0.9], [0.9, 0.9]]")
+            .replace("friction = [[0.5]]", "friction = [[0.5, 0.5], [0.5]]"),
+    );
     has(&e, &["[pair] friction: matrix is 2 rows of lengths [2, 1], expected 2x2"]);
-    let two = two.replace("restitution = [[0.9]]", "restitution = [[0.9, 0.8], [0.7, 0.9]]").replace("friction = [[0.5]]", "friction = [[0.5, 0.5], [0.5, 0.5]]");
+    let two = two
+        .replace("restitution = [[0.9]]", "restitution = [[0.9, 0.8], [0.7, 0.9]]")
+        .replace("friction = [[0.5]]", "friction = [[0.5, 0.5], [0.5, 0.5]]");
     let e = error_of("symmetric", &two);
     has(&e, &["[pair] restitution: matrix is not symmetric: entry (1, 2) = 0.8 but (2, 1) = 0.7"]);
     let e = error_of("no_pair", &BASE.replace("[pair]\nrestitution = [[0.9]]\nfriction = [[0.5]]\n", ""));
@@ -183,9 +189,18 @@ fn material_index_out_of_range() {
 fn domain_lo_not_below_hi() {
     let e = error_of("domain", &BASE.replace("hi = [0.05, 0.05, 0.1], periodic", "hi = [0.05, 0.0, 0.1], periodic"));
     has(&e, &["domain: along y: lo = 0 is not below hi = 0"]);
-    let e = error_of("domain_inf", &BASE.replace("lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1], periodic", "lo = [-1e308, 0.0, 0.0], hi = [1e308, 0.05, 0.1], periodic"));
+    let e = error_of(
+        "domain_inf",
+        &BASE.replace(
+            "lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1], periodic",
+            "lo = [-1e308, 0.0, 0.0], hi = [1e308, 0.05, 0.1], periodic",
+        ),
+    );
     has(&e, &["domain: along x: the length hi - lo is not finite"]);
-    let e = error_of("no_domain", &BASE.replace("domain = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1], periodic = [false, false, false] }\n", ""));
+    let e = error_of(
+        "no_domain",
+        &BASE.replace("domain = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1], periodic = [false, false, false] }\n", ""),
+    );
     has(&e, &["domain: missing"]);
 }
 
@@ -197,10 +212,9 @@ fn walls() {
     has(&e, &["[[wall]] 1 normal", "no direction"]);
     let e = error_of("drive_undriven", &BASE.replace("driven = false", "driven = false\ndrive = { amplitude = 0.001, frequency = 20.0 }"));
     has(&e, &["[[wall]] 1 drive: only a driven wall"]);
-    let two_driven = BASE.replace("driven = false", "driven = true").replace(
-        "[[particles]]",
-        "[[wall]]\npoint = [0.0, 0.0, 0.1]\nnormal = [0.0, 0.0, -1.0]\ndriven = true\n[[particles]]",
-    );
+    let two_driven = BASE
+        .replace("driven = false", "driven = true")
+        .replace("[[particles]]", "[[wall]]\npoint = [0.0, 0.0, 0.1]\nnormal = [0.0, 0.0, -1.0]\ndriven = true\n[[particles]]");
     let e = error_of("two_driven", &two_driven);
     has(&e, &["[[wall]]: walls [1, 2] are all driven = true; at most one"]);
     let e = error_of("drive_neg", &BASE.replace("driven = false", "driven = true\ndrive = { amplitude = 0.001, frequency = -1.0 }"));
@@ -219,11 +233,29 @@ fn contact_options() {
 
 #[test]
 fn region_outside_domain() {
-    let e = error_of("region", &BASE.replace("region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }", "region = { lo = [0.0, 0.0, 0.0], hi = [0.06, 0.05, 0.1] }"));
+    let e = error_of(
+        "region",
+        &BASE.replace(
+            "region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }",
+            "region = { lo = [0.0, 0.0, 0.0], hi = [0.06, 0.05, 0.1] }",
+        ),
+    );
     has(&e, &["[[particles]] 1 region: along x it is [0, 0.06], outside the domain [0, 0.05]"]);
-    let e = error_of("region_thin", &BASE.replace("region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }", "region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.003, 0.1] }"));
+    let e = error_of(
+        "region_thin",
+        &BASE.replace(
+            "region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }",
+            "region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.003, 0.1] }",
+        ),
+    );
     has(&e, &["[[particles]] 1: region: it is 0.003 m wide along y, less than the largest particle diameter 0.0042 m"]);
-    let e = error_of("region_inverted", &BASE.replace("region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }", "region = { lo = [0.0, 0.0, 0.1], hi = [0.05, 0.05, 0.0] }"));
+    let e = error_of(
+        "region_inverted",
+        &BASE.replace(
+            "region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }",
+            "region = { lo = [0.0, 0.0, 0.1], hi = [0.05, 0.05, 0.0] }",
+        ),
+    );
     has(&e, &["[[particles]] 1 region: along z: lo = 0.1 is not below hi = 0"]);
 }
 
@@ -231,7 +263,14 @@ fn region_outside_domain() {
 fn particles_cannot_be_placed() {
     // Hopeless: far beyond any packing.
     let e = error_of("hopeless", &BASE.replace("count = 20\n", "count = 20000\n"));
-    has(&e, &["[[particles]] 1: 20000 particles do not fit without overlap: region too small; the packing fraction asked is", "random placement reaches about 0.3", "(refused at once above 0.45)"]);
+    has(
+        &e,
+        &[
+            "[[particles]] 1: 20000 particles do not fit without overlap: region too small; the packing fraction asked is",
+            "random placement reaches about 0.3",
+            "(refused at once above 0.45)",
+        ],
+    );
     // Huge counts fail at once, without allocating for them.
     let e = error_of("huge", &BASE.replace("count = 20\n", "count = 99999999\n"));
     has(&e, &["[[particles]] 1: 99999999 particles do not fit without overlap: region too small"]);
@@ -239,9 +278,16 @@ fn particles_cannot_be_placed() {
     has(&e, &["[[particles]] 1 count: 1000000000000 particles is more than the 100000000 a scene may have"]);
     // Above random placement's jamming limit (0.38) but below HOPELESS_FRACTION (0.45): placement
     // runs until a particle fails its attempts.
-    let dense = BASE.replace("count = 20\n", "count = 100\n").replace("hi = [0.05, 0.05, 0.1] }\nvelocity", "hi = [0.02, 0.02, 0.02] }\nvelocity");
+    let dense =
+        BASE.replace("count = 20\n", "count = 100\n").replace("hi = [0.05, 0.05, 0.1] }\nvelocity", "hi = [0.02, 0.02, 0.02] }\nvelocity");
     let e = error_of("dense", &dense);
-    has(&e, &["[[particles]] 1: could not place particle ", " of 100 without overlap after 100000 attempts: region too small; the packing fraction asked is 0.4"]);
+    has(
+        &e,
+        &[
+            "[[particles]] 1: could not place particle ",
+            " of 100 without overlap after 100000 attempts: region too small; the packing fraction asked is 0.4",
+        ],
+    );
     // Just above HOPELESS_FRACTION: at once.
     let e = error_of("dense2", &dense.replace("count = 100\n", "count = 110\n"));
     has(&e, &["[[particles]] 1: 110 particles do not fit without overlap: region too small; the packing fraction asked is 0.462"]);
@@ -282,7 +328,13 @@ fn particle_block_forms() {
     has(&e, &["[[particles]] 1 radius: a particle at a given position needs one radius"]);
     let e = error_of("position_behind", &format!("{}[[particles]]\nposition = [0.01, 0.01, -0.001]\nradius = 0.001\n", &BASE[..cut]));
     has(&e, &["[[particles]] 1 position: the centre [0.01, 0.01, -0.001] is outside the domain along z"]);
-    let e = error_of("position_wall", &format!("{}[[particles]]\nposition = [0.01, 0.01, 0.005]\nradius = 0.001\n", &BASE[..cut].replace("point = [0.0, 0.0, 0.0]", "point = [0.0, 0.0, 0.01]")));
+    let e = error_of(
+        "position_wall",
+        &format!(
+            "{}[[particles]]\nposition = [0.01, 0.01, 0.005]\nradius = 0.001\n",
+            &BASE[..cut].replace("point = [0.0, 0.0, 0.0]", "point = [0.0, 0.0, 0.01]")
+        ),
+    );
     has(&e, &["[[particles]] 1 position: the centre [0.01, 0.01, 0.005] lies behind wall 1"]);
     let e = error_of("velocity_sigma", &BASE.replace("sigma = 0.0", "sigma = -1.0"));
     has(&e, &["[[particles]] 1 velocity.sigma: -1 is negative"]);
@@ -387,7 +439,11 @@ fn derived_quantities_out_of_double_range() {
 fn wall_normals_of_any_length() {
     let dir = TempDir::new("normals");
     let path = dir.0.join("n.toml");
-    for (normal, want) in [("[0.0, 1e200, 1e200]", [0.0, 0.5f64.sqrt(), 0.5f64.sqrt()]), ("[0.0, 0.0, 1e-200]", [0.0, 0.0, 1.0]), ("[0.0, 0.0, 7.0]", [0.0, 0.0, 1.0])] {
+    for (normal, want) in [
+        ("[0.0, 1e200, 1e200]", [0.0, 0.5f64.sqrt(), 0.5f64.sqrt()]),
+        ("[0.0, 0.0, 1e-200]", [0.0, 0.0, 1.0]),
+        ("[0.0, 0.0, 7.0]", [0.0, 0.0, 1.0]),
+    ] {
         let text = BASE.replace("normal = [0.0, 0.0, 1.0]", &format!("normal = {normal}"));
         let text = if normal.contains("1e200") { text.replace("point = [0.0, 0.0, 0.0]", "point = [0.0, -1.0, -1.0]") } else { text };
         std::fs::write(&path, text).unwrap();
@@ -416,7 +472,15 @@ fn initial_state_errors_blame_the_scene() {
     has(&e, &["the initial state: particles 1 and 2 overlap by 4e-3 m, more than the smaller radius 2e-3 m (as the scene gives them: check its positions, radii and velocities)"]);
     assert!(!e.contains("time step"), "{e}");
     // A periodic axis too short for the particles names the domain.
-    std::fs::write(&path, BASE.replace("hi = [0.05, 0.05, 0.1], periodic = [false, false, false]", "hi = [0.008, 0.05, 0.1], periodic = [true, false, false]").replace("region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }", "region = { lo = [0.0, 0.0, 0.0], hi = [0.008, 0.05, 0.1] }")).unwrap();
+    std::fs::write(
+        &path,
+        BASE.replace(
+            "hi = [0.05, 0.05, 0.1], periodic = [false, false, false]",
+            "hi = [0.008, 0.05, 0.1], periodic = [true, false, false]",
+        )
+        .replace("region = { lo = [0.0, 0.0, 0.0], hi = [0.05, 0.05, 0.1] }", "region = { lo = [0.0, 0.0, 0.0], hi = [0.008, 0.05, 0.1] }"),
+    )
+    .unwrap();
     let e = m.initialize(None).unwrap_err().message;
     has(&e, &["domain: periodic axis x: the domain length 0.008 must exceed"]);
 }
@@ -456,7 +520,14 @@ fn scene_file_not_utf8() {
 #[test]
 fn messages_say_what_was_expected() {
     let e = error_of("velocity_array", &BASE.replace("velocity = { mean = [0.0, 0.0, 0.0], sigma = 0.0 }", "velocity = [0.0, 0.0, -0.2]"));
-    has(&e, &["line 21, column 12", "invalid type: sequence, expected a table { mean = [x, y, z], sigma = s }", "(at: velocity = [0.0, 0.0, -0.2])"]);
+    has(
+        &e,
+        &[
+            "line 21, column 12",
+            "invalid type: sequence, expected a table { mean = [x, y, z], sigma = s }",
+            "(at: velocity = [0.0, 0.0, -0.2])",
+        ],
+    );
     let e = error_of("omega_number", &BASE.replace("seed = 1\n", "seed = 1\nomega = 3.0\n"));
     has(&e, &["expected a table { mean = [x, y, z], sigma = s }"]);
     let e = error_of("seed_negative", &BASE.replace("seed = 1\n", "seed = -7\n"));

@@ -48,7 +48,8 @@ fn assert_disjoint_grid(s: &Scene) {
     let h = 2.0 * r_max;
     let len = s.domain.hi - s.domain.lo;
     let n: Vec<i64> = (0..3).map(|a| ((len[a] / h).floor() as i64).max(1)).collect();
-    let key = |x: &Vec3| -> [i64; 3] { [0, 1, 2].map(|a| (((x[a] - s.domain.lo[a]) / len[a] * n[a] as f64).floor() as i64).clamp(0, n[a] - 1)) };
+    let key =
+        |x: &Vec3| -> [i64; 3] { [0, 1, 2].map(|a| (((x[a] - s.domain.lo[a]) / len[a] * n[a] as f64).floor() as i64).clamp(0, n[a] - 1)) };
     let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
     for (i, p) in s.particles.iter().enumerate() {
         grid.entry(key(&p.position)).or_default().push(i);

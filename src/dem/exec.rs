@@ -46,9 +46,7 @@ impl Pool {
         let mut handles = Vec::new();
         for w in 1..threads {
             let sh = shared.clone();
-            let h = std::thread::Builder::new()
-                .name(format!("dem-worker-{w}"))
-                .spawn(move || worker(sh, w, threads))?;
+            let h = std::thread::Builder::new().name(format!("dem-worker-{w}")).spawn(move || worker(sh, w, threads))?;
             handles.push(h);
         }
         Ok(Pool { shared, handles })

@@ -199,17 +199,29 @@ pub fn compute(
     }
     macro_rules! d {
         ($t:literal, $p:literal, $g:literal, $m:literal) => {
-            if features.polydisperse { go!($t, $p, $g, $m, true) } else { go!($t, $p, $g, $m, false) }
+            if features.polydisperse {
+                go!($t, $p, $g, $m, true)
+            } else {
+                go!($t, $p, $g, $m, false)
+            }
         };
     }
     macro_rules! m {
         ($t:literal, $p:literal, $g:literal) => {
-            if features.multi_material { d!($t, $p, $g, true) } else { d!($t, $p, $g, false) }
+            if features.multi_material {
+                d!($t, $p, $g, true)
+            } else {
+                d!($t, $p, $g, false)
+            }
         };
     }
     macro_rules! g {
         ($t:literal, $p:literal) => {
-            if features.gravity { m!($t, $p, true) } else { m!($t, $p, false) }
+            if features.gravity {
+                m!($t, $p, true)
+            } else {
+                m!($t, $p, false)
+            }
         };
     }
     match (features.tangential, features.periodic) {
@@ -395,7 +407,11 @@ fn slab_hertz<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ct
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: bool>(c: &Ctx, a: usize, b: usize) -> (PassStats, PassStats) {
+unsafe fn slab_hertz_avx2<const T: bool, const P: bool, const M: bool, const D: bool>(
+    c: &Ctx,
+    a: usize,
+    b: usize,
+) -> (PassStats, PassStats) {
     (batched::<T, P, M, D, true>(c, a, b), wall_contacts::<T, M, true>(c, a, b))
 }
 
@@ -481,7 +497,9 @@ mod candidates4 {
         let (ri, rj, cut) = if D {
             // Loads by the unsigned indices (a gather would take them as signed 32-bit ones).
             let rp = c.radius.as_ptr();
-            let r4 = |p: *const u32| _mm256_setr_pd(*rp.add(*p as usize), *rp.add(*p.add(1) as usize), *rp.add(*p.add(2) as usize), *rp.add(*p.add(3) as usize));
+            let r4 = |p: *const u32| {
+                _mm256_setr_pd(*rp.add(*p as usize), *rp.add(*p.add(1) as usize), *rp.add(*p.add(2) as usize), *rp.add(*p.add(3) as usize))
+            };
             let (ri, rj) = (r4(op), r4(pp));
             let rs = _mm256_add_pd(ri, rj);
             (ri, rj, _mm256_mul_pd(rs, rs))
@@ -500,7 +518,14 @@ mod candidates4 {
     /// As `four`, for ka..kb.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub unsafe fn lean<const P: bool, const D: bool>(c: &Ctx, ka: usize, kb: usize, r0: f64, out: &mut [u32; BATCH], mut n: usize) -> (usize, usize) {
+    pub unsafe fn lean<const P: bool, const D: bool>(
+        c: &Ctx,
+        ka: usize,
+        kb: usize,
+        r0: f64,
+        out: &mut [u32; BATCH],
+        mut n: usize,
+    ) -> (usize, usize) {
         let cs = consts(c, r0);
         let mut k = ka;
         while k + 4 <= kb {
@@ -616,7 +641,14 @@ unsafe fn gather_inputs_avx2<const T: bool, const M: bool, const D: bool>(c: &Ct
 #[cfg(target_arch = "x86_64")]
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn full_candidates_avx2<const P: bool, const D: bool>(c: &Ctx, ka: usize, kb: usize, r0: f64, bt: &mut Batch, mut n: usize) -> (usize, usize) {
+unsafe fn full_candidates_avx2<const P: bool, const D: bool>(
+    c: &Ctx,
+    ka: usize,
+    kb: usize,
+    r0: f64,
+    bt: &mut Batch,
+    mut n: usize,
+) -> (usize, usize) {
     const AHEAD: usize = 32;
     use candidates4::{pack_epi32, pack_pd};
     use std::arch::x86_64::*;
@@ -1101,7 +1133,15 @@ thread_local! {
 /// false; the batch then holds no radii).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+fn evaluate<const T: bool, const M: bool, const D: bool>(
+    bt: &mut Batch,
+    c0: &LawConsts,
+    r0: f64,
+    r_eff0: f64,
+    m_eff0: f64,
+    limit: bool,
+    dt: f64,
+) {
     let n = bt.n.min(BATCH);
     for l in 0..n {
         let rsq = bt.rsq[l];
@@ -1115,7 +1155,8 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
         } else {
             (r_eff0, m_eff0)
         };
-        let (kn_coef, kt_coef, gn_coef, gt_coef, mu) = if M { (bt.kn[l], bt.kt[l], bt.gn[l], bt.gt[l], bt.mu[l]) } else { (c0.kn_coef, c0.kt_coef, c0.gn_coef, c0.gt_coef, c0.mu) };
+        let (kn_coef, kt_coef, gn_coef, gt_coef, mu) =
+            if M { (bt.kn[l], bt.kt[l], bt.gn[l], bt.gt[l], bt.mu[l]) } else { (c0.kn_coef, c0.kt_coef, c0.gn_coef, c0.gt_coef, c0.mu) };
         let inv_r = 1.0 / r;
         let en = [bt.d[0][l] * inv_r, bt.d[1][l] * inv_r, bt.d[2][l] * inv_r];
         let vr = [bt.vr[0][l], bt.vr[1][l], bt.vr[2][l]];
@@ -1158,7 +1199,15 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &La
             let ft_stick = fast::sub(ft0, fast::scale(vtr, gammat));
             let mut ft = [0.0; 3];
             for q in 0..3 {
-                ft[q] = if slide { if nonzero { ft_slide[q] } else { 0.0 } } else { ft_stick[q] };
+                ft[q] = if slide {
+                    if nonzero {
+                        ft_slide[q]
+                    } else {
+                        0.0
+                    }
+                } else {
+                    ft_stick[q]
+                };
                 let sq = if slide && nonzero { s_slide[q] } else { s[q] };
                 bt.shear[q][l] = sq;
             }
@@ -1306,7 +1355,15 @@ mod lanes4 {
     /// values of earlier candidates and are evaluated too, but nothing reads their results.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+    unsafe fn lanes<const T: bool, const M: bool, const D: bool>(
+        bt: &mut Batch,
+        c0: &LawConsts,
+        r0: f64,
+        r_eff0: f64,
+        m_eff0: f64,
+        limit: bool,
+        dt: f64,
+    ) {
         const _: () = assert!(BATCH.is_multiple_of(4));
         let n = bt.n.min(BATCH);
         let zero = _mm256_setzero_pd();
@@ -1403,14 +1460,30 @@ mod lanes4 {
     /// `lanes` for AVX-512F/VL (256-bit operations, 32 registers).
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn avx512<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+    pub unsafe fn avx512<const T: bool, const M: bool, const D: bool>(
+        bt: &mut Batch,
+        c0: &LawConsts,
+        r0: f64,
+        r_eff0: f64,
+        m_eff0: f64,
+        limit: bool,
+        dt: f64,
+    ) {
         lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
     }
 
     /// `lanes` for AVX2.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn avx2<const T: bool, const M: bool, const D: bool>(bt: &mut Batch, c0: &LawConsts, r0: f64, r_eff0: f64, m_eff0: f64, limit: bool, dt: f64) {
+    pub unsafe fn avx2<const T: bool, const M: bool, const D: bool>(
+        bt: &mut Batch,
+        c0: &LawConsts,
+        r0: f64,
+        r_eff0: f64,
+        m_eff0: f64,
+        limit: bool,
+        dt: f64,
+    ) {
         lanes::<T, M, D>(bt, c0, r0, r_eff0, m_eff0, limit, dt)
     }
 }

@@ -210,7 +210,17 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
     }
     if i < n {
         // Blown up at particle i (already kicked and measured): the rest at the full step only.
-        let (mut ms, mut k2) = finalize_range::<ROTATION>(&mut v[i + 1..], &mut omega[i + 1..], &f[i + 1..], &torque[i + 1..], &inv_mass[i + 1..], &inv_inertia[i + 1..], &mass[i + 1..], &radius[i + 1..], dt);
+        let (mut ms, mut k2) = finalize_range::<ROTATION>(
+            &mut v[i + 1..],
+            &mut omega[i + 1..],
+            &f[i + 1..],
+            &torque[i + 1..],
+            &inv_mass[i + 1..],
+            &inv_inertia[i + 1..],
+            &mass[i + 1..],
+            &radius[i + 1..],
+            dt,
+        );
         if ROTATION {
             let (m0, r0) = finalize_rot(&mut omega[..=i], &torque[..=i], &inv_inertia[..=i], mass, radius, dt);
             ms = ms.max(m0);
@@ -318,7 +328,17 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
         let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
         // SAFETY: slabs are disjoint particle ranges.
         unsafe {
-            finalize_range::<ROTATION>(range_mut(v, a, b - a), range_mut(o, a, b - a), &f[a..b], &t[a..b], &im[a..b], &ii[a..b], &mass[a..b], &radius[a..b], dt)
+            finalize_range::<ROTATION>(
+                range_mut(v, a, b - a),
+                range_mut(o, a, b - a),
+                &f[a..b],
+                &t[a..b],
+                &im[a..b],
+                &ii[a..b],
+                &mass[a..b],
+                &radius[a..b],
+                dt,
+            )
         }
     });
     let mut max_speed_sq = 0.0f64;
@@ -344,7 +364,15 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 /// forces and torques from that particle on are the step's, for the error report. `uniform`: every
 /// particle has the same mass and radius (a monodisperse single-density scene), so the AVX2 groups
 /// take the constants once instead of loading them per particle (same values, same bits).
-pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, gravity: Vec3, uniform: bool) -> (KickStats, f64, bool) {
+pub fn fused_par<const ROTATION: bool>(
+    p: &mut Particles,
+    x_build: &[Vec3],
+    dt: f64,
+    slabs: &Slabs,
+    exec: &Exec,
+    gravity: Vec3,
+    uniform: bool,
+) -> (KickStats, f64, bool) {
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
@@ -367,13 +395,32 @@ pub fn fused_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: 
         gravity: Vec3,
     ) -> FusedStats {
         match (simd, uniform) {
-            (true, true) => fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
-            (true, false) => fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            (true, true) => {
+                fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
+            }
+            (true, false) => {
+                fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
+            }
             _ => fused_range::<ROTATION, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
         }
     }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        vec![range::<ROTATION>(simd, uniform, &mut p.x, &mut p.v, &mut p.omega, &mut p.f, &mut p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, x_build, dt, gravity)]
+        vec![range::<ROTATION>(
+            simd,
+            uniform,
+            &mut p.x,
+            &mut p.v,
+            &mut p.omega,
+            &mut p.f,
+            &mut p.torque,
+            &p.inv_mass,
+            &p.inv_inertia,
+            &p.mass,
+            &p.radius,
+            x_build,
+            dt,
+            gravity,
+        )]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
@@ -634,7 +681,17 @@ mod simd {
     /// the same bits.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn translational<const UNIFORM: bool>(x: &mut [Vec3], v: &mut [Vec3], f: &mut [Vec3], inv_mass: &[f64], mass: &[f64], xb: &[Vec3], dt: f64, gravity: Vec3, ke: &mut Ke4) -> (usize, f64, f64) {
+    pub unsafe fn translational<const UNIFORM: bool>(
+        x: &mut [Vec3],
+        v: &mut [Vec3],
+        f: &mut [Vec3],
+        inv_mass: &[f64],
+        mass: &[f64],
+        xb: &[Vec3],
+        dt: f64,
+        gravity: Vec3,
+        ke: &mut Ke4,
+    ) -> (usize, f64, f64) {
         let n = x.len();
         assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
         let half = _mm256_set1_pd(0.5 * dt);
@@ -696,7 +753,15 @@ mod simd {
     /// `translational` (mass, radius and inverse moment of inertia of the first particle, taken
     /// once; the arrays as stored).
     #[target_feature(enable = "avx2")]
-    pub unsafe fn rotational<const UNIFORM: bool>(omega: &mut [Vec3], torque: &mut [Vec3], inv_inertia: &[f64], mass: &[f64], radius: &[f64], dt: f64, ke: &mut Ke4) -> usize {
+    pub unsafe fn rotational<const UNIFORM: bool>(
+        omega: &mut [Vec3],
+        torque: &mut [Vec3],
+        inv_inertia: &[f64],
+        mass: &[f64],
+        radius: &[f64],
+        dt: f64,
+        ke: &mut Ke4,
+    ) -> usize {
         let n = omega.len();
         assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
         let half = _mm256_set1_pd(0.5 * dt);
@@ -783,12 +848,51 @@ mod tests {
                 let (mut fa, mut ta, mut fb, mut tb) = (f.clone(), t.clone(), f.clone(), t.clone());
                 let (mut xc, mut vc, mut oc, mut fc, mut tc) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
                 let g = Vec3::new(0.0, -0.5, -9.81);
-                let a = fused_range::<true, false, false>(&mut xa, &mut va, &mut oa, &mut fa, &mut ta, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
-                let b = fused_range::<true, true, false>(&mut x, &mut v, &mut o, &mut fb, &mut tb, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                let a = fused_range::<true, false, false>(
+                    &mut xa,
+                    &mut va,
+                    &mut oa,
+                    &mut fa,
+                    &mut ta,
+                    &inv_mass,
+                    &inv_inertia,
+                    &mass,
+                    &radius,
+                    &xb,
+                    1e-5,
+                    g,
+                );
+                let b = fused_range::<true, true, false>(
+                    &mut x,
+                    &mut v,
+                    &mut o,
+                    &mut fb,
+                    &mut tb,
+                    &inv_mass,
+                    &inv_inertia,
+                    &mass,
+                    &radius,
+                    &xb,
+                    1e-5,
+                    g,
+                );
                 let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
                 assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
                 if uniform {
-                    let c = fused_range::<true, true, true>(&mut xc, &mut vc, &mut oc, &mut fc, &mut tc, &inv_mass, &inv_inertia, &mass, &radius, &xb, 1e-5, g);
+                    let c = fused_range::<true, true, true>(
+                        &mut xc,
+                        &mut vc,
+                        &mut oc,
+                        &mut fc,
+                        &mut tc,
+                        &inv_mass,
+                        &inv_inertia,
+                        &mass,
+                        &radius,
+                        &xb,
+                        1e-5,
+                        g,
+                    );
                     assert_eq!(bits(&a), bits(&c), "uniform: n = {n}, {poison:?}");
                     let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
                     assert!(eq(&xa, &xc) && eq(&va, &vc) && eq(&oa, &oc) && eq(&fa, &fc) && eq(&ta, &tc), "uniform: n = {n}, {poison:?}");

@@ -27,7 +27,8 @@ pub struct PairProps {
 
 impl PairProps {
     pub fn new(a: &MaterialSpec, b: &MaterialSpec, restitution: f64, friction: f64) -> PairProps {
-        let y_eff = 1.0 / ((1.0 - a.poisson_ratio * a.poisson_ratio) / a.youngs_modulus + (1.0 - b.poisson_ratio * b.poisson_ratio) / b.youngs_modulus);
+        let y_eff = 1.0
+            / ((1.0 - a.poisson_ratio * a.poisson_ratio) / a.youngs_modulus + (1.0 - b.poisson_ratio * b.poisson_ratio) / b.youngs_modulus);
         let g_eff = 1.0
             / (2.0 * (2.0 - a.poisson_ratio) * (1.0 + a.poisson_ratio) / a.youngs_modulus
                 + 2.0 * (2.0 - b.poisson_ratio) * (1.0 + b.poisson_ratio) / b.youngs_modulus);

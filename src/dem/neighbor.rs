@@ -223,7 +223,16 @@ fn fill_columns(cols: &mut Columns, x: &[Vec3], radius: &[f64], with_radius: boo
 /// places.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: std::ops::Range<usize>, xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], skin: f64, shift: &Vec3) {
+fn scan_lanes<const MONO: bool, const SHIFT: bool>(
+    out: &mut Vec<u32>,
+    range: std::ops::Range<usize>,
+    xi: &Vec3,
+    ri: f64,
+    x: &[Vec3],
+    radius: &[f64],
+    skin: f64,
+    shift: &Vec3,
+) {
     debug_assert!(out.capacity() - out.len() >= LANES + range.len());
     let (a, b) = (range.start, range.end);
     if x.is_empty() {
@@ -268,7 +277,16 @@ fn scan_lanes<const MONO: bool, const SHIFT: bool>(out: &mut Vec<u32>, range: st
 /// position and cut-off are set up once rather than per range.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn scan_many<const AVX2: bool, const MONO: bool>(out: &mut Vec<u32>, ranges: &[std::ops::Range<usize>], xi: &Vec3, ri: f64, x: &[Vec3], radius: &[f64], soa: &Columns, skin: f64) {
+fn scan_many<const AVX2: bool, const MONO: bool>(
+    out: &mut Vec<u32>,
+    ranges: &[std::ops::Range<usize>],
+    xi: &Vec3,
+    ri: f64,
+    x: &[Vec3],
+    radius: &[f64],
+    soa: &Columns,
+    skin: f64,
+) {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         debug_assert!(out.capacity() - out.len() >= ranges.iter().map(|r| r.len() + LANES).sum::<usize>());
@@ -334,7 +352,14 @@ mod lanes4 {
         /// too unless `MONO`); `out` has room for m + (b - a) + 4.
         #[inline]
         #[target_feature(enable = "avx2")]
-        unsafe fn range<const MONO: bool, const SHIFT: bool>(&self, out: *mut u32, mut m: usize, a: usize, b: usize, shift: [__m256d; 3]) -> usize {
+        unsafe fn range<const MONO: bool, const SHIFT: bool>(
+            &self,
+            out: *mut u32,
+            mut m: usize,
+            a: usize,
+            b: usize,
+            shift: [__m256d; 3],
+        ) -> usize {
             debug_assert!(a <= b);
             let [cx, cy, cz, cr] = self.col;
             let mut q = a;
@@ -376,7 +401,15 @@ mod lanes4 {
     /// len + 4 per range.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub unsafe fn scan_ranges<const MONO: bool>(out: *mut u32, mut m: usize, ranges: &[std::ops::Range<usize>], xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64) -> usize {
+    pub unsafe fn scan_ranges<const MONO: bool>(
+        out: *mut u32,
+        mut m: usize,
+        ranges: &[std::ops::Range<usize>],
+        xi: &Vec3,
+        ri: f64,
+        soa: &super::Columns,
+        skin: f64,
+    ) -> usize {
         let probe = Probe::new(xi, ri, soa, skin);
         let none = [_mm256_setzero_pd(); 3];
         for r in ranges {
@@ -396,7 +429,19 @@ mod lanes4 {
     #[inline]
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn scan_runs<const MONO: bool>(out: *mut u32, mut m: usize, runs: &[(u32, u32, u8)], cs: &[u32], c: usize, i: usize, xi: &Vec3, ri: f64, soa: &super::Columns, skin: f64, shifts: &[Vec3]) -> (usize, bool) {
+    pub unsafe fn scan_runs<const MONO: bool>(
+        out: *mut u32,
+        mut m: usize,
+        runs: &[(u32, u32, u8)],
+        cs: &[u32],
+        c: usize,
+        i: usize,
+        xi: &Vec3,
+        ri: f64,
+        soa: &super::Columns,
+        skin: f64,
+        shifts: &[Vec3],
+    ) -> (usize, bool) {
         let probe = Probe::new(xi, ri, soa, skin);
         let none = [_mm256_setzero_pd(); 3];
         let mut wrapped = false;
@@ -437,7 +482,6 @@ mod lanes4 {
         }
         t
     };
-
 }
 
 /// The forward neighbour cells (index >= the cell's own, sorted) of every boundary cell, with the
@@ -563,7 +607,13 @@ struct Search<'a> {
 /// through `search_avx2`; an interior particle's five ranges in one call), the same operations
 /// per candidate, so the same list.
 #[inline(always)]
-fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mut Vec<u32>, wrap: &mut [bool], neighbor_cells: &mut Vec<usize>) {
+fn search_pairs<const AVX2: bool>(
+    s: &Search,
+    partner: &mut Vec<u32>,
+    start: &mut Vec<u32>,
+    wrap: &mut [bool],
+    neighbor_cells: &mut Vec<usize>,
+) {
     let Search { cs, ncell, x, radius, soa, skin, mono, periodic, geo, len, use_stencil, stencil } = *s;
     let (nx, ny, nz) = (ncell[0], ncell[1], ncell[2]);
     let len = &len;
@@ -626,9 +676,33 @@ fn search_pairs<const AVX2: bool>(s: &Search, partner: &mut Vec<u32>, start: &mu
                         // columns are padded; `room` places were reserved.
                         let wrapped = unsafe {
                             let (m, wrapped) = if mono {
-                                lanes4::scan_runs::<true>(partner.as_mut_ptr(), partner.len(), cells, cs, c, i, &x[i], radius[i], soa, skin, &st.shifts)
+                                lanes4::scan_runs::<true>(
+                                    partner.as_mut_ptr(),
+                                    partner.len(),
+                                    cells,
+                                    cs,
+                                    c,
+                                    i,
+                                    &x[i],
+                                    radius[i],
+                                    soa,
+                                    skin,
+                                    &st.shifts,
+                                )
                             } else {
-                                lanes4::scan_runs::<false>(partner.as_mut_ptr(), partner.len(), cells, cs, c, i, &x[i], radius[i], soa, skin, &st.shifts)
+                                lanes4::scan_runs::<false>(
+                                    partner.as_mut_ptr(),
+                                    partner.len(),
+                                    cells,
+                                    cs,
+                                    c,
+                                    i,
+                                    &x[i],
+                                    radius[i],
+                                    soa,
+                                    skin,
+                                    &st.shifts,
+                                )
                             };
                             partner.set_len(m);
                             wrapped
@@ -938,7 +1012,20 @@ impl NeighborList {
         if avx2 {
             fill_columns(&mut sc.columns, &p.x, &p.radius, !mono);
         }
-        let search = Search { cs: &self.cell_start, ncell, x: &p.x, radius: &p.radius, soa: &sc.columns, skin, mono, periodic, geo, len, use_stencil, stencil: &sc.stencil };
+        let search = Search {
+            cs: &self.cell_start,
+            ncell,
+            x: &p.x,
+            radius: &p.radius,
+            soa: &sc.columns,
+            skin,
+            mono,
+            periodic,
+            geo,
+            len,
+            use_stencil,
+            stencil: &sc.stencil,
+        };
         if avx2 {
             // SAFETY: the processor has AVX2.
             #[cfg(target_arch = "x86_64")]
@@ -986,7 +1073,14 @@ impl NeighborList {
             // (A list that was never built here, e.g. restored from a state.)
             fill_owner(&mut sc.old_owner, &sc.old_start, carry);
         }
-        debug_assert!(carry == 0 || sc.old_start.windows(2).enumerate().all(|(i, w)| sc.old_owner[w[0] as usize..w[1] as usize].iter().all(|&o| o as usize == i)));
+        debug_assert!(
+            carry == 0
+                || sc
+                    .old_start
+                    .windows(2)
+                    .enumerate()
+                    .all(|(i, w)| sc.old_owner[w[0] as usize..w[1] as usize].iter().all(|&o| o as usize == i))
+        );
         // One flat loop over the old pairs in order (the owner of each from its array): a loop per
         // particle mispredicted its exit about once per particle.
         for k in 0..carry {

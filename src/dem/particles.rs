@@ -65,7 +65,11 @@ impl Particles {
     pub fn uniform(&self) -> bool {
         let same = |a: &[f64]| a.iter().all(|&v| v.to_bits() == a[0].to_bits());
         self.is_empty()
-            || (same(&self.radius) && same(&self.mass) && same(&self.inv_mass) && same(&self.inv_inertia) && self.material.iter().all(|&m| m == self.material[0]))
+            || (same(&self.radius)
+                && same(&self.mass)
+                && same(&self.inv_mass)
+                && same(&self.inv_inertia)
+                && self.material.iter().all(|&m| m == self.material[0]))
     }
 
     /// Reorder as `permute`, through reused buffers (no allocation once warm). Forces and torques

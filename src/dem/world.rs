@@ -203,9 +203,8 @@ impl World {
         world.neighbor.uniform = world.particles.uniform();
         world.rebuild();
         if !world.features.tangential {
-            world.frozen_rotational_energy = (0..world.particles.len())
-                .map(|i| 0.5 * world.particles.omega[i].norm_squared() / world.particles.inv_inertia[i])
-                .sum();
+            world.frozen_rotational_energy =
+                (0..world.particles.len()).map(|i| 0.5 * world.particles.omega[i].norm_squared() / world.particles.inv_inertia[i]).sum();
         }
         // Forces at t = 0 (no history update: dt = 0), as LIGGGHTS' setup computes them.
         world.compute_forces(0.0);
@@ -273,7 +272,8 @@ impl World {
                 }
             }
         }
-        let walls = nl.wall_pairs.iter().filter(|&&(i, w)| self.walls[w as usize].distance(&p.x[i as usize]) < p.radius[i as usize]).count();
+        let walls =
+            nl.wall_pairs.iter().filter(|&&(i, w)| self.walls[w as usize].distance(&p.x[i as usize]) < p.radius[i as usize]).count();
         (pairs, walls)
     }
 
@@ -313,7 +313,7 @@ impl World {
                     let props = self.materials.pair(p.material[i], p.material[j]);
                     elastic += normal_energy(deltan, r_eff, m_eff, props.y_eff);
                     // Without friction anywhere (`features.tangential` false) the histories stay
-                        // zero and are not kept.
+                    // zero and are not kept.
                     if self.tangential && !nl.shear.is_empty() {
                         elastic += 0.5 * tangential_stiffness(deltan, r_eff, m_eff, props) * nl.shear[k].norm_squared();
                     }
@@ -356,7 +356,14 @@ impl World {
     /// `fuse` is set (a break would leave the particles half a step ahead: debug builds panic);
     /// callers that may stop early pass `fuse = false`. Fusion is off while `check_neighbors` is on
     /// (that check reads the full-step positions).
-    pub fn step_many(&mut self, dt: f64, t0: f64, n: u64, fuse: bool, mut on_step: impl FnMut(&World, u64) -> ControlFlow<()>) -> Result<u64, StepError> {
+    pub fn step_many(
+        &mut self,
+        dt: f64,
+        t0: f64,
+        n: u64,
+        fuse: bool,
+        mut on_step: impl FnMut(&World, u64) -> ControlFlow<()>,
+    ) -> Result<u64, StepError> {
         let fuse = fuse && !self.check_neighbors;
         let mut next: Option<f64> = None;
         for k in 0..n {

@@ -168,8 +168,7 @@ unsafe fn get_values<T>(
             let out = slice_mut(value, nvr, "value[]")?;
             let (vars, status) = inst.get_values(f, base_type, vrs)?;
             for (o, var) in out.iter_mut().zip(&vars) {
-                *o = convert(variables::get(&inst.model, *var))
-                    .ok_or_else(|| Failure::error(format!("{var}: internal type mismatch")))?;
+                *o = convert(variables::get(&inst.model, *var)).ok_or_else(|| Failure::error(format!("{var}: internal type mismatch")))?;
             }
             Ok(status)
         },
@@ -260,9 +259,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
                 if p.is_null() {
                     return Err(Failure::error(format!("categories[{k}] is NULL")));
                 }
-                let name = CStr::from_ptr(p)
-                    .to_str()
-                    .map_err(|_| Failure::error(format!("categories[{k}] is not valid UTF-8")))?;
+                let name = CStr::from_ptr(p).to_str().map_err(|_| Failure::error(format!("categories[{k}] is not valid UTF-8")))?;
                 names.push(name);
             }
             inst.set_debug_logging(bool_arg(loggingOn), &names)
@@ -368,12 +365,7 @@ pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
 // ---------------------------------------------------------------------------------------------
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetReal(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *mut fmi2Real,
-) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Real) -> fmi2Status {
     get_values(c, Function::GetReal, BaseType::Real, vr, nvr, value, |v| match v {
         Value::Real(x) => Some(x),
         _ => None,
@@ -407,12 +399,7 @@ pub unsafe extern "C" fn fmi2GetBoolean(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetString(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *mut fmi2String,
-) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2String) -> fmi2Status {
     call(
         c,
         Function::GetString,
@@ -430,12 +417,7 @@ pub unsafe extern "C" fn fmi2GetString(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetReal(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    value: *const fmi2Real,
-) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Real) -> fmi2Status {
     set_values(c, Function::SetReal, BaseType::Real, vr, nvr, value, |v, _| Ok(Value::Real(*v)), |v| format!("{v:e}"))
 }
 
@@ -456,16 +438,7 @@ pub unsafe extern "C" fn fmi2SetBoolean(
     nvr: usize,
     value: *const fmi2Boolean,
 ) -> fmi2Status {
-    set_values(
-        c,
-        Function::SetBoolean,
-        BaseType::Boolean,
-        vr,
-        nvr,
-        value,
-        |v, _| Ok(Value::Boolean(bool_arg(*v))),
-        |v| v.to_string(),
-    )
+    set_values(c, Function::SetBoolean, BaseType::Boolean, vr, nvr, value, |v, _| Ok(Value::Boolean(bool_arg(*v))), |v| v.to_string())
 }
 
 #[no_mangle]
@@ -487,9 +460,7 @@ pub unsafe extern "C" fn fmi2SetString(
                 return Err(Failure::error(format!("value[{k}] is NULL")));
             }
             // SAFETY: the master passes NUL-terminated strings.
-            let s = unsafe { CStr::from_ptr(*p) }
-                .to_str()
-                .map_err(|_| Failure::error(format!("value[{k}] is not valid UTF-8")))?;
+            let s = unsafe { CStr::from_ptr(*p) }.to_str().map_err(|_| Failure::error(format!("value[{k}] is not valid UTF-8")))?;
             Ok(Value::String(s))
         },
         |p| match unsafe { opt_str(*p) } {
@@ -667,53 +638,78 @@ const NO_ASYNC: &str = "fmi2DoStep never returns fmi2Pending (canRunAsynchronuou
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
-    call(c, Function::GetStatus, || format!("s = {}", kind_name(s)), |_| {
-        out_ptr(value, "value")?;
-        status_unavailable(s, NO_ASYNC)
-    })
+    call(
+        c,
+        Function::GetStatus,
+        || format!("s = {}", kind_name(s)),
+        |_| {
+            out_ptr(value, "value")?;
+            status_unavailable(s, NO_ASYNC)
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
-    call(c, Function::GetRealStatus, || format!("s = {}", kind_name(s)), |inst| {
-        let out = out_ptr(value, "value")?;
-        if s == fmi2LastSuccessfulTime {
-            *out = inst.time;
-            Ok(fmi2OK)
-        } else {
-            status_unavailable(s, "fmi2GetRealStatus answers only fmi2LastSuccessfulTime")
-        }
-    })
+    call(
+        c,
+        Function::GetRealStatus,
+        || format!("s = {}", kind_name(s)),
+        |inst| {
+            let out = out_ptr(value, "value")?;
+            if s == fmi2LastSuccessfulTime {
+                *out = inst.time;
+                Ok(fmi2OK)
+            } else {
+                status_unavailable(s, "fmi2GetRealStatus answers only fmi2LastSuccessfulTime")
+            }
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
-    call(c, Function::GetIntegerStatus, || format!("s = {}", kind_name(s)), |_| {
-        out_ptr(value, "value")?;
-        status_unavailable(s, "FMI 2.0 defines no Integer status")
-    })
+    call(
+        c,
+        Function::GetIntegerStatus,
+        || format!("s = {}", kind_name(s)),
+        |_| {
+            out_ptr(value, "value")?;
+            status_unavailable(s, "FMI 2.0 defines no Integer status")
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
-    call(c, Function::GetBooleanStatus, || format!("s = {}", kind_name(s)), |_| {
-        let out = out_ptr(value, "value")?;
-        if s == fmi2Terminated {
-            // This FMU never asks to end the simulation.
-            *out = fmi2False;
-            Ok(fmi2OK)
-        } else {
-            status_unavailable(s, "fmi2GetBooleanStatus answers only fmi2Terminated")
-        }
-    })
+    call(
+        c,
+        Function::GetBooleanStatus,
+        || format!("s = {}", kind_name(s)),
+        |_| {
+            let out = out_ptr(value, "value")?;
+            if s == fmi2Terminated {
+                // This FMU never asks to end the simulation.
+                *out = fmi2False;
+                Ok(fmi2OK)
+            } else {
+                status_unavailable(s, "fmi2GetBooleanStatus answers only fmi2Terminated")
+            }
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
-    call(c, Function::GetStringStatus, || format!("s = {}", kind_name(s)), |_| {
-        out_ptr(value, "value")?;
-        status_unavailable(s, NO_ASYNC)
-    })
+    call(
+        c,
+        Function::GetStringStatus,
+        || format!("s = {}", kind_name(s)),
+        |_| {
+            out_ptr(value, "value")?;
+            status_unavailable(s, NO_ASYNC)
+        },
+    )
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -858,13 +854,25 @@ mod tests {
         };
         assert_eq!(s, fmi2Error);
         assert_eq!(unsafe { fmi2EnterInitializationMode(c) }, fmi2Error);
-        assert!(!cap.matching(fmi2Error, &["fmi2EnterInitializationMode: illegal call sequence", "(the earlier failure: fmi2SetupExperiment: scene broke)"]).is_empty(), "{}", cap.dump());
+        assert!(
+            !cap.matching(
+                fmi2Error,
+                &["fmi2EnterInitializationMode: illegal call sequence", "(the earlier failure: fmi2SetupExperiment: scene broke)"]
+            )
+            .is_empty(),
+            "{}",
+            cap.dump()
+        );
         let s = unsafe { call(c, Function::GetReal, String::new, |_| panic!("boom in getreal")) };
         assert_eq!(s, fmi2Fatal);
         assert_eq!(unsafe { fmi2Reset(c) }, fmi2Error);
         let refused = cap.matching(fmi2Error, &["fmi2Reset: illegal call sequence: not allowed in state Fatal"]);
         assert_eq!(refused.len(), 1, "{}", cap.dump());
-        assert!(refused[0].message.contains("(the earlier failure: fmi2GetReal: internal error (panic: boom in getreal)"), "{}", refused[0].message);
+        assert!(
+            refused[0].message.contains("(the earlier failure: fmi2GetReal: internal error (panic: boom in getreal)"),
+            "{}",
+            refused[0].message
+        );
         unsafe { fmi2FreeInstance(c) };
     }
 

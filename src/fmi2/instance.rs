@@ -100,10 +100,10 @@ impl Instance {
             None => return fail("fmuGUID is NULL".into()),
             Some(g) if g != variables::GUID => {
                 return fail(format!(
-                    "wrong GUID \"{g}\": this binary of {} has GUID \"{}\" (the modelDescription.xml the master read belongs to another build)",
-                    variables::MODEL_IDENTIFIER,
-                    variables::GUID
-                ))
+                "wrong GUID \"{g}\": this binary of {} has GUID \"{}\" (the modelDescription.xml the master read belongs to another build)",
+                variables::MODEL_IDENTIFIER,
+                variables::GUID
+            ))
             }
             Some(_) => {}
         }
@@ -123,9 +123,7 @@ impl Instance {
                     Some(p)
                 }
                 Err(why) => {
-                    logger.event(&format!(
-                        "fmi2Instantiate: fmuResourceLocation {why}: using the built-in scenes embedded in the binary"
-                    ));
+                    logger.event(&format!("fmi2Instantiate: fmuResourceLocation {why}: using the built-in scenes embedded in the binary"));
                     None
                 }
             },
@@ -217,7 +215,11 @@ impl Instance {
         match self.model.initialize(self.resource_dir.as_deref()) {
             Ok(outcome) => {
                 self.dirty = false;
-                self.init_warnings = if outcome.warning { outcome.messages.iter().filter(|m| m.warning).map(|m| m.text.clone()).collect() } else { Vec::new() };
+                self.init_warnings = if outcome.warning {
+                    outcome.messages.iter().filter(|m| m.warning).map(|m| m.text.clone()).collect()
+                } else {
+                    Vec::new()
+                };
                 if outcome.warning && self.init_warnings.is_empty() {
                     self.init_warnings.push("the initialization returned fmi2Warning".into());
                 }

@@ -173,16 +173,9 @@ impl Function {
     /// The states in which the standard allows the call.
     pub fn allowed(self) -> States {
         match self {
-            Function::SetDebugLogging => States::of(&[
-                Instantiated,
-                InitializationMode,
-                StepComplete,
-                StepInProgress,
-                StepFailed,
-                StepCanceled,
-                Terminated,
-                Error,
-            ]),
+            Function::SetDebugLogging => {
+                States::of(&[Instantiated, InitializationMode, StepComplete, StepInProgress, StepFailed, StepCanceled, Terminated, Error])
+            }
             Function::FreeInstance | Function::Reset => ANY,
             Function::SetupExperiment | Function::EnterInitializationMode => States::of(&[Instantiated]),
             Function::ExitInitializationMode => States::of(&[InitializationMode]),
@@ -215,20 +208,14 @@ impl Function {
         if self.allowed().contains(state) {
             return Ok(());
         }
-        let mut text = format!(
-            "illegal call sequence: not allowed in state {} (allowed in: {})",
-            state.name(),
-            self.allowed().names()
-        );
+        let mut text = format!("illegal call sequence: not allowed in state {} (allowed in: {})", state.name(), self.allowed().names());
         match (self, state) {
             (Function::CancelStep, _) => {
                 text.push_str("; there is never a step to cancel: fmi2DoStep runs synchronously (canRunAsynchronuously=false)")
             }
             (_, State::Fatal) => text.push_str("; an earlier call failed fatally, only fmi2FreeInstance is possible"),
             (_, State::Error) => text.push_str("; an earlier call failed, call fmi2Reset or fmi2FreeInstance"),
-            (Function::DoStep, State::InitializationMode | State::Instantiated) => {
-                text.push_str("; call fmi2ExitInitializationMode first")
-            }
+            (Function::DoStep, State::InitializationMode | State::Instantiated) => text.push_str("; call fmi2ExitInitializationMode first"),
             _ => {}
         }
         Err(text)

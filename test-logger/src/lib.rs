@@ -59,19 +59,12 @@ impl Capture {
 
     /// Records with this status whose formatted message contains every needle.
     pub fn matching(&self, status: u32, needles: &[&str]) -> Vec<Record> {
-        self.records()
-            .into_iter()
-            .filter(|r| r.status == status && needles.iter().all(|n| r.message.contains(n)))
-            .collect()
+        self.records().into_iter().filter(|r| r.status == status && needles.iter().all(|n| r.message.contains(n))).collect()
     }
 
     /// All records as text, for assertion messages.
     pub fn dump(&self) -> String {
-        self.records()
-            .iter()
-            .map(|r| format!("[{} {} {}] {}", r.instance, r.status, r.category, r.message))
-            .collect::<Vec<_>>()
-            .join("\n")
+        self.records().iter().map(|r| format!("[{} {} {}] {}", r.instance, r.status, r.category, r.message)).collect::<Vec<_>>().join("\n")
     }
 }
 
@@ -97,9 +90,8 @@ extern "C" fn fmi_test_logger_sink(
     }
     // SAFETY: env is a `Capture` (see `Capture::env`), the strings are NUL-terminated.
     let capture = unsafe { &*(env as *const Capture) };
-    let record = unsafe {
-        Record { instance: text(instance), status, category: text(category), format: text(format), message: text(message) }
-    };
+    let record =
+        unsafe { Record { instance: text(instance), status, category: text(category), format: text(format), message: text(message) } };
     if let Ok(mut v) = capture.records.lock() {
         v.push(record);
     }

@@ -181,13 +181,13 @@ pub fn parse_data(text: &str, origin: &str) -> DataFile {
                 }
             }
             Section::Atoms => {
-                assert!(toks.len() == 7 || toks.len() == 10, "{origin}:{line_no}: an Atoms line of atom_style granular has 7 or 10 fields: '{line}'");
+                assert!(
+                    toks.len() == 7 || toks.len() == 10,
+                    "{origin}:{line_no}: an Atoms line of atom_style granular has 7 or 10 fields: '{line}'"
+                );
                 let f = |k: usize, what: &str| parse_f64(toks[k], what, line_no, origin);
-                let image = if toks.len() == 10 {
-                    [toks[7].parse().unwrap(), toks[8].parse().unwrap(), toks[9].parse().unwrap()]
-                } else {
-                    [0; 3]
-                };
+                let image =
+                    if toks.len() == 10 { [toks[7].parse().unwrap(), toks[8].parse().unwrap(), toks[9].parse().unwrap()] } else { [0; 3] };
                 atoms.push(DataAtom {
                     id: toks[0].parse().unwrap_or_else(|_| panic!("{origin}:{line_no}: bad atom id '{}'", toks[0])),
                     atom_type: toks[1].parse().unwrap_or_else(|_| panic!("{origin}:{line_no}: bad atom type '{}'", toks[1])),
@@ -221,7 +221,11 @@ pub fn parse_data(text: &str, origin: &str) -> DataFile {
 /// Image flags are applied to the positions (x + image * box length). The data file's density must
 /// match the material's (this crate keeps the density per material); `density_rel_tol` allows the
 /// last-digit noise that LIGGGHTS' `write_data` introduces (it writes rmass / (4/3 pi r^3)).
-pub fn particles_from_data(data: &DataFile, scene_materials: &[dem_step_monitor::dem::scene::MaterialSpec], density_rel_tol: f64) -> Vec<ParticleSpec> {
+pub fn particles_from_data(
+    data: &DataFile,
+    scene_materials: &[dem_step_monitor::dem::scene::MaterialSpec],
+    density_rel_tol: f64,
+) -> Vec<ParticleSpec> {
     let len = data.hi - data.lo;
     data.atoms
         .iter()
@@ -250,24 +254,40 @@ pub fn particles_from_data(data: &DataFile, scene_materials: &[dem_step_monitor:
 /// (except `source`).
 pub fn scene_toml(scene: &Scene, data: &str) -> String {
     let v = |x: &Vec3| format!("[{}, {}, {}]", num(x.x), num(x.y), num(x.z));
-    let m = |rows: &Vec<Vec<f64>>| format!("[{}]", rows.iter().map(|r| format!("[{}]", r.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))).collect::<Vec<_>>().join(", "));
+    let m = |rows: &Vec<Vec<f64>>| {
+        format!(
+            "[{}]",
+            rows.iter().map(|r| format!("[{}]", r.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))).collect::<Vec<_>>().join(", ")
+        )
+    };
     let mut s = String::new();
     writeln!(s, "# {}", scene.source).unwrap();
     writeln!(s, "gravity = {}", v(&scene.gravity)).unwrap();
     let p = scene.domain.periodic;
-    writeln!(s, "domain = {{ lo = {}, hi = {}, periodic = [{}, {}, {}] }}", v(&scene.domain.lo), v(&scene.domain.hi), p[0], p[1], p[2]).unwrap();
+    writeln!(s, "domain = {{ lo = {}, hi = {}, periodic = [{}, {}, {}] }}", v(&scene.domain.lo), v(&scene.domain.hi), p[0], p[1], p[2])
+        .unwrap();
     let normal = match scene.contact.normal {
         NormalModel::Hertz => "normal = \"hertz\"".to_string(),
-        NormalModel::Hooke { characteristic_velocity } => format!("normal = \"hooke\", characteristic_velocity = {}", num(characteristic_velocity)),
+        NormalModel::Hooke { characteristic_velocity } => {
+            format!("normal = \"hooke\", characteristic_velocity = {}", num(characteristic_velocity))
+        }
     };
     let tangential = if scene.contact.tangential == TangentialModel::History { "history" } else { "none" };
     writeln!(s, "contact = {{ {normal}, tangential = \"{tangential}\", limit_force = {} }}", scene.contact.limit_force).unwrap();
     for mat in &scene.materials {
-        writeln!(s, "\n[[material]]\nyoungs_modulus = {}\npoisson_ratio = {}\ndensity = {}", num(mat.youngs_modulus), num(mat.poisson_ratio), num(mat.density)).unwrap();
+        writeln!(
+            s,
+            "\n[[material]]\nyoungs_modulus = {}\npoisson_ratio = {}\ndensity = {}",
+            num(mat.youngs_modulus),
+            num(mat.poisson_ratio),
+            num(mat.density)
+        )
+        .unwrap();
     }
     writeln!(s, "\n[pair]\nrestitution = {}\nfriction = {}", m(&scene.restitution), m(&scene.friction)).unwrap();
     for w in &scene.walls {
-        writeln!(s, "\n[[wall]]\npoint = {}\nnormal = {}\nmaterial = {}\ndriven = {}", v(&w.point), v(&w.normal), w.material + 1, w.driven).unwrap();
+        writeln!(s, "\n[[wall]]\npoint = {}\nnormal = {}\nmaterial = {}\ndriven = {}", v(&w.point), v(&w.normal), w.material + 1, w.driven)
+            .unwrap();
         if let Some(d) = w.drive {
             writeln!(s, "drive = {{ amplitude = {}, frequency = {} }}", num(d.amplitude), num(d.frequency)).unwrap();
         }
@@ -311,12 +331,25 @@ pub struct Setup {
 
 impl Setup {
     pub fn new(dt: f64, skin: f64, steps: u64) -> Setup {
-        Setup { dt, skin, steps, wall_velocity: 0.0, commands: vec![], thermo: vec![], thermo_every: 0, dump_every: 0, after: vec![], data_file: None, newton_on: false }
+        Setup {
+            dt,
+            skin,
+            steps,
+            wall_velocity: 0.0,
+            commands: vec![],
+            thermo: vec![],
+            thermo_every: 0,
+            dump_every: 0,
+            after: vec![],
+            data_file: None,
+            newton_on: false,
+        }
     }
 }
 
 /// The columns of the particle dump, every number at 17 significant digits.
-pub const DUMP_COLUMNS: &[&str] = &["id", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", "radius", "fx", "fy", "fz", "tqx", "tqy", "tqz"];
+pub const DUMP_COLUMNS: &[&str] =
+    &["id", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", "radius", "fx", "fy", "fz", "tqx", "tqy", "tqz"];
 
 /// An input script and the files it reads.
 #[derive(Clone, Debug)]
@@ -426,7 +459,10 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
     w(&mut s, &format!("fix m1 all property/global youngsModulus peratomtype {}", per_type(&|k| scene.materials[k].youngs_modulus)));
     w(&mut s, &format!("fix m2 all property/global poissonsRatio peratomtype {}", per_type(&|k| scene.materials[k].poisson_ratio)));
     w(&mut s, &format!("fix m3 all property/global coefficientRestitution peratomtypepair {n} {}", per_pair(&scene.restitution, false)));
-    w(&mut s, &format!("fix m4 all property/global coefficientFriction peratomtypepair {n} {}", per_pair(&scene.friction, tangential_none)));
+    w(
+        &mut s,
+        &format!("fix m4 all property/global coefficientFriction peratomtypepair {n} {}", per_pair(&scene.friction, tangential_none)),
+    );
     let normal = match scene.contact.normal {
         NormalModel::Hertz => "hertz",
         NormalModel::Hooke { characteristic_velocity } => {
@@ -454,7 +490,8 @@ pub fn script(scene: &Scene, setup: &Setup) -> Result<Script, String> {
         if wall.drive.is_some() {
             return Err(format!("{name}: a scene drive (sinusoidal motion) has no LIGGGHTS counterpart here"));
         }
-        let (a, _) = axis_of(&wall.normal).ok_or_else(|| format!("{name}: only axis-aligned walls are supported (normal {:?})", wall.normal))?;
+        let (a, _) =
+            axis_of(&wall.normal).ok_or_else(|| format!("{name}: only axis-aligned walls are supported (normal {:?})", wall.normal))?;
         let wall_type = wall.material + 1;
         if wall.driven {
             files.push((format!("{name}.stl"), plane_stl(wall, &d.lo, &d.hi, &name)?));
@@ -705,7 +742,12 @@ fn parse_loop_times(log: &str) -> Vec<LoopTime> {
         .filter_map(|l| {
             let t: Vec<&str> = l.split_whitespace().collect();
             // Loop time of T on P procs for N steps with A atoms[, ...]
-            Some(LoopTime { seconds: t.get(3)?.parse().ok()?, procs: t.get(5)?.parse().ok()?, steps: t.get(8)?.parse().ok()?, atoms: t.get(11)?.trim_end_matches(',').parse().ok()? })
+            Some(LoopTime {
+                seconds: t.get(3)?.parse().ok()?,
+                procs: t.get(5)?.parse().ok()?,
+                steps: t.get(8)?.parse().ok()?,
+                atoms: t.get(11)?.trim_end_matches(',').parse().ok()?,
+            })
         })
         .collect()
 }
@@ -734,11 +776,8 @@ pub fn run_in(dir: &Path) -> Output {
         Ok(text) => parse_dump(&text),
         Err(_) => vec![],
     };
-    let neighbor_builds = log
-        .lines()
-        .filter_map(|l| l.strip_prefix("Neighbor list builds = "))
-        .filter_map(|x| x.trim().parse().ok())
-        .collect();
+    let neighbor_builds =
+        log.lines().filter_map(|l| l.strip_prefix("Neighbor list builds = ")).filter_map(|x| x.trim().parse().ok()).collect();
     Output { dir: dir.to_path_buf(), thermo: parse_thermo(&log), frames, loop_times: parse_loop_times(&log), neighbor_builds, log }
 }
 

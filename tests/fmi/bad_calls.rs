@@ -247,7 +247,12 @@ fn do_step_refuses_a_wrong_point_or_step_size() {
     f.init(0.0);
     assert_eq!(f.step(0.0, 1e-4), OK);
     for (t, h, needles) in [
-        (0.5, 1e-4, &["fmi2DoStep: currentCommunicationPoint = 5.00000000000000000e-1 does not match the time of the FMU, 1.00000000000000005e-4"][..]),
+        (
+            0.5,
+            1e-4,
+            &["fmi2DoStep: currentCommunicationPoint = 5.00000000000000000e-1 does not match the time of the FMU, 1.00000000000000005e-4"]
+                [..],
+        ),
         (0.0, 1e-4, &["does not match"][..]),
         (1e-4 + 1e-7, 1e-4, &["does not match"][..]),
         (1e-4, 0.0, &["fmi2DoStep: communicationStepSize = 0e0 must be finite and > 0"][..]),
@@ -291,7 +296,10 @@ fn unsupported_functions_say_so() {
         assert_eq!(b.fmi2SerializeFMUstate(f.c, 0x8 as _, null_mut(), 0), ERROR);
         assert_eq!(b.fmi2DeSerializeFMUstate(f.c, null(), 0, &mut state), ERROR);
         f.expect_log(ERROR, &["fmi2DeSerializeFMUstate: not supported"]);
-        assert_eq!(b.fmi2GetDirectionalDerivative(f.c, vrs.as_ptr(), 1, [vr::WALL_VELOCITY].as_ptr(), 1, [1.0].as_ptr(), r.as_mut_ptr()), ERROR);
+        assert_eq!(
+            b.fmi2GetDirectionalDerivative(f.c, vrs.as_ptr(), 1, [vr::WALL_VELOCITY].as_ptr(), 1, [1.0].as_ptr(), r.as_mut_ptr()),
+            ERROR
+        );
         f.expect_log(ERROR, &["fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative=false)"]);
         assert_eq!(b.fmi2SetRealInputDerivatives(f.c, [vr::WALL_VELOCITY].as_ptr(), 1, order.as_ptr(), [1.0].as_ptr()), ERROR);
         f.expect_log(ERROR, &["fmi2SetRealInputDerivatives: not supported (canInterpolateInputs=false)"]);
@@ -366,7 +374,11 @@ fn calls_refused_in_the_error_state_name_the_earlier_failure() {
     assert_eq!(f.exit(), ERROR);
     f.expect_log(
         ERROR,
-        &["fmi2ExitInitializationMode: illegal call sequence: not allowed in state Error", "(the earlier failure: fmi2GetReal: initialization failed: scene file", "no-such-scene-file.toml"],
+        &[
+            "fmi2ExitInitializationMode: illegal call sequence: not allowed in state Error",
+            "(the earlier failure: fmi2GetReal: initialization failed: scene file",
+            "no-such-scene-file.toml",
+        ],
     );
     assert_eq!(f.reset(), OK);
     assert_eq!(f.step(0.0, 1e-3), ERROR);

@@ -101,16 +101,12 @@ const _: () = {
     assert!(offset_of!(ffi::fmi2CallbackFunctions, allocateMemory) == offset_of!(sys::fmi2CallbackFunctions, allocateMemory));
     assert!(offset_of!(ffi::fmi2CallbackFunctions, freeMemory) == offset_of!(sys::fmi2CallbackFunctions, freeMemory));
     assert!(offset_of!(ffi::fmi2CallbackFunctions, stepFinished) == offset_of!(sys::fmi2CallbackFunctions, stepFinished));
-    assert!(
-        offset_of!(ffi::fmi2CallbackFunctions, componentEnvironment)
-            == offset_of!(sys::fmi2CallbackFunctions, componentEnvironment)
-    );
+    assert!(offset_of!(ffi::fmi2CallbackFunctions, componentEnvironment) == offset_of!(sys::fmi2CallbackFunctions, componentEnvironment));
     assert!(size_of::<ffi::fmi2EventInfo>() == size_of::<sys::fmi2EventInfo>());
 };
 
 // The scalar typedefs and the enumerator values.
-const _: [sys::fmi2Status; 6] =
-    [ffi::fmi2OK, ffi::fmi2Warning, ffi::fmi2Discard, ffi::fmi2Error, ffi::fmi2Fatal, ffi::fmi2Pending];
+const _: [sys::fmi2Status; 6] = [ffi::fmi2OK, ffi::fmi2Warning, ffi::fmi2Discard, ffi::fmi2Error, ffi::fmi2Fatal, ffi::fmi2Pending];
 const _: () = {
     assert!(ffi::fmi2OK == sys::fmi2Status_fmi2OK);
     assert!(ffi::fmi2Warning == sys::fmi2Status_fmi2Warning);

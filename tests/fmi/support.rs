@@ -11,8 +11,7 @@ use fmi_sys::fmi2 as sys;
 use fmi_test_logger::Capture;
 
 pub use sys::{
-    fmi2Status_fmi2Discard as DISCARD, fmi2Status_fmi2Error as ERROR,
-    fmi2Status_fmi2OK as OK, fmi2Status_fmi2Warning as WARNING,
+    fmi2Status_fmi2Discard as DISCARD, fmi2Status_fmi2Error as ERROR, fmi2Status_fmi2OK as OK, fmi2Status_fmi2Warning as WARNING,
 };
 pub const CS: sys::fmi2Type = sys::fmi2Type_fmi2CoSimulation;
 pub const ME: sys::fmi2Type = sys::fmi2Type_fmi2ModelExchange;

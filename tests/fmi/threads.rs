@@ -20,11 +20,8 @@ const CASES: [(&str, f64, f64); 4] = [("impact", 1e-5, 0.0), ("impact", 3e-6, 0.
 #[test]
 fn instances_in_threads_are_independent() {
     let alone: Vec<Vec<String>> = CASES.iter().map(|(s, dt, v)| run("alone", s, *dt, *v, 20)).collect();
-    let handles: Vec<_> = CASES
-        .iter()
-        .enumerate()
-        .map(|(k, &(s, dt, v))| std::thread::spawn(move || run(&format!("thread-{k}"), s, dt, v, 20)))
-        .collect();
+    let handles: Vec<_> =
+        CASES.iter().enumerate().map(|(k, &(s, dt, v))| std::thread::spawn(move || run(&format!("thread-{k}"), s, dt, v, 20))).collect();
     for (k, h) in handles.into_iter().enumerate() {
         assert_eq!(h.join().unwrap(), alone[k], "case {k}");
     }

@@ -53,7 +53,17 @@ pub fn head_on(radius: f64, mat: MaterialSpec, e: f64, speed_each: f64, gap: f64
 
 /// One sphere (material 0) moving towards a floor z = 0 (material 1) with velocity `v` (v.z < 0),
 /// its surface `gap` above the floor.
-pub fn on_floor(radius: f64, sphere: MaterialSpec, wall: MaterialSpec, e: f64, mu: f64, tangential: bool, v: Vec3, omega: Vec3, gap: f64) -> Scene {
+pub fn on_floor(
+    radius: f64,
+    sphere: MaterialSpec,
+    wall: MaterialSpec,
+    e: f64,
+    mu: f64,
+    tangential: bool,
+    v: Vec3,
+    omega: Vec3,
+    gap: f64,
+) -> Scene {
     let mut s = empty_scene(vec![sphere, wall], e, mu, contact(tangential));
     s.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 1, driven: false, drive: None });
     s.particles.push(particle(radius, 0, v3(0.0, 0.0, radius + gap), v, omega));
@@ -114,7 +124,11 @@ pub fn run_collision(w: &mut World, dt: f64, max_steps: usize, gap: impl Fn(&Wor
     let max_overlap = if k > 0 && k + 1 < ov.len() {
         let (a, b, c) = (ov[k - 1], ov[k], ov[k + 1]);
         let den = a - 2.0 * b + c;
-        if den != 0.0 { b - 0.125 * (a - c) * (a - c) / den } else { b }
+        if den != 0.0 {
+            b - 0.125 * (a - c) * (a - c) / den
+        } else {
+            b
+        }
     } else {
         ov[k]
     };

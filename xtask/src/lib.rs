@@ -168,11 +168,8 @@ pub fn variable_table_markdown(md: &ModelDescription) -> String {
     s.push_str(&format!("|{}\n", "---|".repeat(HEADERS.len())));
     for v in &md.model_variables.variables {
         let row = variable_row(v);
-        let cells: Vec<String> = row
-            .iter()
-            .enumerate()
-            .map(|(k, c)| if k == 0 { format!("`{}`", md_escape(c)) } else { md_escape(c) })
-            .collect();
+        let cells: Vec<String> =
+            row.iter().enumerate().map(|(k, c)| if k == 0 { format!("`{}`", md_escape(c)) } else { md_escape(c) }).collect();
         s.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
     s
@@ -277,16 +274,15 @@ pub fn documentation_html_with(md: &ModelDescription, scene_md: Option<&str>) ->
                 html_escape(c.description.as_deref().unwrap_or(""))
             ));
         }
-        h.push_str("</table>\n<p>Warnings and errors are always logged; <code>loggingOn</code> and \
-                    <code>fmi2SetDebugLogging</code> switch the other categories.</p>\n");
+        h.push_str(
+            "</table>\n<p>Warnings and errors are always logged; <code>loggingOn</code> and \
+                    <code>fmi2SetDebugLogging</code> switch the other categories.</p>\n",
+        );
     }
     let cs = &md.co_simulation;
     let flag = |b: Option<bool>| if b.unwrap_or(false) { "yes" } else { "no" };
     h.push_str("<h2>Capabilities</h2>\n<ul>\n");
-    h.push_str(&format!(
-        "<li>variable communication step size: {}</li>\n",
-        flag(cs.can_handle_variable_communication_step_size)
-    ));
+    h.push_str(&format!("<li>variable communication step size: {}</li>\n", flag(cs.can_handle_variable_communication_step_size)));
     h.push_str(&format!("<li>get/set FMU state: {}</li>\n", flag(cs.can_get_and_set_fmu_state)));
     h.push_str(&format!("<li>serialize FMU state: {}</li>\n", flag(cs.can_serialize_fmu_state)));
     h.push_str(&format!("<li>directional derivatives: {}</li>\n", flag(cs.provides_directional_derivative)));
@@ -294,8 +290,10 @@ pub fn documentation_html_with(md: &ModelDescription, scene_md: Option<&str>) ->
     h.push_str(&format!("<li>asynchronous steps: {}</li>\n", flag(cs.can_run_asynchronuously)));
     h.push_str("</ul>\n");
     if let Some(scene) = scene_md {
-        h.push_str("<h2>Scene files</h2>\n<p>From the project's README (markdown). The built-in scenes in \
-                    <code>resources/scenes/</code> are examples.</p>\n<pre>");
+        h.push_str(
+            "<h2>Scene files</h2>\n<p>From the project's README (markdown). The built-in scenes in \
+                    <code>resources/scenes/</code> are examples.</p>\n<pre>",
+        );
         h.push_str(&html_escape(scene));
         h.push_str("</pre>\n");
     }
@@ -318,7 +316,11 @@ mod tests {
         // The FMU's page carries the README's scene-file reference, up to the next section.
         let readme = fs::read_to_string(workspace_root().join("README.md")).unwrap();
         let scene = scene_reference(&readme).expect("the README has a Scene files section");
-        assert!(scene.starts_with("## Scene files") && scene.contains("### Errors") && !scene.contains("\n## "), "{}", &scene[..200.min(scene.len())]);
+        assert!(
+            scene.starts_with("## Scene files") && scene.contains("### Errors") && !scene.contains("\n## "),
+            "{}",
+            &scene[..200.min(scene.len())]
+        );
         let with = documentation_html_with(&md, Some(scene));
         assert!(with.contains("<h2>Scene files</h2>") && with.contains("[[particles]]") && with.len() > html.len() + scene.len());
     }

@@ -109,7 +109,14 @@ fn root(g: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// One Dormand-Prince 5(4) step (FSAL): the new state, its derivative, and the scaled error norm.
-fn dopri_step(f: &impl Fn([f64; 2]) -> [f64; 2], y: [f64; 2], k1: [f64; 2], h: f64, scale: &[f64; 2], rtol: f64) -> ([f64; 2], [f64; 2], f64) {
+fn dopri_step(
+    f: &impl Fn([f64; 2]) -> [f64; 2],
+    y: [f64; 2],
+    k1: [f64; 2],
+    h: f64,
+    scale: &[f64; 2],
+    rtol: f64,
+) -> ([f64; 2], [f64; 2], f64) {
     let add = |y: [f64; 2], terms: &[(f64, [f64; 2])]| {
         let mut r = y;
         for (c, k) in terms {

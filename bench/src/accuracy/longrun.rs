@@ -229,7 +229,14 @@ fn bed_run(csv: &mut Csv, steps: u64) -> std::io::Result<BedResult> {
             ts.push(t);
             es.push(e - e_start.total());
             if k % csv_every == 0 {
-                csv.row(vec!["bed_at_rest".into(), k.into(), t.into(), ((e - e_start.total()) / e_start.gravitational).into(), ke.into(), w.stats.n_contacts.into()])?;
+                csv.row(vec![
+                    "bed_at_rest".into(),
+                    k.into(),
+                    t.into(),
+                    ((e - e_start.total()) / e_start.gravitational).into(),
+                    ke.into(),
+                    w.stats.n_contacts.into(),
+                ])?;
             }
         }
         if k % 10_000 == 0 {
@@ -264,13 +271,17 @@ fn bed_run(csv: &mut Csv, steps: u64) -> std::io::Result<BedResult> {
 
 /// Both long runs (`steps` each); writes long_run.csv and returns the Markdown summary.
 pub fn run_all(out: &Path, steps: u64) -> std::io::Result<String> {
-    let mut csv = Csv::create(&out.join("long_run.csv"), &["run", "step", "time", "relative_energy_change", "kinetic_energy", "n_contacts"])?;
+    let mut csv =
+        Csv::create(&out.join("long_run.csv"), &["run", "step", "time", "relative_energy_change", "kinetic_energy", "n_contacts"])?;
     let scene = elastic_gas();
     let w = World::new(&scene, SKIN).expect("scene");
     let c = Monitor::new(&w, false).check(&w, 1.0, &default_settings(SKIN));
     let dt_limit = c.dt_limit;
     let dt_hertz = 0.1 * c.hertz_time;
-    eprintln!("elastic gas: dt_limit = {dt_limit:.4e} s (t_r = {:.4e} s, t_h = {:.4e} s); dt = 0.1 t_h = {dt_hertz:.4e} s", c.rayleigh_time, c.hertz_time);
+    eprintln!(
+        "elastic gas: dt_limit = {dt_limit:.4e} s (t_r = {:.4e} s, t_h = {:.4e} s); dt = 0.1 t_h = {dt_hertz:.4e} s",
+        c.rayleigh_time, c.hertz_time
+    );
     let gases = vec![
         gas_run(&mut csv, "gas_0.1_t_h", dt_hertz, steps)?,
         gas_run(&mut csv, "gas_dt_limit", dt_limit, steps)?,
@@ -281,7 +292,9 @@ pub fn run_all(out: &Path, steps: u64) -> std::io::Result<String> {
     let bed = bed_run(&mut csv, steps)?;
     csv.finish()?;
     let mut s = String::new();
-    s.push_str("Elastic gas (built-in gas, e = 1, mu = 0, 500 spheres), relative energy change e(t) = (E(t) - E0)/E0 sampled every 100 steps:\n\n");
+    s.push_str(
+        "Elastic gas (built-in gas, e = 1, mu = 0, 500 spheres), relative energy change e(t) = (E(t) - E0)/E0 sampled every 100 steps:\n\n",
+    );
     s.push_str("| run | dt | fraction_r | fraction_h (initial, max) | steps | contacts (mean) | max abs(e) | rms of e about its trend | trend drift over the run | last tenth - first tenth | e at the end | CPU |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for g in &gases {

@@ -105,7 +105,14 @@ pub fn sweep(out: &Path, only: &[String], contacts: ContactCheck) -> std::io::Re
         let monitor = Monitor::new(&world, false);
         let dt_limit0 = monitor.check(&world, 1.0, &default_settings(SKIN)).dt_limit;
         let dt_ref = REFERENCE_FRACTION * dt_limit0;
-        eprintln!("{}: {} particles, {} s; reference: {} runs at dt = {:.4e} s", sc.scene, world.n_particles(), sc.duration, REFERENCE_MEMBERS, dt_ref);
+        eprintln!(
+            "{}: {} particles, {} s; reference: {} runs at dt = {:.4e} s",
+            sc.scene,
+            world.n_particles(),
+            sc.duration,
+            REFERENCE_MEMBERS,
+            dt_ref
+        );
         let (reference, members) = stress_core::reference(&scene, SKIN, dt_ref, sc.duration, REFERENCE_MEMBERS, contacts);
         for (m, r) in members.iter().enumerate() {
             refs.row(vec![
@@ -220,7 +227,11 @@ pub fn summary(rows: &[Row]) -> String {
         kinds.sort();
         kinds.dedup();
         let (fd, fr, fh) = match first {
-            Some(x) => (format!("{:.2}", x.run.dt / x.dt_scale), format!("{:.3}", x.run.fraction_rayleigh), format!("{:.3}", x.run.max_fraction_hertz)),
+            Some(x) => (
+                format!("{:.2}", x.run.dt / x.dt_scale),
+                format!("{:.3}", x.run.fraction_rayleigh),
+                format!("{:.3}", x.run.max_fraction_hertz),
+            ),
             None => ("-".into(), "-".into(), "-".into()),
         };
         s.push_str(&format!(

@@ -417,7 +417,16 @@ pub fn impact_scene(name: &'static str) -> SceneResult {
         points.push(Point { scene: name, n, default, run, errors });
     }
     bar.finish_and_clear();
-    SceneResult { ensemble: vec![], scene: name, t_h, t_r, metrics: IMPACT_METRICS.to_vec(), floor: vec![0.0; 3], points, reference_cpu: 0.0 }
+    SceneResult {
+        ensemble: vec![],
+        scene: name,
+        t_h,
+        t_r,
+        metrics: IMPACT_METRICS.to_vec(),
+        floor: vec![0.0; 3],
+        points,
+        reference_cpu: 0.0,
+    }
 }
 
 /// A bed or shaker sweep: `tail` is the averaging tail of packing height and coordination number,
@@ -559,11 +568,8 @@ pub fn observed_order(r: &SceneResult, m: usize) -> Option<(f64, usize)> {
 /// ratio or below met `target` on metric m (failed runs count as missing it). None if even the
 /// smallest dt misses it.
 pub fn threshold(r: &SceneResult, m: usize, target: f64, ratio: impl Fn(&Ratios) -> f64) -> Option<f64> {
-    let mut pts: Vec<(f64, f64)> = r
-        .points
-        .iter()
-        .map(|p| (ratio(&p.run.ratios), if p.run.failure.is_none() { p.errors[m] } else { f64::INFINITY }))
-        .collect();
+    let mut pts: Vec<(f64, f64)> =
+        r.points.iter().map(|p| (ratio(&p.run.ratios), if p.run.failure.is_none() { p.errors[m] } else { f64::INFINITY })).collect();
     pts.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
     let mut best = None;
     for (x, e) in pts {
@@ -681,7 +687,9 @@ pub fn summary(results: &[SceneResult]) -> String {
             ));
         }
     }
-    s.push_str("\nn/a: a single run of a chaotic flow differs from another equally valid run by the chaos floor; see the ensembles below.\n");
+    s.push_str(
+        "\nn/a: a single run of a chaotic flow differs from another equally valid run by the chaos floor; see the ensembles below.\n",
+    );
     s.push_str(&format!("\nBed and shaker, ensembles of independent random packings (placement seeds 1 to the ensemble size) against the reference ensemble of the same size at t_h/{REFERENCE_N}: relative difference of the ensemble means +- one standard error (histories: L2 norm of the difference of the mean histories, and its noise level):\n\n"));
     s.push_str("| scene | runs per ensemble | dt | fraction_r | fraction_h (max) | kinetic_energy | wall_force | packing_height | coordination |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in results {
@@ -718,7 +726,10 @@ pub fn summary(results: &[SceneResult]) -> String {
     s.push_str("\nRun time (CPU, one thread):\n");
     for r in results {
         let tot: f64 = r.points.iter().map(|p| p.run.cpu_seconds).sum();
-        s.push_str(&format!("- {}: sweep {:.1} s, reference {:.1} s; t_h = {:.4e} s, t_r = {:.4e} s\n", r.scene, tot, r.reference_cpu, r.t_h, r.t_r));
+        s.push_str(&format!(
+            "- {}: sweep {:.1} s, reference {:.1} s; t_h = {:.4e} s, t_r = {:.4e} s\n",
+            r.scene, tot, r.reference_cpu, r.t_h, r.t_r
+        ));
     }
     s
 }

@@ -13,8 +13,8 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dem_bench::accuracy::{longrun, stress, workprec};
 use dem_bench::accuracy::stress_core::ContactCheck;
+use dem_bench::accuracy::{longrun, stress, workprec};
 
 #[derive(Parser)]
 #[command(about = "Accuracy and stability benchmarks of DemStepMonitor (issue 6)")]

@@ -1,15 +1,15 @@
 //! `cargo run --release -p dem-bench --bin perf -- <subcommand>`: performance of this project,
 //! side by side with LIGGGHTS 3.8 (serial). See docs/performance.md.
 
-#[path = "../../../tests/common/liggghts.rs"]
-#[allow(dead_code)]
-mod liggghts;
 #[path = "../perf/abi.rs"]
 mod abi;
 #[path = "../perf/common.rs"]
 mod common;
 #[path = "../perf/compare.rs"]
 mod compare;
+#[path = "../../../tests/common/liggghts.rs"]
+#[allow(dead_code)]
+mod liggghts;
 #[path = "../perf/overheads.rs"]
 mod overheads;
 #[path = "../perf/scaling.rs"]
@@ -170,7 +170,9 @@ fn main() {
                 eprintln!("  could not draw docs/perf_scaling.png (python3 with matplotlib needed): {status:?}");
             }
         }
-        Cmd::ScalingChild { n, steps, threads, frictionless, rotate } => scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate }),
+        Cmd::ScalingChild { n, steps, threads, frictionless, rotate } => {
+            scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate })
+        }
         Cmd::Run { scene, steps_scale, threads, general, evaluation } => {
             use dem_step_monitor::dem::forces::{Evaluation, EVALUATION};
             let form = match evaluation.as_str() {
@@ -277,7 +279,12 @@ fn print_compare(rows: &[compare::Row], runs: usize) {
 fn print_overheads(o: &overheads::Overheads) {
     use common::median;
     println!("machine: {}", common::machine());
-    println!("monitor (bed, {} particles, one DoStep of {} steps, CPU time, median of {}):", o.bed_particles, o.bed_steps, o.monitor_ratio.len());
+    println!(
+        "monitor (bed, {} particles, one DoStep of {} steps, CPU time, median of {}):",
+        o.bed_particles,
+        o.bed_steps,
+        o.monitor_ratio.len()
+    );
     println!("| monitor | ns per particle-step |");
     println!("|---|---:|");
     println!("| nevery = 1 | {:.2} |", median(&o.monitor_on_ns));
@@ -300,30 +307,66 @@ fn print_overheads(o: &overheads::Overheads) {
     common::write_csv(
         &scenes::out_dir().join("overheads.csv"),
         "monitor_on_ns,monitor_off_ns,monitor_overhead_percent,dostep_per_call_us,abi_dostep_per_call_us",
-        &[format!("{:.3},{:.3},{:.3},{:.4},{:.4}", median(&o.monitor_on_ns), median(&o.monitor_off_ns), (median(&o.monitor_ratio) - 1.0) * 100.0, median(&o.per_call_us), median(&o.abi_per_call_us))],
+        &[format!(
+            "{:.3},{:.3},{:.3},{:.4},{:.4}",
+            median(&o.monitor_on_ns),
+            median(&o.monitor_off_ns),
+            (median(&o.monitor_ratio) - 1.0) * 100.0,
+            median(&o.per_call_us),
+            median(&o.abi_per_call_us)
+        )],
     );
 }
 
 fn print_kernel(s: &overheads::Special, t: &[overheads::ThreadPoint]) {
     use common::median;
     println!("machine: {}", common::machine());
-    println!("specialisation: frictionless single-material periodic gas (4000 particles, 2000 steps), CPU time, median of {}", s.specialised_ns.len());
+    println!(
+        "specialisation: frictionless single-material periodic gas (4000 particles, 2000 steps), CPU time, median of {}",
+        s.specialised_ns.len()
+    );
     println!("  specialised kernel ({}): {:.1} ns per particle-step", s.features, median(&s.specialised_ns));
     println!("  general kernel (every feature on): {:.1} ns per particle-step", median(&s.general_ns));
-    println!("  speed-up {:.2}x; positions, velocities, spins bit-identical: {}", median(&s.general_ns) / median(&s.specialised_ns), s.identical);
+    println!(
+        "  speed-up {:.2}x; positions, velocities, spins bit-identical: {}",
+        median(&s.general_ns) / median(&s.specialised_ns),
+        s.identical
+    );
     println!("threads: settled bed, wall-clock time per particle-step, median");
     println!("| particles | slabs | 1 thread (ns) | 2 threads (ns) | speed-up | bit-identical |");
     println!("|---:|---:|---:|---:|---:|---|");
     let mut csv = Vec::new();
     for p in t {
-        println!("| {} | {} | {:.1} | {:.1} | {:.2}x | {} |", p.n, p.slabs, median(&p.one), median(&p.two), median(&p.one) / median(&p.two), p.identical);
-        csv.push(format!("{},{},{:.3},{:.3},{:.3},{}", p.n, p.slabs, median(&p.one), median(&p.two), median(&p.one) / median(&p.two), p.identical));
+        println!(
+            "| {} | {} | {:.1} | {:.1} | {:.2}x | {} |",
+            p.n,
+            p.slabs,
+            median(&p.one),
+            median(&p.two),
+            median(&p.one) / median(&p.two),
+            p.identical
+        );
+        csv.push(format!(
+            "{},{},{:.3},{:.3},{:.3},{}",
+            p.n,
+            p.slabs,
+            median(&p.one),
+            median(&p.two),
+            median(&p.one) / median(&p.two),
+            p.identical
+        ));
     }
     common::write_csv(&scenes::out_dir().join("threads.csv"), "particles,slabs,one_thread_ns,two_threads_ns,speedup,identical", &csv);
     common::write_csv(
         &scenes::out_dir().join("specialisation.csv"),
         "specialised_ns,general_ns,speedup,identical",
-        &[format!("{:.3},{:.3},{:.3},{}", median(&s.specialised_ns), median(&s.general_ns), median(&s.general_ns) / median(&s.specialised_ns), s.identical)],
+        &[format!(
+            "{:.3},{:.3},{:.3},{}",
+            median(&s.specialised_ns),
+            median(&s.general_ns),
+            median(&s.general_ns) / median(&s.specialised_ns),
+            s.identical
+        )],
     );
 }
 
@@ -343,6 +386,11 @@ fn builtin() {
         }
         let (wall, cpu) = (t0.elapsed().as_secs_f64(), common::thread_cpu_seconds() - c0);
         let n = m.outputs.n_particles as f64;
-        println!("| {name} | {} | {wall:.2} | {cpu:.2} | {:.1} | {} |", m.outputs.n_particles, n * m.outputs.n_steps as f64 / cpu / 1e6, m.outputs.n_contacts);
+        println!(
+            "| {name} | {} | {wall:.2} | {cpu:.2} | {:.1} | {} |",
+            m.outputs.n_particles,
+            n * m.outputs.n_steps as f64 / cpu / 1e6,
+            m.outputs.n_contacts
+        );
     }
 }

@@ -19,8 +19,6 @@ pub fn median(v: &[f64]) -> f64 {
     }
 }
 
-
-
 /// Contacts of the current state: (particle-particle pairs, particle-wall pairs) with positive
 /// overlap, and the neighbour-list pairs (within 2 r + skin at the last build).
 pub struct Contacts {
@@ -106,7 +104,12 @@ pub fn advance_profiled(w: &mut World, steps: u64, dt: f64, label: &str) {
         let per = |t: u64| t as f64 / (w.n_particles() as f64 * steps as f64);
         let parts: Vec<String> = phases::NAMES.iter().zip(p.ticks).map(|(name, t)| format!("{name} {:.1}", per(t))).collect();
         let rest = total - p.ticks.iter().sum::<u64>();
-        eprintln!("{label}: ticks per particle-step (one thread): whole step {:.1}; {}; rest {:.1}", per(total), parts.join(", "), per(rest));
+        eprintln!(
+            "{label}: ticks per particle-step (one thread): whole step {:.1}; {}; rest {:.1}",
+            per(total),
+            parts.join(", "),
+            per(rest)
+        );
         if p.lanes[0] > 0 {
             eprintln!(
                 "{label}: sliding lanes {:.4} of {}, four-lane groups with a sliding lane {:.4}",
@@ -126,8 +129,7 @@ pub fn advance(w: &mut World, steps: u64, dt: f64, label: &str) {
     let mut done = 0u64;
     while done < steps {
         let n = STEPS_PER_CALL.min(steps - done);
-        w.step_many(dt, done as f64 * dt, n, true, |_, _| std::ops::ControlFlow::Continue(()))
-            .unwrap_or_else(|e| panic!("{label}: {e}"));
+        w.step_many(dt, done as f64 * dt, n, true, |_, _| std::ops::ControlFlow::Continue(())).unwrap_or_else(|e| panic!("{label}: {e}"));
         done += n;
     }
 }

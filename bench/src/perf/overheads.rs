@@ -85,7 +85,13 @@ pub fn overheads(runs: usize, bed_steps: u64, calls: u64) -> Overheads {
         o.monitor_on_ns.push(on / per * 1e9);
         o.monitor_off_ns.push(off / per * 1e9);
         o.monitor_ratio.push(on / off);
-        eprintln!("  monitor run {}/{runs}: nevery = 1 {:.2} ns, none {:.2} ns per particle-step ({:+.2}%)", r + 1, on / per * 1e9, off / per * 1e9, (on / off - 1.0) * 100.0);
+        eprintln!(
+            "  monitor run {}/{runs}: nevery = 1 {:.2} ns, none {:.2} ns per particle-step ({:+.2}%)",
+            r + 1,
+            on / per * 1e9,
+            off / per * 1e9,
+            (on / off - 1.0) * 100.0
+        );
     }
     let impact = scene::resolve("impact", None).expect("built-in scene 'impact'");
     let mut steps_us = vec![];
@@ -94,7 +100,12 @@ pub fn overheads(runs: usize, bed_steps: u64, calls: u64) -> Overheads {
         let one = time_model(&impact, 1, 1, calls as f64 * DT);
         o.per_call_us.push((many - one) / calls as f64 * 1e6);
         steps_us.push(one / calls as f64 * 1e6);
-        eprintln!("  DoStep run {}/{runs}: {:.3} us per call beyond the step itself ({:.3} us per step)", r + 1, o.per_call_us.last().unwrap(), steps_us.last().unwrap());
+        eprintln!(
+            "  DoStep run {}/{runs}: {:.3} us per call beyond the step itself ({:.3} us per step)",
+            r + 1,
+            o.per_call_us.last().unwrap(),
+            steps_us.last().unwrap()
+        );
     }
     o.step_us = median(&steps_us);
     let abi = super::abi::Abi::load();
@@ -104,7 +115,12 @@ pub fn overheads(runs: usize, bed_steps: u64, calls: u64) -> Overheads {
         let one = abi.time("impact", DT, 1, calls);
         o.abi_per_call_us.push((many - one) / calls as f64 * 1e6);
         abi_steps_us.push(one / calls as f64 * 1e6);
-        eprintln!("  fmi2DoStep (C ABI) run {}/{runs}: {:.3} us per call beyond the step itself ({:.3} us per step)", r + 1, o.abi_per_call_us.last().unwrap(), abi_steps_us.last().unwrap());
+        eprintln!(
+            "  fmi2DoStep (C ABI) run {}/{runs}: {:.3} us per call beyond the step itself ({:.3} us per step)",
+            r + 1,
+            o.abi_per_call_us.last().unwrap(),
+            abi_steps_us.last().unwrap()
+        );
     }
     o.abi_step_us = median(&abi_steps_us);
     o
@@ -143,7 +159,12 @@ pub fn specialisation(runs: usize, steps: u64) -> Special {
         s.identical &= wa.particles.x == wb.particles.x && wa.particles.v == wb.particles.v && wa.particles.omega == wb.particles.omega;
         s.specialised_ns.push(a / per * 1e9);
         s.general_ns.push(b / per * 1e9);
-        eprintln!("  specialisation run {}/{runs}: specialised {:.1} ns, general {:.1} ns per particle-step", r + 1, a / per * 1e9, b / per * 1e9);
+        eprintln!(
+            "  specialisation run {}/{runs}: specialised {:.1} ns, general {:.1} ns per particle-step",
+            r + 1,
+            a / per * 1e9,
+            b / per * 1e9
+        );
     }
     s
 }
@@ -172,7 +193,13 @@ pub fn threads(sizes: &[usize], runs: usize) -> Vec<ThreadPoint> {
             p.identical &= a.particles.x == b.particles.x && a.particles.v == b.particles.v && a.particles.omega == b.particles.omega;
             p.one.push(w1 / per * 1e9);
             p.two.push(w2 / per * 1e9);
-            eprintln!("  threads {} particles run {}/{runs}: 1 thread {:.1} ns, 2 threads {:.1} ns per particle-step", p.n, r + 1, w1 / per * 1e9, w2 / per * 1e9);
+            eprintln!(
+                "  threads {} particles run {}/{runs}: 1 thread {:.1} ns, 2 threads {:.1} ns per particle-step",
+                p.n,
+                r + 1,
+                w1 / per * 1e9,
+                w2 / per * 1e9
+            );
         }
         out.push(p);
     }

@@ -24,7 +24,9 @@ pub fn tile() -> dem_step_monitor::dem::scene::Scene {
 fn rss_now() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)).and_then(|k| k.parse::<u64>().ok()))
+        .and_then(|t| {
+            t.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)).and_then(|k| k.parse::<u64>().ok())
+        })
         .map(|k| k * 1024)
         .unwrap_or(0)
 }
@@ -36,8 +38,24 @@ pub fn world_heap(w: &World) -> usize {
     }
     let p = &w.particles;
     let nl = &w.neighbor;
-    b(&p.x) + b(&p.v) + b(&p.omega) + b(&p.f) + b(&p.torque) + b(&p.radius) + b(&p.mass) + b(&p.inv_mass) + b(&p.inv_inertia) + b(&p.material) + b(&p.id)
-        + b(&nl.start) + b(&nl.partner) + b(&nl.shear) + b(&nl.wall_pairs) + b(&nl.wall_shear) + b(&nl.x_build) + b(&nl.cell_start)
+    b(&p.x)
+        + b(&p.v)
+        + b(&p.omega)
+        + b(&p.f)
+        + b(&p.torque)
+        + b(&p.radius)
+        + b(&p.mass)
+        + b(&p.inv_mass)
+        + b(&p.inv_inertia)
+        + b(&p.material)
+        + b(&p.id)
+        + b(&nl.start)
+        + b(&nl.partner)
+        + b(&nl.shear)
+        + b(&nl.wall_pairs)
+        + b(&nl.wall_shear)
+        + b(&nl.x_build)
+        + b(&nl.cell_start)
 }
 
 /// Variants of the scaling bed for diagnosis (`perf scaling-child --frictionless / --rotate`).
@@ -84,7 +102,18 @@ pub fn child(n: usize, steps: u64, threads: usize, variant: Variant) {
     let wall = t0.elapsed().as_secs_f64();
     let cpu = thread_cpu_seconds() - c0;
     let z = Contacts::of(&w).coordination(w.n_particles());
-    println!("{} {} {} {} {} {} {} {} {}", w.n_particles(), steps, cpu, wall, peak_rss_bytes(), rss_now(), world_heap(&w), w.neighbor.builds, z);
+    println!(
+        "{} {} {} {} {} {} {} {} {}",
+        w.n_particles(),
+        steps,
+        cpu,
+        wall,
+        peak_rss_bytes(),
+        rss_now(),
+        world_heap(&w),
+        w.neighbor.builds,
+        z
+    );
 }
 
 #[derive(Clone, Debug)]
@@ -110,8 +139,10 @@ pub fn steps_for(n: usize) -> u64 {
 pub fn run(sizes: &[usize], runs: usize, threads: usize) -> Vec<Point> {
     let _ = tile(); // settle and cache before the children start
     let exe = std::env::current_exe().expect("the perf executable");
-    let mut out: Vec<Point> =
-        sizes.iter().map(|&n| Point { n, steps: steps_for(n), cpu_ns: vec![], wall_ns: vec![], peak_rss: 0, rss: 0, heap: 0, z: 0.0 }).collect();
+    let mut out: Vec<Point> = sizes
+        .iter()
+        .map(|&n| Point { n, steps: steps_for(n), cpu_ns: vec![], wall_ns: vec![], peak_rss: 0, rss: 0, heap: 0, z: 0.0 })
+        .collect();
     for r in 0..runs {
         for p in out.iter_mut() {
             let (n, steps) = (p.n, p.steps);

@@ -76,7 +76,15 @@ pub struct Out {
 /// One contact (`HERTZ`: the Hertz law, else the law in `law`); updates `shear` if `T`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn contact<const T: bool, const HERTZ: bool>(law: NormalLaw, limit: bool, k: &Kin, c: &LawConsts, p: &PairProps, shear: &mut V, dt: f64) -> Out {
+pub fn contact<const T: bool, const HERTZ: bool>(
+    law: NormalLaw,
+    limit: bool,
+    k: &Kin,
+    c: &LawConsts,
+    p: &PairProps,
+    shear: &mut V,
+    dt: f64,
+) -> Out {
     let vn = dot(k.vr, k.en);
     let (fn_, kt, gammat) = if HERTZ {
         let sqrtval = (k.r_eff * k.deltan).sqrt();

@@ -158,7 +158,10 @@ pub fn parse(text: &str) -> Result<DataFile, DataError> {
                     }
                     let style = comment.trim();
                     if !style.is_empty() && style != "granular" && style != "sphere" {
-                        return err(ln, format!("the Atoms section is for atom style '{style}'; only atom style granular (sphere) is supported"));
+                        return err(
+                            ln,
+                            format!("the Atoms section is for atom style '{style}'; only atom style granular (sphere) is supported"),
+                        );
                     }
                     atoms_section = Some(ln);
                     Section::Atoms
@@ -263,7 +266,10 @@ pub fn parse(text: &str) -> Result<DataFile, DataError> {
     }
     if atoms.len() != n_atoms {
         let at = atoms_section.unwrap_or(n_atoms_line);
-        return err(at, format!("the Atoms section has {} entries, but the header (line {n_atoms_line}) says {n_atoms} atoms", atoms.len()));
+        return err(
+            at,
+            format!("the Atoms section has {} entries, but the header (line {n_atoms_line}) says {n_atoms} atoms", atoms.len()),
+        );
     }
     atoms.sort_by_key(|a| a.id);
     for w in atoms.windows(2) {
@@ -343,9 +349,23 @@ fn header_line(
             bounds[a] = Some((l, h));
         }
         "xy xz yz" => return err(ln, "triclinic boxes (xy xz yz) are not supported"),
-        "bonds" | "angles" | "dihedrals" | "impropers" | "bond types" | "angle types" | "dihedral types" | "improper types"
-        | "ellipsoids" | "lines" | "triangles" | "bodies" | "extra bond per atom" | "extra angle per atom"
-        | "extra dihedral per atom" | "extra improper per atom" | "extra special per atom" => {
+        "bonds"
+        | "angles"
+        | "dihedrals"
+        | "impropers"
+        | "bond types"
+        | "angle types"
+        | "dihedral types"
+        | "improper types"
+        | "ellipsoids"
+        | "lines"
+        | "triangles"
+        | "bodies"
+        | "extra bond per atom"
+        | "extra angle per atom"
+        | "extra dihedral per atom"
+        | "extra improper per atom"
+        | "extra special per atom" => {
             let n = count(&key)?;
             if n != 0 {
                 return err(ln, format!("'{n} {key}': only plain spheres are supported"));

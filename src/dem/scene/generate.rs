@@ -264,7 +264,11 @@ fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
 fn fail_message(g: &Generated, k: usize, attempts: u64, phi: f64, earlier: usize) -> String {
     if attempts == 0 {
         // Refused before any placement.
-        let with = if earlier > 0 { format!(" together with the {earlier} particles of earlier blocks inside this region") } else { String::new() };
+        let with = if earlier > 0 {
+            format!(" together with the {earlier} particles of earlier blocks inside this region")
+        } else {
+            String::new()
+        };
         return format!(
             "{} particles do not fit without overlap{with}: region too small; the packing fraction asked is {:.3}, random placement reaches about {} (refused at once above {})",
             g.count, phi, RSA_LIMIT, HOPELESS_FRACTION

@@ -74,7 +74,12 @@ pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
 pub fn parse_str(text: &str, origin: &Origin) -> Result<Scene, SceneError> {
     let file: SceneFile = toml::from_str(text).map_err(|e| {
         // serde's names of integer types, in words.
-        let reason = e.message().trim().replace('\n', "; ").replace("expected u64", "expected a whole number >= 0").replace("expected i64", "expected a whole number");
+        let reason = e
+            .message()
+            .trim()
+            .replace('\n', "; ")
+            .replace("expected u64", "expected a whole number >= 0")
+            .replace("expected i64", "expected a whole number");
         match e.span() {
             Some(span) => {
                 let (line, col) = line_col(text, span.start);

@@ -51,7 +51,12 @@ fn num(x: f64) -> String {
 fn physical(r: f64, rho: f64, v: &Vec3, w: &Vec3) -> Result<(), String> {
     let mass = 4.0 * std::f64::consts::PI / 3.0 * r * r * r * rho;
     if !(mass > 0.0 && mass.is_finite() && (1.0 / mass).is_finite()) {
-        return Err(format!("radius {} m and density {} kg/m^3 give a mass of {} kg, beyond what double precision can simulate", num(r), num(rho), num(mass)));
+        return Err(format!(
+            "radius {} m and density {} kg/m^3 give a mass of {} kg, beyond what double precision can simulate",
+            num(r),
+            num(rho),
+            num(mass)
+        ));
     }
     let inertia = crate::dem::particles::INERTIA * mass * r * r;
     if !(inertia > 0.0 && inertia.is_finite() && (1.0 / inertia).is_finite()) {
@@ -95,7 +100,10 @@ fn material_index(o: &Origin, key: &str, m: Option<i64>, n: usize) -> Result<usi
     if m < 1 || m as u64 > n as u64 {
         return Err(o.err(
             key,
-            format!("material = {m} does not exist: the scene defines {n} material{} ([[material]] blocks), numbered from 1", if n == 1 { "" } else { "s" }),
+            format!(
+                "material = {m} does not exist: the scene defines {n} material{} ([[material]] blocks), numbered from 1",
+                if n == 1 { "" } else { "s" }
+            ),
         ));
     }
     Ok((m - 1) as usize)
@@ -216,12 +224,7 @@ fn behind_wall_check(o: &Origin, key: &str, x: &Vec3, walls: &[WallSpec]) -> Res
 }
 
 #[allow(clippy::needless_range_loop)]
-fn read_data_block(
-    o: &Origin,
-    key: &str,
-    data: &str,
-    scene: &Scene,
-) -> Result<Vec<ParticleSpec>, SceneError> {
+fn read_data_block(o: &Origin, key: &str, data: &str, scene: &Scene) -> Result<Vec<ParticleSpec>, SceneError> {
     let path = Path::new(data);
     let path: PathBuf = match (&o.base_dir, path.is_relative()) {
         (Some(dir), true) => dir.join(path),
@@ -256,7 +259,10 @@ fn read_data_block(
         if atom.atom_type > n_mat {
             return Err(o.err(
                 &lkey,
-                format!("atom type {} has no material: the scene defines {n_mat} ([[material]] blocks, atom type k = material k)", atom.atom_type),
+                format!(
+                    "atom type {} has no material: the scene defines {n_mat} ([[material]] blocks, atom type k = material k)",
+                    atom.atom_type
+                ),
             ));
         }
         let m = atom.atom_type - 1;
@@ -312,7 +318,10 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 return Err(o.err("contact.characteristic_velocity", "only used with normal = \"hooke\" (Hertz needs none)"));
             }
             (NormalFile::Hooke, None) => {
-                return Err(o.err("contact.characteristic_velocity", "missing: normal = \"hooke\" needs characteristic_velocity (m/s), as LIGGGHTS' characteristicVelocity"));
+                return Err(o.err(
+                    "contact.characteristic_velocity",
+                    "missing: normal = \"hooke\" needs characteristic_velocity (m/s), as LIGGGHTS' characteristicVelocity",
+                ));
             }
             (NormalFile::Hooke, Some(v)) => {
                 if v <= 0.0 || !v.is_finite() {
@@ -354,7 +363,11 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
     let n = materials.len();
     let pair = match &f.pair {
         Some(p) => p,
-        None => return Err(o.err("[pair]", format!("missing: give restitution and friction, symmetric {n}x{n} matrices (one row per material)"))),
+        None => {
+            return Err(
+                o.err("[pair]", format!("missing: give restitution and friction, symmetric {n}x{n} matrices (one row per material)"))
+            )
+        }
     };
     let restitution = matrix(o, "restitution", &pair.restitution, n)?;
     let friction = matrix(o, "friction", &pair.friction, n)?;
@@ -376,7 +389,11 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
             if domain.periodic[a] && normal[a].abs() > 1e-12 {
                 return Err(o.err(
                     &format!("{key} normal"),
-                    format!("{} has a component along {}, which is periodic: walls must be parallel to periodic axes", fmt3(&normal), AXES[a]),
+                    format!(
+                        "{} has a component along {}, which is periodic: walls must be parallel to periodic axes",
+                        fmt3(&normal),
+                        AXES[a]
+                    ),
                 ));
             }
         }
@@ -406,17 +423,8 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         return Err(o.err("[[wall]]", format!("walls {driven:?} are all driven = true; at most one wall may be driven")));
     }
 
-    let mut scene = Scene {
-        source: o.label.clone(),
-        gravity,
-        domain,
-        contact,
-        materials,
-        restitution,
-        friction,
-        walls,
-        particles: Vec::new(),
-    };
+    let mut scene =
+        Scene { source: o.label.clone(), gravity, domain, contact, materials, restitution, friction, walls, particles: Vec::new() };
 
     // First pass: check every block, read data files, place explicit particles.
     let mut blocks = Vec::with_capacity(f.particles.len());
@@ -441,7 +449,9 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
             let x = finite3(o, &format!("{key} position"), pos)?;
             let r = match p.radius {
                 Some(RadiusFile::One(r)) => radius_one(o, &format!("{key} radius"), r)?,
-                Some(RadiusFile::Range(..)) => return Err(o.err(&format!("{key} radius"), "a particle at a given position needs one radius, not a range")),
+                Some(RadiusFile::Range(..)) => {
+                    return Err(o.err(&format!("{key} radius"), "a particle at a given position needs one radius, not a range"))
+                }
                 None => return Err(o.err(&format!("{key} radius"), "missing (m)")),
             };
             let material = material_index(o, &format!("{key} material"), p.material, n)?;
@@ -469,12 +479,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
         } else {
             let count = match p.count {
                 Some(c) => c,
-                None => {
-                    return Err(o.err(
-                        &key,
-                        "needs count (random placement), position (one particle) or data (a write_data file)",
-                    ))
-                }
+                None => return Err(o.err(&key, "needs count (random placement), position (one particle) or data (a write_data file)")),
             };
             if count > MAX_PARTICLES {
                 return Err(o.err(&format!("{key} count"), format!("{count} particles is more than the {MAX_PARTICLES} a scene may have")));
@@ -502,7 +507,9 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                     let rh = finite3(o, &format!("{key} region.hi"), &r.hi)?;
                     for a in 0..3 {
                         if rl[a] >= rh[a] {
-                            return Err(o.err(&format!("{key} region"), format!("along {}: lo = {} is not below hi = {}", AXES[a], rl[a], rh[a])));
+                            return Err(
+                                o.err(&format!("{key} region"), format!("along {}: lo = {} is not below hi = {}", AXES[a], rl[a], rh[a]))
+                            );
                         }
                         if rl[a] < scene.domain.lo[a] || rh[a] > scene.domain.hi[a] {
                             return Err(o.err(
@@ -617,7 +624,8 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 generate::generate(&g, k, &scene.domain, &scene.walls, &mut placer, &mut particles).map_err(|e| o.err(&key, e))?;
                 let rho = scene.materials[g.material].density;
                 for (m, p) in particles[first..].iter().enumerate() {
-                    physical(p.radius, rho, &p.velocity, &p.omega).map_err(|e| o.err(&key, format!("particle {} of the block: {e}", m + 1)))?;
+                    physical(p.radius, rho, &p.velocity, &p.omega)
+                        .map_err(|e| o.err(&key, format!("particle {} of the block: {e}", m + 1)))?;
                 }
             }
         }
