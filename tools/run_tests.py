@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""`make test`: all Rust tests (`cargo test --workspace --release --no-fail-fast`, one release build
-shared with the FMU) and tests/python (pytest + fmpy on target/fmu/DemStepMonitor.fmu), both run even
-if the first fails, then one summary line. Exit status 0 only if everything passed.
+"""`make test`: all Rust tests (`cargo test --workspace --profile ci-test --no-fail-fast`: optimised,
+without the shipped library's fat LTO) and tests/python (pytest + fmpy on target/fmu/DemStepMonitor.fmu),
+both run even if the first fails, then one summary line. Exit status 0 only if everything passed.
 
 Extra arguments go to cargo test (e.g. `tools/run_tests.py -- --test fmi`); CARGO_TEST_ARGS and
 PYTEST_ARGS in the environment are appended too."""
@@ -33,7 +33,7 @@ def stream(cmd, env=None):
 
 def rust(extra):
     cargo = os.environ.get("CARGO", "cargo")
-    cmd = [cargo, "test", "--workspace", "--release", "--no-fail-fast"] + extra
+    cmd = [cargo, "test", "--workspace", "--profile", "ci-test", "--no-fail-fast"] + extra
     cmd += shlex.split(os.environ.get("CARGO_TEST_ARGS", ""))
     t = time.perf_counter()
     code, out = stream(cmd)
