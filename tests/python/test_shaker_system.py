@@ -1,0 +1,80 @@
+"""The shaker system example (examples/shaker_system): the drive FMU built from the repository, the
+SSP run by libcosim and the same system coupled on fmpy's low-level API, briefly."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "examples", "shaker_system"))
+import build  # noqa: E402
+import run_fmpy  # noqa: E402
+import run_ssp  # noqa: E402
+
+STOP = 0.05  # s: the lowest particles are on the floor from the first steps
+STEP = 1e-4
+
+
+@pytest.fixture(scope="module")
+def ssp(fmu_path, tmp_path_factory):
+    return build.build(str(tmp_path_factory.mktemp("shaker_system")), fmu_path)
+
+
+@pytest.fixture(scope="module")
+def runs(ssp):
+    folder = ssp["ssp_dir"]
+    return dict(libcosim=run_ssp.run_libcosim(folder, STOP, STEP), fmpy=run_fmpy.run_fmpy(folder, STOP, STEP),
+                free=run_fmpy.run_fmpy(folder, STOP, STEP, coupled=False))
+
+
+def test_drive_fmu_is_fmi2_compliant(ssp):
+    r = subprocess.run([sys.executable, "-c",
+                        "import sys; from fmu_manipulation_toolbox.cli.fmutool import fmutool; sys.exit(fmutool())",
+                        "-input", ssp["drive_fmu"], "-check"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert r.returncode == 0, r.stdout
+    assert "compliant with FMI-2.0" in r.stdout, r.stdout
+    assert "ERROR" not in r.stdout, r.stdout
+
+
+def test_ssp_archive_holds_the_structure_both_fmus_and_the_scene(ssp):
+    import zipfile
+    names = set(zipfile.ZipFile(ssp["ssp"]).namelist())
+    assert {"SystemStructure.ssd", "resources/ShakerDrive.fmu", "resources/DemStepMonitor.fmu",
+            "resources/shaker_bed.toml"} <= names, names
+
+
+def test_both_masters_give_the_same_bits(runs):
+    a, b = runs["libcosim"], runs["fmpy"]
+    n = round(STOP / STEP)
+    for k in run_fmpy.keys():
+        assert len(a[k]) == len(b[k]) == n, k
+        assert np.array_equal(a[k], b[k]), (k, np.max(np.abs(np.asarray(a[k], float) - np.asarray(b[k], float))))
+    # The bed took the DEM steps of every communication step (h / dt = 10).
+    assert b["bed.n_steps"][-1] == 10 * n
+
+
+def test_outputs_are_finite(runs):
+    for name, r in runs.items():
+        for k in run_fmpy.keys():
+            assert np.all(np.isfinite(np.asarray(r[k], float))), (name, k)
+
+
+def test_coupling_is_real_both_ways(runs):
+    c, free = runs["fmpy"], runs["free"]
+    # The bed follows the drive: its floor has moved by the integral of the armature velocity
+    # (held over each step, so within one step's travel of the armature position).
+    travel = np.max(np.abs(c["drive.velocity"])) * STEP
+    assert np.max(np.abs(c["bed.wall_position"])) > 1e-5
+    assert np.max(np.abs(c["bed.wall_position"] - c["drive.position"])) < 2 * travel + 1e-12
+    # The bed loads the drive: a real floor force, pressing down (positive) on average.
+    assert np.max(np.abs(c["bed.wall_force"])) > 0.01
+    assert np.mean(c["bed.wall_force"]) > 0
+    # And the drive feels it: the armature sits lower than without its load, by more than noise.
+    diff = c["drive.position"] - free["drive.position"]
+    assert np.max(np.abs(diff)) > 1e-5
+    assert np.mean(diff) < 0
+    # Without the feedback the bed is still driven: only the load path was cut.
+    assert np.max(np.abs(free["bed.wall_position"])) > 1e-5
