@@ -19,9 +19,11 @@ import numpy as np
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
 
-# What is recorded after every communication step: (component, variable).
-DRIVE_OUT = ["position", "velocity", "acceleration", "current", "voltage", "coil_force", "amplitude",
-             "amplitude_reference", "voltage_amplitude"]
+# What is recorded after every communication step. Not the drive's acceleration: it depends on
+# load_force directly, so its value read after a step depends on whether the master has already set
+# the new input (libcosim's observers read before, ecos after the exchange).
+DRIVE_OUT = ["position", "velocity", "current", "voltage", "coil_force", "amplitude", "amplitude_reference",
+             "voltage_amplitude"]
 BED_OUT = ["wall_force", "wall_position", "kinetic_energy", "fraction_rayleigh", "fraction_hertz",
            "skin_ratio", "max_overlap"]
 BED_BOOL = ["violation"]
@@ -58,10 +60,17 @@ def variables(fmu):
     return md, {v.name: v for v in md.modelVariables}
 
 
-def run_fmpy(ssp_dir, stop_time, step=1e-4, coupled=True):
-    """The coupling loop on FMU2Slave. coupled=False leaves the drive's load_force at 0 (the bed
-    still follows the drive): the drive as it would move without its load. Returns a dict of arrays
-    keyed "drive.position", "bed.wall_force", ..., and "time"."""
+def run_fmpy(ssp_dir, stop_time, step=1e-4, coupled=True, scheme="jacobi", clock="nanoseconds"):
+    """The coupling loop on FMU2Slave. Returns a dict of arrays keyed "time", "drive.position",
+    "bed.wall_force", ... (the outputs after each communication step).
+
+    coupled=False leaves the drive's load_force at 0 (the bed still follows the drive): the drive as
+    it would move without its load. scheme="gauss-seidel" steps the drive first and passes its new
+    velocity to the bed before the bed steps (the bed's force still lags by one step).
+    clock="accumulated" counts time as t += h in doubles with a constant h (as ecos does) instead of
+    libcosim's integer nanoseconds."""
+    if scheme not in ("jacobi", "gauss-seidel") or clock not in ("nanoseconds", "accumulated"):
+        raise ValueError(f"scheme {scheme!r}, clock {clock!r}")
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
@@ -104,12 +113,21 @@ def run_fmpy(ssp_dir, stop_time, step=1e-4, coupled=True):
 
     rec = {k: [] for k in keys()}
     ts = time_points(stop_time, step)
+    if clock == "accumulated":
+        ts = [0.0]
+        for _ in range(len(time_points(stop_time, step)) - 1):
+            ts.append(ts[-1] + step)
     for k in range(len(ts) - 1):
-        t, h = ts[k], ts[k + 1] - ts[k]
-        for s in slaves.values():
-            s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        # Recorded before the exchange, as libcosim's observers see the outputs (acceleration
-        # depends on the drive's load_force input directly).
+        t, h = ts[k], (ts[k + 1] - ts[k] if clock == "nanoseconds" else step)
+        if scheme == "jacobi":
+            for s in slaves.values():
+                s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        else:
+            slaves["drive"].doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            for a, va, b, vb in conns:
+                if a == "drive":
+                    slaves[b].setReal([vars_[b][vb].valueReference], [slaves[a].getReal([vars_[a][va].valueReference])[0]])
+            slaves["bed"].doStep(currentCommunicationPoint=t, communicationStepSize=h)
         rec["time"].append(ts[k + 1])
         drive, bed = slaves["drive"], slaves["bed"]
         for n, x in zip(DRIVE_OUT, drive.getReal([vars_["drive"][n].valueReference for n in DRIVE_OUT])):

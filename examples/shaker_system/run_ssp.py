@@ -69,6 +69,47 @@ def run_libcosim(ssp_dir, stop_time, step=1e-4, out=None, timeout=600):
 
 
 
+ECOS_SCRIPT = """
+import json, sys
+import numpy as np
+from ecospy import EcosSimulation
+a = json.loads(sys.argv[1])
+rec = {k: [] for k in a["keys"]}
+with EcosSimulation(step_size=a["step"], ssp_path=a["ssp_dir"]) as sim:
+    sim.init(parameter_set="initial")
+    for k in range(a["n_steps"]):
+        sim.step(1)
+        rec["time"].append(sim.get_time())
+        for n in a["drive_out"]:
+            rec["drive." + n].append(sim.get_real("drive::" + n))
+        for n in a["bed_out"]:
+            rec["bed." + n].append(sim.get_real("bed::" + n))
+        for n in a["bed_bool"]:
+            rec["bed." + n].append(bool(sim.get_bool("bed::" + n)))
+        for n in a["bed_int"]:
+            rec["bed." + n].append(sim.get_integer("bed::" + n))
+    sim.terminate()
+np.savez(a["out"], **{k: np.array(v) for k, v in rec.items()})
+print("ecos: done")
+"""
+
+
+def run_ecos(ssp_dir, stop_time, step=1e-4, out=None, timeout=600):
+    """ecos (ecospy) on the same SSP folder, in a subprocess with the SSP folder as its working
+    directory. ecos counts time as t += h in doubles and passes the constant h to every
+    fmi2DoStep; its parameter set is the ParameterSet name of the .ssd ("initial")."""
+    out = out or os.path.join(ssp_dir, "ecos_result.npz")
+    args = dict(ssp_dir=os.path.abspath(ssp_dir), step=step, n_steps=len(time_points(stop_time, step)) - 1,
+                out=os.path.abspath(out), keys=keys(), drive_out=DRIVE_OUT, bed_out=BED_OUT, bed_bool=BED_BOOL,
+                bed_int=BED_INT)
+    r = subprocess.run([sys.executable, "-c", textwrap.dedent(ECOS_SCRIPT), json.dumps(args)], cwd=ssp_dir,
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=timeout)
+    if r.returncode != 0 or not os.path.isfile(out):
+        raise RuntimeError(f"ecos failed (exit {r.returncode}):\n{r.stdout[-4000:]}")
+    with np.load(out) as z:
+        return {k: z[k] for k in z.files}
+
+
 def main():
     import argparse
     import build
@@ -76,10 +117,12 @@ def main():
     ap.add_argument("--stop-time", type=float, default=1.0)
     ap.add_argument("--step", type=float, default=1e-4, help="communication step (s)")
     ap.add_argument("--ssp-dir", help="an SSP folder made by build.py (default: build it)")
+    ap.add_argument("--master", choices=["libcosim", "ecos"], default="libcosim")
     ap.add_argument("--out", required=True, help="the recorded variables, as .npz")
     a = ap.parse_args()
     folder = a.ssp_dir or build.build()["ssp_dir"]
-    r = run_libcosim(folder, a.stop_time, a.step, out=os.path.abspath(a.out))
+    run = run_libcosim if a.master == "libcosim" else run_ecos
+    r = run(folder, a.stop_time, a.step, out=os.path.abspath(a.out))
     print(f"wrote {a.out} ({len(r['time'])} communication steps)")
 
 

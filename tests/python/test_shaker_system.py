@@ -27,6 +27,8 @@ def ssp(fmu_path, tmp_path_factory):
 def runs(ssp):
     folder = ssp["ssp_dir"]
     return dict(libcosim=run_ssp.run_libcosim(folder, STOP, STEP), fmpy=run_fmpy.run_fmpy(folder, STOP, STEP),
+                ecos=run_ssp.run_ecos(folder, STOP, STEP),
+                fmpy_ecos_clock=run_fmpy.run_fmpy(folder, STOP, STEP, clock="accumulated"),
                 free=run_fmpy.run_fmpy(folder, STOP, STEP, coupled=False))
 
 
@@ -54,6 +56,19 @@ def test_both_masters_give_the_same_bits(runs):
         assert np.array_equal(a[k], b[k]), (k, np.max(np.abs(np.asarray(a[k], float) - np.asarray(b[k], float))))
     # The bed took the DEM steps of every communication step (h / dt = 10).
     assert b["bed.n_steps"][-1] == 10 * n
+
+
+def test_ecos_runs_the_same_ssp_and_differs_only_by_its_clock(runs):
+    # ecos counts time as t += h in doubles: the fmpy loop with that clock gives its bits exactly.
+    a, b = runs["ecos"], runs["fmpy_ecos_clock"]
+    for k in run_fmpy.keys():
+        assert np.array_equal(a[k], b[k]), (k, np.max(np.abs(np.asarray(a[k], float) - np.asarray(b[k], float))))
+    # Against libcosim's nanosecond clock the FMUs see step sizes a few ulp apart: the drive's
+    # state differs in the last bits from the first steps on, and the bed, once the particles touch.
+    c = runs["libcosim"]
+    assert not np.array_equal(a["drive.position"], c["drive.position"])
+    rel = np.max(np.abs(a["drive.position"] - c["drive.position"])) / np.max(np.abs(c["drive.position"]))
+    assert 0 < rel < 1e-6, rel
 
 
 def test_outputs_are_finite(runs):
