@@ -60,7 +60,37 @@ def variables(fmu):
     return md, {v.name: v for v in md.modelVariables}
 
 
-def run_fmpy(ssp_dir, stop_time, step=1e-4, coupled=True, scheme="jacobi", clock="nanoseconds"):
+class Log:
+    """The FMUs' messages, through fmpy's printf proxy: (instance, status, category, message)."""
+
+    def __init__(self):
+        self.records = []
+
+    def __call__(self, env, instance, status, category, message):
+        self.records.append((instance.decode(), status, category.decode(), message.decode(errors="replace")))
+
+    def text(self):
+        return "\n".join(f"[{i} {s} {c}] {m}" for i, s, c, m in self.records)
+
+
+def callbacks_for(log):
+    """FMI callbacks with log as the logger. fmpy's printf proxy keeps one logger per process, so
+    every instance gets its own callbacks, kept alive as long as the instance."""
+    import fmpy
+    from ctypes import byref
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(log)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    addLoggerProxy(byref(cb))
+    return cb
+
+
+def run_fmpy(ssp_dir, stop_time, step=1e-4, coupled=True, scheme="jacobi", clock="nanoseconds", log=None,
+             parameters=None):
     """The coupling loop on FMU2Slave. Returns a dict of arrays keyed "time", "drive.position",
     "bed.wall_force", ... (the outputs after each communication step).
 
@@ -68,7 +98,8 @@ def run_fmpy(ssp_dir, stop_time, step=1e-4, coupled=True, scheme="jacobi", clock
     it would move without its load. scheme="gauss-seidel" steps the drive first and passes its new
     velocity to the bed before the bed steps (the bed's force still lags by one step).
     clock="accumulated" counts time as t += h in doubles with a constant h (as ecos does) instead of
-    libcosim's integer nanoseconds."""
+    libcosim's integer nanoseconds. log (a Log) receives the FMUs' messages; parameters
+    {"drive.mass": 0.05, ...} override the .ssd's values."""
     if scheme not in ("jacobi", "gauss-seidel") or clock not in ("nanoseconds", "accumulated"):
         raise ValueError(f"scheme {scheme!r}, clock {clock!r}")
     from fmpy import extract
@@ -77,71 +108,79 @@ def run_fmpy(ssp_dir, stop_time, step=1e-4, coupled=True, scheme="jacobi", clock
     comps, conns = read_ssd(ssp_dir)
     if not coupled:
         conns = [c for c in conns if c[2] != "drive"]
-    slaves, vars_ = {}, {}
-    for name, (fmu, params) in comps.items():
-        md, v = variables(fmu)
-        vars_[name] = v
-        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName=name)
-        s.instantiate()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        for pname, value in params.items():
-            vr = v[pname].valueReference
-            if isinstance(value, str):
-                # A scene path relative to the SSP folder, as libcosim sees it from its working directory.
-                s.setString([vr], [os.path.join(ssp_dir, value)])
-            elif isinstance(value, bool):
-                s.setBoolean([vr], [value])
-            elif isinstance(value, int):
-                s.setInteger([vr], [value])
+    log = log if log is not None else Log()
+    for key, value in (parameters or {}).items():
+        comp, pname = key.split(".", 1)
+        comps[comp][1][pname] = value
+    slaves, vars_, keep = {}, {}, []
+    try:
+        for name, (fmu, params) in comps.items():
+            md, v = variables(fmu)
+            vars_[name] = v
+            s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName=name)
+            keep.append(callbacks_for(log))
+            s.instantiate(callbacks=keep[-1])
+            slaves[name] = s
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
+            for pname, value in params.items():
+                vr = v[pname].valueReference
+                if isinstance(value, str):
+                    # A scene path relative to the SSP folder, as libcosim sees it from its working directory.
+                    s.setString([vr], [os.path.join(ssp_dir, value)])
+                elif isinstance(value, bool):
+                    s.setBoolean([vr], [value])
+                elif isinstance(value, int):
+                    s.setInteger([vr], [value])
+                else:
+                    s.setReal([vr], [value])
+
+        def transfer():
+            values = [slaves[a].getReal([vars_[a][va].valueReference])[0] for a, va, b, vb in conns]
+            for (a, va, b, vb), x in zip(conns, values):
+                slaves[b].setReal([vars_[b][vb].valueReference], [x])
+
+        # libcosim's initialization: outputs read and passed to the inputs in initialization mode.
+        for _ in range(len(slaves)):
+            transfer()
+        for s in slaves.values():
+            s.exitInitializationMode()
+        transfer()
+
+        rec = {k: [] for k in keys()}
+        ts = time_points(stop_time, step)
+        if clock == "accumulated":
+            ts = [0.0]
+            for _ in range(len(time_points(stop_time, step)) - 1):
+                ts.append(ts[-1] + step)
+        for k in range(len(ts) - 1):
+            t, h = ts[k], (ts[k + 1] - ts[k] if clock == "nanoseconds" else step)
+            if scheme == "jacobi":
+                for s in slaves.values():
+                    s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
             else:
-                s.setReal([vr], [value])
-        slaves[name] = s
-
-    def transfer():
-        values = [slaves[a].getReal([vars_[a][va].valueReference])[0] for a, va, b, vb in conns]
-        for (a, va, b, vb), x in zip(conns, values):
-            slaves[b].setReal([vars_[b][vb].valueReference], [x])
-
-    # libcosim's initialization: outputs read and passed to the inputs in initialization mode.
-    for _ in range(len(slaves)):
-        transfer()
-    for s in slaves.values():
-        s.exitInitializationMode()
-    transfer()
-
-    rec = {k: [] for k in keys()}
-    ts = time_points(stop_time, step)
-    if clock == "accumulated":
-        ts = [0.0]
-        for _ in range(len(time_points(stop_time, step)) - 1):
-            ts.append(ts[-1] + step)
-    for k in range(len(ts) - 1):
-        t, h = ts[k], (ts[k + 1] - ts[k] if clock == "nanoseconds" else step)
-        if scheme == "jacobi":
-            for s in slaves.values():
-                s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        else:
-            slaves["drive"].doStep(currentCommunicationPoint=t, communicationStepSize=h)
-            for a, va, b, vb in conns:
-                if a == "drive":
-                    slaves[b].setReal([vars_[b][vb].valueReference], [slaves[a].getReal([vars_[a][va].valueReference])[0]])
-            slaves["bed"].doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        rec["time"].append(ts[k + 1])
-        drive, bed = slaves["drive"], slaves["bed"]
-        for n, x in zip(DRIVE_OUT, drive.getReal([vars_["drive"][n].valueReference for n in DRIVE_OUT])):
-            rec["drive." + n].append(x)
-        for n, x in zip(BED_OUT, bed.getReal([vars_["bed"][n].valueReference for n in BED_OUT])):
-            rec["bed." + n].append(x)
-        for n, x in zip(BED_BOOL, bed.getBoolean([vars_["bed"][n].valueReference for n in BED_BOOL])):
-            rec["bed." + n].append(bool(x))
-        for n, x in zip(BED_INT, bed.getInteger([vars_["bed"][n].valueReference for n in BED_INT])):
-            rec["bed." + n].append(x)
-        transfer()
-    for s in slaves.values():
-        s.terminate()
-        s.freeInstance()
+                slaves["drive"].doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                for a, va, b, vb in conns:
+                    if a == "drive":
+                        slaves[b].setReal([vars_[b][vb].valueReference], [slaves[a].getReal([vars_[a][va].valueReference])[0]])
+                slaves["bed"].doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            rec["time"].append(ts[k + 1])
+            drive, bed = slaves["drive"], slaves["bed"]
+            for n, x in zip(DRIVE_OUT, drive.getReal([vars_["drive"][n].valueReference for n in DRIVE_OUT])):
+                rec["drive." + n].append(x)
+            for n, x in zip(BED_OUT, bed.getReal([vars_["bed"][n].valueReference for n in BED_OUT])):
+                rec["bed." + n].append(x)
+            for n, x in zip(BED_BOOL, bed.getBoolean([vars_["bed"][n].valueReference for n in BED_BOOL])):
+                rec["bed." + n].append(bool(x))
+            for n, x in zip(BED_INT, bed.getInteger([vars_["bed"][n].valueReference for n in BED_INT])):
+                rec["bed." + n].append(x)
+            transfer()
+        for s in slaves.values():
+            s.terminate()
+    finally:
+        for s in slaves.values():
+            s.freeInstance()
     return {k: np.array(v) for k, v in rec.items()}
 
 

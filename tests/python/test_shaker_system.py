@@ -93,3 +93,12 @@ def test_coupling_is_real_both_ways(runs):
     assert np.mean(diff) < 0
     # Without the feedback the bed is still driven: only the load path was cut.
     assert np.max(np.abs(free["bed.wall_position"])) > 1e-5
+
+
+def test_drive_fmu_refuses_a_bad_parameter_with_a_logged_message(ssp):
+    from fmpy.fmi1 import FMICallException
+    log = run_fmpy.Log()
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        run_fmpy.run_fmpy(ssp["ssp_dir"], STOP, STEP, log=log, parameters={"drive.mass": 0.0})
+    assert any(i == "drive" and s == 3 and "parameter mass = 0 must be finite and > 0" in m
+               for i, s, c, m in log.records), log.text()
