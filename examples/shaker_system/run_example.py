@@ -103,13 +103,23 @@ def main():
             t0, dmax = first_difference(runs[x], runs[y], "bed.wall_force")
             print(f"{x} vs {y}: differ; wall_force first at t = {t0} s, largest |diff| {dmax:.3e} N")
 
+    if a.variants:
+        j, g = runs["fmpy"], runs["fmpy Gauss-Seidel"]
+        for t_end in (0.01, 0.05):
+            m = j["time"] <= t_end + 1e-12
+            dx = np.abs(g["drive.position"][m] - j["drive.position"][m]).max()
+            df = np.abs(g["bed.wall_force"][m] - j["bed.wall_force"][m]).max()
+            print(f"Gauss-Seidel vs Jacobi up to t = {t_end} s: armature position {dx:.2e} m, wall_force {df:.2e} N")
+    c = runs["fmpy"]
+    print(f"floor vs armature: max |wall_position - position| {np.abs(c['bed.wall_position'] - c['drive.position']).max():.2e} m "
+          f"(the floor moves with the velocity held over each step)")
     w = bed_weight(os.path.join(ssp, "resources", "shaker_bed.toml"))
     print(f"bed weight {w:.4f} N, peak wall_force {runs['fmpy']['bed.wall_force'].max():.3f} N")
     stats = {k: steady(r) for k, r in runs.items()}
     print(f"steady state over t > {stats['fmpy']['window']:.3f} s:")
     for k, s in stats.items():
         describe(k, s)
-    c, free = runs["fmpy"], runs["fmpy without load"]
+    free = runs["fmpy without load"]
     print(f"largest difference in armature position, coupled vs without load: "
           f"{1e3 * np.abs(c['drive.position'] - free['drive.position']).max():.4f} mm")
     print(f"monitor: max fraction_rayleigh {c['bed.fraction_rayleigh'].max():.4f}, max fraction_hertz "
