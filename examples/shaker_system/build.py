@@ -41,7 +41,11 @@ def build_drive_fmu(out_dir, cargo=None):
     if sys.platform != "linux" or platform.machine() not in ("x86_64", "AMD64"):
         raise SystemExit(f"build.py packages binaries/linux64 only; this is {sys.platform} {platform.machine()}")
     cargo = cargo or os.environ.get("CARGO", "cargo")
-    subprocess.run([cargo, "build", "--release", "-q", "-p", "shaker-drive-fmu"], cwd=ROOT, check=True)
+    # Shipped without debug information or build paths (the workspace's release profile keeps
+    # line tables for profiling; this override applies to the drive's crate alone).
+    strip = ["--config", "profile.release.package.shaker-drive-fmu.debug=false",
+             "--config", "profile.release.package.shaker-drive-fmu.strip=true"]
+    subprocess.run([cargo, "build", "--release", "-q", "-p", "shaker-drive-fmu"] + strip, cwd=ROOT, check=True)
     lib = os.path.join(target_dir(), "release", "libshaker_drive.so")
     stage = os.path.join(out_dir, "ShakerDrive")
     shutil.rmtree(stage, ignore_errors=True)
