@@ -94,7 +94,8 @@ enum Cmd {
         #[arg(long)]
         rotate: bool,
     },
-    /// Run one scene in this project only (for profiling: perf record, valgrind --tool=callgrind).
+    /// Run one scene in this project only (for profiling: perf record, valgrind --tool=callgrind;
+    /// build with `--profile profiling` for symbols, the release profile strips them).
     Run {
         #[arg(long, default_value = "bed")]
         scene: String,
