@@ -111,6 +111,29 @@ pub struct Simulation {
     pub last_check: Check,
     /// A nonzero `wall_velocity` was given to a scene without a driven wall, and that was logged.
     pub told_no_driven_wall: bool,
+    /// The extremes of the monitor's ratios over every check since the start.
+    pub extremes: Extremes,
+}
+
+/// The largest `fraction_rayleigh` and `fraction_hertz` and the smallest `skin_ratio` (the
+/// critical direction of each ratio) over a run's checks, for the summary at fmi2Terminate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Extremes {
+    pub fraction_rayleigh: f64,
+    pub fraction_hertz: f64,
+    pub skin_ratio: f64,
+}
+
+impl Extremes {
+    pub fn of(c: &Check) -> Extremes {
+        Extremes { fraction_rayleigh: c.fraction_rayleigh, fraction_hertz: c.fraction_hertz, skin_ratio: c.skin_ratio }
+    }
+
+    pub fn add(&mut self, c: &Check) {
+        self.fraction_rayleigh = self.fraction_rayleigh.max(c.fraction_rayleigh);
+        self.fraction_hertz = self.fraction_hertz.max(c.fraction_hertz);
+        self.skin_ratio = self.skin_ratio.min(c.skin_ratio);
+    }
 }
 
 #[derive(Clone, Debug, Default)]
@@ -220,7 +243,8 @@ impl Model {
             ),
         });
         let flags = check.flags;
-        self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check, told_no_driven_wall: false });
+        let extremes = Extremes::of(&check);
+        self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check, told_no_driven_wall: false, extremes });
         self.outputs.violation_count = if flags != 0 { 1 } else { 0 };
         self.refresh_outputs(flags, self.params.dt);
         if flags != 0 && self.params.warn {
@@ -273,7 +297,8 @@ impl Model {
         // The DEM steps run in one `World::step_many`; the closure does the monitor's part after
         // each step. Fused integrator passes (bit-identical results) unless the closure may stop
         // early (error = true), which needs the full-step particle state at the stop.
-        let (world, monitor, steps, last_check) = (&mut sim.world, &sim.monitor, &mut sim.steps, &mut sim.last_check);
+        let (world, monitor, steps, last_check, extremes) =
+            (&mut sim.world, &sim.monitor, &mut sim.steps, &mut sim.last_check, &mut sim.extremes);
         let mut stop: Option<Vec<Message>> = None;
         let mut not_finite: Option<(String, f64)> = None;
         let result = world.step_many(dt, t, n, !stop_on_error, |world, k| {
@@ -288,6 +313,7 @@ impl Model {
                     not_finite.get_or_insert((bad, t_k + dt));
                     return std::ops::ControlFlow::Continue(());
                 }
+                extremes.add(&check);
                 if check.flags != 0 {
                     new_violations = new_violations.saturating_add(1);
                     latched |= check.flags;

@@ -60,6 +60,11 @@ pub struct Instance {
     /// The call and message that put the instance into the Error or Fatal state (the calls it then
     /// refuses name it, so a master that logs only the last message still learns why).
     pub failure_cause: Option<String>,
+    /// Wall-clock time spent in the model's steps (fmi2DoStep), for the summary at fmi2Terminate.
+    pub step_time: std::time::Duration,
+    /// fmi2SetFMUstate calls that restored an earlier state (a master retrying steps); the FMU
+    /// state code counts them, the summary at fmi2Terminate reports them.
+    pub retries: u64,
 }
 
 impl Instance {
@@ -142,6 +147,8 @@ impl Instance {
             init_warnings: Vec::new(),
             strings: Vec::new(),
             failure_cause: None,
+            step_time: std::time::Duration::ZERO,
+            retries: 0,
         });
         inst.logger.event(&format!(
             "fmi2Instantiate: instance \"{}\" of {} {} created (resources: {})",
@@ -251,8 +258,27 @@ impl Instance {
 
     pub fn terminate(&mut self) -> CallResult {
         self.state = State::Terminated;
-        self.logger.event(&format!("fmi2Terminate: terminated at t = {:e} s", self.time));
+        self.logger.event(&format!("fmi2Terminate: terminated at t = {:e} s; {}", self.time, self.summary()));
         Ok(ffi::fmi2OK)
+    }
+
+    /// One line on the run: DEM steps, wall time in fmi2DoStep, steps per second, the extremes of
+    /// the ratios, violating checks and retries.
+    pub fn summary(&self) -> String {
+        let secs = self.step_time.as_secs_f64();
+        let steps = self.model.sim.as_ref().map(|s| s.steps).unwrap_or(0);
+        let rate = if secs > 0.0 { format!("{:.4e}", steps as f64 / secs) } else { "-".into() };
+        let ratios = match &self.model.sim {
+            Some(s) => format!(
+                "largest fraction_rayleigh {:.4e}, largest fraction_hertz {:.4e}, smallest skin_ratio {:.4e}",
+                s.extremes.fraction_rayleigh, s.extremes.fraction_hertz, s.extremes.skin_ratio
+            ),
+            None => "no monitor checks".into(),
+        };
+        format!(
+            "summary: {steps} DEM steps, {secs:.3} s wall time in fmi2DoStep, {rate} steps/s, {ratios}, {} violations, {} retries",
+            self.model.outputs.violation_count, self.retries
+        )
     }
 
     /// Back to the XML start values and state Instantiated. The logging settings stay.
@@ -266,6 +292,8 @@ impl Instance {
         self.init_warnings.clear();
         self.failure_cause = None;
         self.strings.clear();
+        self.step_time = std::time::Duration::ZERO;
+        self.retries = 0;
         Ok(ffi::fmi2OK)
     }
 
@@ -362,7 +390,10 @@ impl Instance {
                 )));
             }
         }
-        match self.model.do_step(t, h) {
+        let started = std::time::Instant::now();
+        let result = self.model.do_step(t, h);
+        self.step_time += started.elapsed();
+        match result {
             Ok(outcome) => {
                 // Adopt the master's point: no drift between master and FMU.
                 self.time = t + h;
@@ -499,5 +530,43 @@ mod tests {
         let t = 1e-3 + 1e-10;
         i.do_step(t, 1e-3).unwrap();
         assert_eq!(i.time, t + 1e-3);
+    }
+
+    #[test]
+    fn summary_reports_steps_rate_extremes_violations_and_retries() {
+        let mut i = inst();
+        assert!(
+            i.summary().starts_with("summary: 0 DEM steps, 0.000 s wall time in fmi2DoStep, - steps/s, no monitor checks"),
+            "{}",
+            i.summary()
+        );
+        // dt = 5e-5 s is above 0.1 of the impact scene's Rayleigh time: violating checks.
+        i.set_values(&[(Var::Scene, Value::String("impact")), (Var::Dt, Value::Real(5e-5))]).unwrap();
+        i.setup_experiment(None, 0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        let mut largest = (0.0f64, 0.0f64, f64::MAX);
+        for k in 0..4 {
+            i.do_step(k as f64 * 1e-3, 1e-3).unwrap();
+            let o = &i.model.outputs;
+            largest = (largest.0.max(o.fraction_rayleigh), largest.1.max(o.fraction_hertz), largest.2.min(o.skin_ratio));
+        }
+        i.retries = 2;
+        let s = i.summary();
+        let sim = i.model.sim.as_ref().unwrap();
+        assert_eq!(sim.steps, 80);
+        // Every check is at least as extreme as the checks at the communication points.
+        assert!(sim.extremes.fraction_rayleigh >= largest.0 && sim.extremes.fraction_hertz >= largest.1, "{s}");
+        assert!(sim.extremes.skin_ratio <= largest.2, "{s}");
+        let violations = i.model.outputs.violation_count;
+        assert!(violations > 0, "{s}");
+        assert!(s.starts_with("summary: 80 DEM steps, ") && s.contains(" s wall time in fmi2DoStep, "), "{s}");
+        assert!(s.contains(&format!("largest fraction_rayleigh {:.4e}, ", sim.extremes.fraction_rayleigh)), "{s}");
+        assert!(s.contains(&format!("smallest skin_ratio {:.4e}, ", sim.extremes.skin_ratio)), "{s}");
+        assert!(s.ends_with(&format!(", {violations} violations, 2 retries")), "{s}");
+        let rate: f64 = s.split(" steps/s").next().unwrap().rsplit(", ").next().unwrap().parse().unwrap();
+        assert!((rate * i.step_time.as_secs_f64() / 80.0 - 1.0).abs() < 1e-3, "{s}");
+        i.reset().unwrap();
+        assert!(i.summary().starts_with("summary: 0 DEM steps") && i.summary().ends_with("0 violations, 0 retries"), "{}", i.summary());
     }
 }
