@@ -2,12 +2,15 @@
 //! Rust tests: packaging the FMU, the documentation page and the README variable table, all
 //! generated from modelDescription.xml.
 
+pub mod cargo_build;
+pub mod doc;
+pub mod merge;
 pub mod model_description;
+pub mod platform;
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use model_description::{ModelDescription, ScalarVariable};
 
@@ -38,54 +41,36 @@ pub fn read_model_description(root: &Path) -> Result<(String, ModelDescription),
     Ok((xml, md))
 }
 
-/// The FMI 2.0 platform folder of this machine (binaries/<platform>/).
+/// The FMI platform folder of this machine (binaries/<platform>/).
 pub fn platform_folder() -> Result<&'static str, String> {
-    use std::env::consts::{ARCH, OS};
-    match (OS, ARCH) {
-        ("linux", "x86_64" | "aarch64") => Ok("linux64"),
-        ("linux", "x86") => Ok("linux32"),
-        ("macos", _) => Ok("darwin64"),
-        ("windows", "x86_64") => Ok("win64"),
-        ("windows", "x86") => Ok("win32"),
-        _ => Err(format!("no FMI 2.0 platform folder for {OS}/{ARCH}")),
-    }
+    platform::platform_folder_for(&platform::host_triple())
 }
 
-/// File name of the cdylib cargo builds, and of the binary inside the FMU.
+/// File name of the cdylib cargo builds for this machine, and of the binary inside the FMU.
 pub fn library_names(model_identifier: &str) -> (String, String) {
-    use std::env::consts::{DLL_PREFIX, DLL_SUFFIX};
-    (format!("{DLL_PREFIX}dem_step_monitor{DLL_SUFFIX}"), format!("{model_identifier}{DLL_SUFFIX}"))
+    platform::library_names_for(&platform::host_triple(), model_identifier)
 }
 
-/// `cargo build --lib` of the FMU crate; returns the built library.
+/// `cargo build --lib` of the FMU crate for this machine (no glibc pinning); returns the library.
 pub fn build_library(root: &Path, release: bool) -> Result<PathBuf, String> {
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.current_dir(root).args(["build", "-p", "dem_step_monitor", "--lib"]);
-    if release {
-        cmd.arg("--release");
-    }
-    let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
-    if !status.success() {
-        return Err(format!("cargo build failed ({status})"));
-    }
-    let (_, md) = read_model_description(root)?;
-    let (lib, _) = library_names(&md.co_simulation.model_identifier);
-    let path = target_dir(root).join(if release { "release" } else { "debug" }).join(lib);
-    if !path.is_file() {
-        return Err(format!("{} was not built", path.display()));
-    }
-    Ok(path)
+    cargo_build::build_library_for(root, &cargo_build::Target::Native, release).map(|b| b.library)
 }
 
-/// The files of the FMU archive: (name in the archive, content, unix mode).
+/// The files of the FMU archive for a library built for this machine.
 pub fn fmu_entries(root: &Path, library: &Path) -> Result<Vec<(String, Vec<u8>, u32)>, String> {
+    fmu_entries_for(root, library, &platform::host_triple())
+}
+
+/// The files of the FMU archive: (name in the archive, content, unix mode), the library in the
+/// platform folder of `target`.
+pub fn fmu_entries_for(root: &Path, library: &Path, target: &str) -> Result<Vec<(String, Vec<u8>, u32)>, String> {
     let (xml, md) = read_model_description(root)?;
     let id = &md.co_simulation.model_identifier;
-    let (_, binary) = library_names(id);
+    let (_, binary) = platform::library_names_for(target, id);
+    let folder = platform::platform_folder_for(target)?;
     let read = |p: &Path| fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
     let mut entries = vec![("modelDescription.xml".to_string(), xml.into_bytes(), 0o644)];
-    entries.push((format!("binaries/{}/{binary}", platform_folder()?), read(library)?, 0o755));
+    entries.push((format!("binaries/{folder}/{binary}"), read(library)?, 0o755));
     let scenes = root.join("resources").join("scenes");
     let mut files: Vec<PathBuf> = fs::read_dir(&scenes)
         .map_err(|e| format!("{}: {e}", scenes.display()))?
@@ -100,43 +85,58 @@ pub fn fmu_entries(root: &Path, library: &Path) -> Result<Vec<(String, Vec<u8>, 
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         entries.push((format!("resources/scenes/{name}"), read(&f)?, 0o644));
     }
-    let readme = fs::read_to_string(root.join("README.md")).unwrap_or_default();
-    entries.push(("documentation/index.html".to_string(), documentation_html_with(&md, scene_reference(&readme)).into_bytes(), 0o644));
+    entries.push(("documentation/index.html".to_string(), documentation_page(root, &md).into_bytes(), 0o644));
     Ok(entries)
 }
 
-/// Write the FMU (a zip archive) to `out`, atomically (a temporary file renamed at the end).
-/// Deterministic: fixed order and timestamps. Returns the archive entry names.
+/// documentation/index.html from the repository at `root`. A part of the repository's
+/// documentation that cannot be found is left out with a warning on stderr (the tests require all).
+pub fn documentation_page(root: &Path, md: &ModelDescription) -> String {
+    let src = doc::DocSources::read(root);
+    for m in src.missing() {
+        eprintln!("xtask: warning: the documentation page has no {m} (not found)");
+    }
+    doc::documentation_html(md, &src)
+}
+
+/// Package a library built for this machine: write the FMU (a zip archive) to `out`.
 pub fn package_fmu(root: &Path, library: &Path, out: &Path) -> Result<Vec<String>, String> {
-    let entries = fmu_entries(root, library)?;
+    package_fmu_for(root, library, &platform::host_triple(), out)
+}
+
+/// Package a library built for `target` (its platform folder) into the FMU `out`. Returns the
+/// archive entry names.
+pub fn package_fmu_for(root: &Path, library: &Path, target: &str, out: &Path) -> Result<Vec<String>, String> {
+    let entries = fmu_entries_for(root, library, target)?;
+    write_fmu(&entries, out)?;
+    Ok(entries.into_iter().map(|(n, _, _)| n).collect())
+}
+
+/// Write an FMU (a zip archive) with these entries to `out`, atomically (a temporary file renamed
+/// at the end). Deterministic: the given order, fixed timestamps.
+pub fn write_fmu(entries: &[(String, Vec<u8>, u32)], out: &Path) -> Result<(), String> {
     if let Some(dir) = out.parent() {
         fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
     let tmp = out.with_extension("fmu.partial");
     let file = fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
     let mut zip = zip::ZipWriter::new(file);
-    let mut names = Vec::new();
-    for (name, data, mode) in &entries {
+    for (name, data, mode) in entries {
         let opts = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Deflated)
             .last_modified_time(zip::DateTime::default())
             .unix_permissions(*mode);
         zip.start_file(name.as_str(), opts).map_err(|e| format!("zip {name}: {e}"))?;
         zip.write_all(data).map_err(|e| format!("zip {name}: {e}"))?;
-        names.push(name.clone());
     }
     zip.finish().map_err(|e| format!("zip: {e}"))?;
     fs::rename(&tmp, out).map_err(|e| format!("{} -> {}: {e}", tmp.display(), out.display()))?;
-    Ok(names)
+    Ok(())
 }
 
 /// Where `make fmu` puts the FMU.
 pub fn default_fmu_path(root: &Path, model_identifier: &str) -> PathBuf {
     target_dir(root).join("fmu").join(format!("{model_identifier}.fmu"))
-}
-
-fn html_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 fn md_escape(s: &str) -> String {
@@ -145,7 +145,7 @@ fn md_escape(s: &str) -> String {
 
 /// Columns of the variable table: name, vr, type, causality, variability, start, range, unit,
 /// description.
-fn variable_row(v: &ScalarVariable) -> [String; 9] {
+pub(crate) fn variable_row(v: &ScalarVariable) -> [String; 9] {
     [
         v.name.clone(),
         v.value_reference.to_string(),
@@ -159,7 +159,7 @@ fn variable_row(v: &ScalarVariable) -> [String; 9] {
     ]
 }
 
-const HEADERS: [&str; 9] = ["name", "vr", "type", "causality", "variability", "start", "range", "unit", "description"];
+pub(crate) const HEADERS: [&str; 9] = ["name", "vr", "type", "causality", "variability", "start", "range", "unit", "description"];
 
 /// The README's variable table (Markdown), between the markers `MARK_BEGIN` and `MARK_END`.
 pub fn variable_table_markdown(md: &ModelDescription) -> String {
@@ -188,119 +188,6 @@ pub fn readme_with_table(readme: &str, md: &ModelDescription) -> Result<String, 
     Ok(format!("{}{MARK_BEGIN}\n{}{}", &readme[..b], variable_table_markdown(md), &readme[e..]))
 }
 
-/// The README's "Scene files" section (its markdown, up to the next second-level heading), so that
-/// the FMU's documentation page tells a user who has only the .fmu how to write a scene.
-pub fn scene_reference(readme: &str) -> Option<&str> {
-    let start = readme.find("\n## Scene files\n")? + 1;
-    let rest = &readme[start..];
-    let end = rest[3..].find("\n## ").map(|k| k + 4).unwrap_or(rest.len());
-    Some(rest[..end].trim_end())
-}
-
-/// The documentation page of the FMU (documentation/index.html), without the scene reference.
-pub fn documentation_html(md: &ModelDescription) -> String {
-    documentation_html_with(md, None)
-}
-
-/// The documentation page of the FMU, with the README's scene-file reference if given.
-pub fn documentation_html_with(md: &ModelDescription, scene_md: Option<&str>) -> String {
-    let id = &md.co_simulation.model_identifier;
-    let mut h = String::new();
-    h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
-    h.push_str(&format!("<title>{}</title>\n", html_escape(&md.model_name)));
-    h.push_str(
-        "<style>body{font-family:sans-serif;max-width:80em;margin:1em auto;padding:0 1em}\
-         table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:.2em .5em;vertical-align:top}\
-         th{background:#eee}code,pre{background:#f6f6f6}</style>\n</head>\n<body>\n",
-    );
-    h.push_str(&format!("<h1>{}</h1>\n", html_escape(&md.model_name)));
-    if let Some(d) = &md.description {
-        h.push_str(&format!("<p>{}</p>\n", html_escape(d)));
-    }
-    h.push_str(&format!(
-        "<p>FMI {} Co-Simulation FMU, model identifier <code>{}</code>, version {}, GUID <code>{}</code>.</p>\n",
-        html_escape(&md.fmi_version),
-        html_escape(id),
-        html_escape(md.version.as_deref().unwrap_or("?")),
-        html_escape(&md.guid)
-    ));
-    if let Some(de) = &md.default_experiment {
-        let f = |v: Option<f64>| v.map(|v| format!("{v}")).unwrap_or_else(|| "-".into());
-        h.push_str(&format!(
-            "<p>Default experiment: start {} s, stop {} s, step {} s.</p>\n",
-            f(de.start_time),
-            f(de.stop_time),
-            f(de.step_size)
-        ));
-    }
-    h.push_str("<h2>Use from Python (fmpy)</h2>\n<pre>");
-    h.push_str(&html_escape(&format!(
-        "from fmpy import simulate_fmu\n\
-         res = simulate_fmu('{id}.fmu', start_values={{'scene': 'bed', 'dt': 1e-5}},\n\
-         \x20                  output=['fraction_rayleigh', 'fraction_hertz', 'skin_ratio', 'violation'])\n\
-         print(res['time'][-1], res['fraction_rayleigh'][-1], res['violation'][-1])\n"
-    )));
-    h.push_str("</pre>\n");
-    h.push_str(
-        "<p>Each <code>fmi2DoStep(t, h)</code> takes the smallest number n of equal DEM steps with \
-         h/n &le; <code>dt</code> (1 + 10<sup>-12</sup>), the tolerance absorbing rounding noise in h; each step is \
-         <code>dt</code> itself when h is n <code>dt</code> up to that noise, else h/n. A time-step violation (with <code>warn = true</code>) makes fmi2DoStep \
-         return fmi2Warning and log the numbers; with <code>error = true</code> it returns fmi2Error. \
-         Built-in scenes are read from <code>resources/scenes/</code> (copies are embedded in the binary).</p>\n",
-    );
-    h.push_str("<h2>Variables</h2>\n<table>\n<tr>");
-    for c in HEADERS {
-        h.push_str(&format!("<th>{c}</th>"));
-    }
-    h.push_str("</tr>\n");
-    for v in &md.model_variables.variables {
-        h.push_str("<tr>");
-        for (k, c) in variable_row(v).iter().enumerate() {
-            if k == 0 {
-                h.push_str(&format!("<td><code>{}</code></td>", html_escape(c)));
-            } else {
-                h.push_str(&format!("<td>{}</td>", html_escape(c)));
-            }
-        }
-        h.push_str("</tr>\n");
-    }
-    h.push_str("</table>\n");
-    if let Some(lc) = &md.log_categories {
-        h.push_str("<h2>Log categories</h2>\n<table>\n<tr><th>category</th><th>description</th></tr>\n");
-        for c in &lc.categories {
-            h.push_str(&format!(
-                "<tr><td><code>{}</code></td><td>{}</td></tr>\n",
-                html_escape(&c.name),
-                html_escape(c.description.as_deref().unwrap_or(""))
-            ));
-        }
-        h.push_str(
-            "</table>\n<p>Warnings and errors are always logged; <code>loggingOn</code> and \
-                    <code>fmi2SetDebugLogging</code> switch the other categories.</p>\n",
-        );
-    }
-    let cs = &md.co_simulation;
-    let flag = |b: Option<bool>| if b.unwrap_or(false) { "yes" } else { "no" };
-    h.push_str("<h2>Capabilities</h2>\n<ul>\n");
-    h.push_str(&format!("<li>variable communication step size: {}</li>\n", flag(cs.can_handle_variable_communication_step_size)));
-    h.push_str(&format!("<li>get/set FMU state: {}</li>\n", flag(cs.can_get_and_set_fmu_state)));
-    h.push_str(&format!("<li>serialize FMU state: {}</li>\n", flag(cs.can_serialize_fmu_state)));
-    h.push_str(&format!("<li>directional derivatives: {}</li>\n", flag(cs.provides_directional_derivative)));
-    h.push_str(&format!("<li>input interpolation: {}</li>\n", flag(cs.can_interpolate_inputs)));
-    h.push_str(&format!("<li>asynchronous steps: {}</li>\n", flag(cs.can_run_asynchronuously)));
-    h.push_str("</ul>\n");
-    if let Some(scene) = scene_md {
-        h.push_str(
-            "<h2>Scene files</h2>\n<p>From the project's README (markdown). The built-in scenes in \
-                    <code>resources/scenes/</code> are examples.</p>\n<pre>",
-        );
-        h.push_str(&html_escape(scene));
-        h.push_str("</pre>\n");
-    }
-    h.push_str("</body>\n</html>\n");
-    h
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -311,18 +198,6 @@ mod tests {
         let t = variable_table_markdown(&md);
         assert_eq!(t.lines().count(), 2 + md.model_variables.variables.len());
         assert!(t.contains("| `dt` | 2 | Real | parameter | tunable | 1e-5 | >= 0.0 | s |"), "{t}");
-        let html = documentation_html(&md);
-        assert_eq!(html.matches("<tr><td><code>").count(), md.model_variables.variables.len() + 11);
-        // The FMU's page carries the README's scene-file reference, up to the next section.
-        let readme = fs::read_to_string(workspace_root().join("README.md")).unwrap();
-        let scene = scene_reference(&readme).expect("the README has a Scene files section");
-        assert!(
-            scene.starts_with("## Scene files") && scene.contains("### Errors") && !scene.contains("\n## "),
-            "{}",
-            &scene[..200.min(scene.len())]
-        );
-        let with = documentation_html_with(&md, Some(scene));
-        assert!(with.contains("<h2>Scene files</h2>") && with.contains("[[particles]]") && with.len() > html.len() + scene.len());
     }
 
     #[test]
