@@ -31,7 +31,7 @@ deps: system-deps python-deps
 
 ## requirements-test.txt (fmpy, pytest, numpy, matplotlib, other masters), if any is missing.
 python-deps:
-	@$(PYTHON) -c "import fmpy, pytest, numpy, matplotlib, fmu_manipulation_toolbox, libcosimpy, ecospy, elftools" 2>/dev/null || $(PIP)
+	@$(PYTHON) -c "import fmpy, pytest, numpy, matplotlib, fmu_manipulation_toolbox, libcosimpy, ecospy, elftools, dask.distributed, tqdm" 2>/dev/null || $(PIP)
 
 ## apt packages: installed if missing and running as root, otherwise named.
 system-deps:
