@@ -50,12 +50,19 @@ def rust(extra):
 
 
 def python():
+    env = dict(os.environ)
+    # The cdylib of the Rust test build: the packaging tests compare it (plain cargo, this machine's
+    # glibc) with the shipped glibc-2.17 library instead of building a second release library.
+    target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
+    native = os.path.join(target, "ci-test", "deps", "libdem_step_monitor.so")
+    if os.path.isfile(native) and "DSM_NATIVE_LIBRARY" not in env:
+        env["DSM_NATIVE_LIBRARY"] = native
     with tempfile.TemporaryDirectory() as d:
         junit = os.path.join(d, "junit.xml")
         cmd = [sys.executable, "-m", "pytest", "tests/python", "-q", f"--junitxml={junit}"]
         cmd += shlex.split(os.environ.get("PYTEST_ARGS", ""))
         t = time.perf_counter()
-        code, _ = stream(cmd)
+        code, _ = stream(cmd, env=env)
         counts = {"passed": 0, "failed": 0, "skipped": 0, "seconds": time.perf_counter() - t}
         if os.path.isfile(junit):
             for suite in ET.parse(junit).getroot().iter("testsuite"):

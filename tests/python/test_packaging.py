@@ -89,9 +89,18 @@ def test_library_has_no_debug_information_and_no_build_paths(library, fmu_path):
 
 @pytest.fixture(scope="session")
 def native_fmu(tmp_path_factory):
-    """The FMU with a library built by plain cargo, linked against this machine's glibc."""
+    """The FMU with a library built by plain cargo, linked against this machine's glibc.
+
+    `make test` passes the cdylib that `cargo test` just built (DSM_NATIVE_LIBRARY: the same source,
+    plain cargo, the test profile), which saves a second release build; without it the native
+    release library is built here."""
     out = tmp_path_factory.mktemp("native") / "DemStepMonitor.fmu"
-    code, text = xtask("fmu", "--native", "--out", str(out))
+    lib = os.environ.get("DSM_NATIVE_LIBRARY")
+    if lib:
+        assert os.path.isfile(lib), f"DSM_NATIVE_LIBRARY = {lib} does not exist"
+        code, text = xtask("package", lib, "--out", str(out))
+    else:
+        code, text = xtask("fmu", "--native", "--out", str(out))
     assert code == 0, text
     return str(out)
 
