@@ -171,6 +171,7 @@ class Spec:
         self.start = {name: check_value("start", name, value) for name, value in start.items()}
         self.types = {name: variables[name].type for name in set(self.grid_keys) | set(self.start) | set(self.outputs)}
         self.refs = {name: variables[name].valueReference for name in self.types}
+        self.units = {name: v.unit or (v.declaredType.unit if v.declaredType is not None else None) for name, v in variables.items()}
 
         self.rows = list(itertools.product(*self.grid_values))
         self.runs = []
@@ -225,9 +226,10 @@ def _process_state():
 
 
 def _unzipped(state, fmu_bytes, digest, workdir):
-    """The FMU extracted once per process (and per FMU content) into `workdir`."""
-    path = state.unzipped.get(digest)
-    if path is None or not os.path.isdir(path):
+    """The FMU extracted once per process (and per FMU content) into `workdir`, and its model
+    description: (folder, model description)."""
+    cached = state.unzipped.get(digest)
+    if cached is None or not os.path.isdir(cached[0]):
         import io
         import tempfile
         import zipfile
@@ -246,8 +248,10 @@ def _unzipped(state, fmu_bytes, digest, workdir):
         path = tempfile.mkdtemp(prefix=f"fmu-{digest[:12]}-", dir=workdir)
         with zipfile.ZipFile(io.BytesIO(fmu_bytes)) as z:
             z.extractall(path)
-        state.unzipped[digest] = path
-    return path
+        from fmpy import read_model_description
+        cached = (path, read_model_description(os.path.join(path, "modelDescription.xml")))
+        state.unzipped[digest] = cached
+    return cached
 
 
 def run_one(index, values, job, fmu_bytes, digest, workdir=None):
@@ -255,6 +259,11 @@ def run_one(index, values, job, fmu_bytes, digest, workdir=None):
     for what the FMU does: a failing call ends the run with status "error"."""
     state = _process_state()
     with state.lock:
+        try:  # once per process, outside the run's times: imports, extraction, modelDescription.xml
+            import fmpy.fmi2  # noqa: F401
+            _unzipped(state, fmu_bytes, digest, workdir)
+        except Exception:
+            pass  # the run below records the error
         cpu0 = time.process_time()
         wall0 = time.perf_counter()
         # Relative names the FMU resolves (a scene that is no file) are relative to the spec's folder,
@@ -277,7 +286,6 @@ def _simulate(state, values, job, fmu_bytes, digest, workdir):
     from ctypes import byref
 
     import fmpy
-    from fmpy import read_model_description
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
@@ -303,8 +311,7 @@ def _simulate(state, values, job, fmu_bytes, digest, workdir):
     callbacks = None
     instantiated = False
     try:
-        unzipdir = _unzipped(state, fmu_bytes, digest, workdir)
-        md = read_model_description(os.path.join(unzipdir, "modelDescription.xml"))
+        unzipdir, md = _unzipped(state, fmu_bytes, digest, workdir)
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
@@ -401,9 +408,11 @@ def run_serial(spec, progress=False):
         shutil.rmtree(workdir, ignore_errors=True)
 
 
-def run_dask(spec, workers=None, scheduler=None, progress=True):
+def run_dask(spec, workers=None, scheduler=None, progress=True, timings=None):
     """Every run as one dask task: on a LocalCluster of `workers` single-threaded processes, or on
-    the cluster whose scheduler is at `scheduler`. Returns the results in grid order."""
+    the cluster whose scheduler is at `scheduler`. Returns the results in grid order; `timings`
+    (a dict), if given, gets the wall time from the cluster's start to the last result."""
+    timings = {} if timings is None else timings
     import cloudpickle
     from distributed import Client, LocalCluster, as_completed
 
@@ -418,9 +427,10 @@ def run_dask(spec, workers=None, scheduler=None, progress=True):
         client = Client(scheduler, timeout=30)
     else:
         cluster = LocalCluster(n_workers=workers, processes=True, threads_per_worker=1, dashboard_address=None,
-                               host="127.0.0.1", silence_logs=logging.ERROR)
+                               host="127.0.0.1", silence_logs=logging.CRITICAL)
         client = Client(cluster)
     try:
+        started = time.perf_counter()
         fmu_future = client.scatter(data, broadcast=True)
         job = spec.job()
         tag = uuid.uuid4().hex[:12]
@@ -441,6 +451,7 @@ def run_dask(spec, workers=None, scheduler=None, progress=True):
                               "log": [], "times": [], "series": {o: [] for o in spec.outputs}, "cpu_s": float("nan"),
                               "wall_s": float("nan"), "pid": None}
             future.release()
+        timings["runs_wall_s"] = time.perf_counter() - started
         return results
     finally:
         client.close()
@@ -587,7 +598,8 @@ def plot_summary(spec, rows, path):
             ys = [float(r[ci]) for r in rows if r[ci] not in ("",) and r[status_i] != "error"]
             if ys and min(ys) > 0 and max(ys) >= 30 * min(ys):
                 ax.set_yscale("log")
-        ax.set_xlabel(spec.plot_x)
+        unit = spec.units.get(spec.plot_x)
+        ax.set_xlabel(f"{spec.plot_x} [{unit}]" if unit else spec.plot_x)
         ax.set_title(col, fontsize=10)
         ax.grid(True, which="major", alpha=0.3)
         if k == 0 and others:
@@ -632,8 +644,10 @@ def main(argv=None):
         where = "in this process"
     else:
         workers = args.workers or os.cpu_count() or 1
-        results = run_dask(spec, workers=workers, scheduler=args.scheduler, progress=not args.no_progress)
-        where = f"on {args.scheduler}" if args.scheduler else f"on {workers} local worker processes"
+        timings = {}
+        results = run_dask(spec, workers=workers, scheduler=args.scheduler, progress=not args.no_progress, timings=timings)
+        where = f"on {args.scheduler}" if args.scheduler else f"on {workers} local worker process{'es' if workers > 1 else ''}"
+        where += f" ({timings['runs_wall_s']:.2f} s wall from the first task to the last result)"
     rows = write_results(spec, results, args.out)
     wall = time.perf_counter() - wall0
     status_i = spec.result_columns().index("status")

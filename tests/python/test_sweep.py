@@ -218,7 +218,7 @@ dt = [5e-6, 1e-4]
                             "--fmu", fmu_path, "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                            text=True, timeout=300)
         assert r.returncode == 0, r.stdout + (tmp_path / "worker.log").read_text()
-        assert f"4 runs on {address}: 1 ok, 1 warning, 2 error" in r.stdout, r.stdout
+        assert f"4 runs on {address} (" in r.stdout and ": 1 ok, 1 warning, 2 error;" in r.stdout, r.stdout
     finally:
         for p in reversed(procs):
             if p.poll() is None:
