@@ -62,7 +62,8 @@ import time
 import uuid
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEFAULT_FMU = os.path.join(ROOT, "target", "fmu", "DemStepMonitor.fmu")
+# What `make fmu` builds (in $CARGO_TARGET_DIR when that is set).
+DEFAULT_FMU = os.path.join(os.environ.get("CARGO_TARGET_DIR") or os.path.join(ROOT, "target"), "fmu", "DemStepMonitor.fmu")
 
 SPEC_KEYS = {"fmu", "stop_time", "output_interval", "outputs", "grid", "start", "plot"}
 STATUS_NAMES = {0: "OK", 1: "WARNING", 2: "DISCARD", 3: "ERROR", 4: "FATAL", 5: "PENDING"}
@@ -104,7 +105,10 @@ class Spec:
         if not os.path.isfile(self.fmu):
             hint = ": run `make fmu` first" if self.fmu == DEFAULT_FMU else ""
             raise SpecError(f"the FMU {self.fmu} does not exist{hint}")
-        md = read_model_description(self.fmu)
+        try:
+            md = read_model_description(self.fmu)
+        except Exception as e:
+            raise SpecError(f"the FMU {self.fmu} cannot be read: {e}") from None
         self.model_name = md.modelName
         variables = {v.name: v for v in md.modelVariables}
 
@@ -131,8 +135,9 @@ class Spec:
         start = raw.get("start", {})
         if not isinstance(start, dict):
             raise SpecError(f"{path}: [start] must be a table of start values")
-        for key in set(grid) & set(start):
-            raise SpecError(f"{path}: '{key}' is both in [grid] and in [start]")
+        both = sorted(set(grid) & set(start))
+        if both:
+            raise SpecError(f"{path}: {', '.join(both)} both in [grid] and in [start]")
 
         def check_value(table, name, value):
             v = variables.get(name)
@@ -426,8 +431,10 @@ def run_dask(spec, workers=None, scheduler=None, progress=True, timings=None):
     if scheduler:
         client = Client(scheduler, timeout=30)
     else:
-        cluster = LocalCluster(n_workers=workers, processes=True, threads_per_worker=1, dashboard_address=None,
-                               host="127.0.0.1", silence_logs=logging.CRITICAL)
+        # Loopback only; no dashboard, and the scheduler's HTTP server on any free port.
+        cluster = LocalCluster(n_workers=workers, processes=True, threads_per_worker=1, host="127.0.0.1",
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.CRITICAL)
         client = Client(cluster)
     try:
         started = time.perf_counter()

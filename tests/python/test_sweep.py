@@ -215,10 +215,11 @@ dt = [5e-6, 1e-4]
                "--host", "127.0.0.1", "--local-directory", str(tmp_path / "worker"), "--death-timeout", "60"],
               "worker.log")
         r = subprocess.run([sys.executable, SWEEP, spec_path, "--out", str(tmp_path / "remote"), "--scheduler", address,
-                            "--fmu", fmu_path, "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            "--fmu", fmu_path], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                            text=True, timeout=300)
         assert r.returncode == 0, r.stdout + (tmp_path / "worker.log").read_text()
         assert f"4 runs on {address} (" in r.stdout and ": 1 ok, 1 warning, 2 error;" in r.stdout, r.stdout
+        assert "4/4" in r.stdout  # the progress bar
     finally:
         for p in reversed(procs):
             if p.poll() is None:
