@@ -30,7 +30,8 @@ system for such files; the FMU itself is sent to them.
 Output:
     DIR/results.csv   one row per run, in grid order: the grid values, <output>_final and
                       <output>_max for each output, status (ok, warning, error), cpu_s (the
-                      worker process's CPU time for the run), message (the first logged message
+                      worker process's CPU time during the run, its dask threads
+                      included), message (the first logged message
                       of the run's worst status)
     DIR/runs/         run_NNNN.csv (time and outputs at every communication point up to the
                       end or the failure) and run_NNNN.log (every message the FMU logged);
