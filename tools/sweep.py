@@ -1,278 +1,669 @@
 #!/usr/bin/env python3
-"""Run a grid of FMU runs on dask.distributed and collect one row per run.
+"""Run a grid of DemStepMonitor.fmu runs on dask.distributed and collect their results.
 
-    tools/sweep.py SPEC.toml --out DIR [--workers N] [--scheduler ADDRESS] [--serial]
+    python3 tools/sweep.py SPEC.toml --out DIR [--workers N] [--scheduler ADDRESS] [--fmu FMU]
 
-SPEC.toml:
+SPEC.toml (see bench/sweeps/ for examples):
 
-    fmu = "target/fmu/DemStepMonitor.fmu"   # optional; default: the FMU `make fmu` builds
-    stop_time = 0.05
-    output_interval = 1e-3
-    outputs = ["fraction_rayleigh", "violation", "kinetic_energy"]
+    fmu = "target/fmu/DemStepMonitor.fmu"   # optional; relative to the spec file's folder;
+                                            # default: the FMU `make fmu` builds
+    stop_time = 0.02                        # s, every run
+    output_interval = 0.001                 # s, communication step (fmi2DoStep's h)
+    outputs = ["fraction_rayleigh", "violation_count", "kinetic_energy"]
 
-    [grid]                                   # every key a start value; the product is run
-    scene = ["impact", "gas"]
-    dt = [5e-6, 1e-5, 2e-5]
+    [grid]                                  # start values; the Cartesian product is run,
+    dt = [1e-6, 1e-5, 1e-4]                 # the first key varying slowest
+    scene = ["impact", "wall_impact"]
 
-A `scene` value that names a file relative to the spec's folder is passed as that file's absolute
-path (the built-in names are passed as they are).
+    [start]                                 # optional: start values shared by every run
+    fraction_h = 0.2
 
-Writes DIR/results.csv (one row per run, in grid order: the grid values, `<output>_final` and
-`<output>_max` of every output, `status` ("ok", "warning": the FMU returned fmi2Warning at least
-once, "error": the run failed) and `cpu_s`), DIR/runs/run_NNN.csv (each run's time series, NNN
-the row of results.csv) and DIR/summary.png.
+    [plot]                                  # optional: the summary plot
+    x = "dt"                                # default: the first numeric grid key
+    y = ["fraction_rayleigh_max"]           # default: every <output>_max, then cpu_s
 
-Runs go to a LocalCluster of N worker processes (one thread each), or to the cluster whose
-scheduler is at ADDRESS. Each worker process runs one FMU instance at a time (fmpy formats log
-messages through one process-wide native proxy). The FMU is sent to the workers as bytes, so a
-remote cluster does not need the file. `--serial` runs everything in this process, without dask.
-Results do not depend on the number of workers: every run is the same deterministic computation
-wherever it runs.
+A string start value that names an existing file relative to the spec's folder (a scene file)
+is passed to the FMU as that file's absolute path; results.csv shows it as written. The FMU runs in
+the spec's folder (when the worker sees it). Workers of a remote cluster must see the same file
+system for such files; the FMU itself is sent to them.
+
+Output:
+    DIR/results.csv   one row per run, in grid order: the grid values, <output>_final and
+                      <output>_max for each output, status (ok, warning, error), cpu_s (the
+                      worker process's CPU time during the run, its dask threads
+                      included), message (the first logged message
+                      of the run's worst status)
+    DIR/runs/         run_NNNN.csv (time and outputs at every communication point up to the
+                      end or the failure) and run_NNNN.log (every message the FMU logged);
+                      NNNN is the row of results.csv, counted from 0
+    DIR/summary.png   one panel per plotted column against the x key, one line per
+                      combination of the other grid values
+
+status: "error" when any FMI call returned fmi2Discard, fmi2Error or fmi2Fatal (or the run could
+not be started); "warning" when any returned fmi2Warning; "ok" otherwise. A failing run is recorded
+and the sweep goes on. Every column but cpu_s is the same, bit for bit, whatever the number of
+workers: floats are written with repr (shortest round-trip form), rows are sorted by grid order.
+
+Workers are processes running one FMU instance at a time: fmpy routes the log messages of every
+instance through one process-wide native logger, so each run's messages reach its own logger only
+while no other instance runs in that process. A LocalCluster (the default) has N single-threaded
+worker processes; on a cluster given with --scheduler, a process lock keeps a worker with several
+threads to one run at a time. --workers 0 runs everything in this process, without dask.
 """
 
 import argparse
 import csv
 import hashlib
 import itertools
+import logging
+import math
 import os
 import sys
-import tempfile
 import time
-try:
-    import tomllib
-except ImportError:  # Python < 3.11
-    import tomli as tomllib
+import uuid
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# What `make fmu` builds (in $CARGO_TARGET_DIR when that is set).
 DEFAULT_FMU = os.path.join(os.environ.get("CARGO_TARGET_DIR") or os.path.join(ROOT, "target"), "fmu", "DemStepMonitor.fmu")
+
+SPEC_KEYS = {"fmu", "stop_time", "output_interval", "outputs", "grid", "start", "plot"}
+STATUS_NAMES = {0: "OK", 1: "WARNING", 2: "DISCARD", 3: "ERROR", 4: "FATAL", 5: "PENDING"}
+STATUS_CODES = {v: k for k, v in STATUS_NAMES.items()}
 
 
 class SpecError(Exception):
-    pass
+    """The spec is unusable; the message names what is wrong."""
 
 
-def load_spec(path):
-    """The spec as a dict: fmu, stop_time, output_interval, outputs, grid (dict of lists)."""
-    with open(path, "rb") as f:
-        spec = tomllib.load(f)
-    known = {"fmu", "stop_time", "output_interval", "outputs", "grid"}
-    unknown = set(spec) - known
-    if unknown:
-        raise SpecError(f"{path}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
-    for key in ("stop_time", "output_interval"):
-        if not isinstance(spec.get(key), (int, float)) or not spec[key] > 0:
-            raise SpecError(f"{path}: `{key}` must be a number > 0")
-    outputs = spec.get("outputs")
-    if not isinstance(outputs, list) or not outputs or not all(isinstance(o, str) for o in outputs):
-        raise SpecError(f"{path}: `outputs` must be a non-empty list of variable names")
-    grid = spec.get("grid")
-    if not isinstance(grid, dict) or not grid:
-        raise SpecError(f"{path}: needs a [grid] table of start values, each a list of values")
-    for k, v in grid.items():
-        if not isinstance(v, list) or not v:
-            raise SpecError(f"{path}: grid.{k} must be a non-empty list")
-    base = os.path.dirname(os.path.abspath(path))
-    fmu = spec.get("fmu", DEFAULT_FMU)
-    fmu = os.path.join(base, fmu)  # unchanged when absolute
-    if "scene" in grid:
-        grid["scene"] = [os.path.normpath(os.path.join(base, s)) if isinstance(s, str) and os.path.isfile(os.path.join(base, s)) else s
-                         for s in grid["scene"]]
-    return {"fmu": fmu, "stop_time": float(spec["stop_time"]), "output_interval": float(spec["output_interval"]),
-            "outputs": outputs, "grid": grid}
+# ---------------------------------------------------------------------------------------------
+# The spec
+# ---------------------------------------------------------------------------------------------
+
+class Spec:
+    """A parsed, checked spec: `runs` lists the start values of every run in grid order."""
+
+    def __init__(self, path, fmu_override=None):
+        import tomllib
+        from fmpy import read_model_description
+
+        self.path = os.path.abspath(path)
+        base = os.path.dirname(self.path)
+        try:
+            with open(self.path, "rb") as f:
+                raw = tomllib.load(f)
+        except (OSError, tomllib.TOMLDecodeError) as e:
+            raise SpecError(f"{path}: {e}") from None
+        unknown = sorted(set(raw) - SPEC_KEYS)
+        if unknown:
+            raise SpecError(f"{path}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(SPEC_KEYS))}")
+
+        if fmu_override:
+            self.fmu = os.path.abspath(fmu_override)
+        elif "fmu" in raw:
+            self.fmu = os.path.normpath(os.path.join(base, raw["fmu"]))
+        else:
+            self.fmu = DEFAULT_FMU
+        if not os.path.isfile(self.fmu):
+            hint = ": run `make fmu` first" if self.fmu == DEFAULT_FMU else ""
+            raise SpecError(f"the FMU {self.fmu} does not exist{hint}")
+        try:
+            md = read_model_description(self.fmu)
+        except Exception as e:
+            raise SpecError(f"the FMU {self.fmu} cannot be read: {e}") from None
+        self.model_name = md.modelName
+        variables = {v.name: v for v in md.modelVariables}
+
+        for key in ("stop_time", "output_interval"):
+            value = raw.get(key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise SpecError(f"{path}: {key} must be a positive number (s), got {value!r}")
+        self.stop_time = float(raw["stop_time"])
+        self.output_interval = float(raw["output_interval"])
+
+        outputs = raw.get("outputs")
+        if not isinstance(outputs, list) or not outputs or not all(isinstance(o, str) for o in outputs):
+            raise SpecError(f"{path}: outputs must be a non-empty list of variable names")
+        for o in outputs:
+            if o not in variables:
+                raise SpecError(f"{path}: output '{o}' is not a variable of {md.modelName}")
+        if len(set(outputs)) != len(outputs):
+            raise SpecError(f"{path}: outputs lists a variable twice")
+        self.outputs = outputs
+
+        grid = raw.get("grid")
+        if not isinstance(grid, dict) or not grid:
+            raise SpecError(f"{path}: [grid] must be a table of start values, each with a list of values")
+        start = raw.get("start", {})
+        if not isinstance(start, dict):
+            raise SpecError(f"{path}: [start] must be a table of start values")
+        both = sorted(set(grid) & set(start))
+        if both:
+            raise SpecError(f"{path}: {', '.join(both)} both in [grid] and in [start]")
+
+        def check_value(table, name, value):
+            v = variables.get(name)
+            if v is None:
+                raise SpecError(f"{path}: [{table}] '{name}' is not a variable of {md.modelName}")
+            if v.causality not in ("parameter", "input") or v.variability == "constant":
+                raise SpecError(f"{path}: [{table}] '{name}' is {v.causality}/{v.variability}, not a parameter or input")
+            ok = {
+                "Real": isinstance(value, (int, float)) and not isinstance(value, bool),
+                "Integer": isinstance(value, int) and not isinstance(value, bool),
+                "Enumeration": isinstance(value, int) and not isinstance(value, bool),
+                "Boolean": isinstance(value, bool),
+                "String": isinstance(value, str),
+            }.get(v.type, False)
+            if not ok:
+                raise SpecError(f"{path}: [{table}] '{name}' is {v.type}, got {value!r}")
+            if v.type == "Real":
+                value = float(value)
+            if v.type == "String":
+                candidate = os.path.join(base, value)
+                if os.path.isfile(candidate):
+                    return os.path.abspath(candidate)
+            return value
+
+        self.grid_keys = list(grid)
+        self.grid_values = []  # as results.csv shows them
+        self.fmu_values = []  # as the FMU gets them (file paths made absolute)
+        for name, values in grid.items():
+            if not isinstance(values, list) or not values:
+                raise SpecError(f"{path}: [grid] '{name}' must be a non-empty list of values")
+            self.fmu_values.append([check_value("grid", name, x) for x in values])
+            real = variables[name].type == "Real"
+            self.grid_values.append([float(x) if real else x for x in values])
+            if len(set(self.grid_values[-1])) != len(values):
+                raise SpecError(f"{path}: [grid] '{name}' lists a value twice")
+        self.start = {name: check_value("start", name, value) for name, value in start.items()}
+        self.types = {name: variables[name].type for name in set(self.grid_keys) | set(self.start) | set(self.outputs)}
+        self.refs = {name: variables[name].valueReference for name in self.types}
+        self.units = {name: v.unit or (v.declaredType.unit if v.declaredType is not None else None) for name, v in variables.items()}
+
+        self.rows = list(itertools.product(*self.grid_values))
+        self.runs = []
+        for combo in itertools.product(*self.fmu_values):
+            values = dict(self.start)
+            values.update(zip(self.grid_keys, combo))
+            self.runs.append(values)
+
+        plot = raw.get("plot", {})
+        if not isinstance(plot, dict) or set(plot) - {"x", "y"}:
+            raise SpecError(f"{path}: [plot] takes x (a grid key) and y (a list of results.csv columns)")
+        numeric = [k for k, vs in zip(self.grid_keys, self.grid_values)
+                   if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in vs)]
+        self.plot_x = plot.get("x", numeric[0] if numeric else self.grid_keys[0])
+        if self.plot_x not in self.grid_keys:
+            raise SpecError(f"{path}: [plot] x = '{self.plot_x}' is not a grid key")
+        self.plot_y = plot.get("y", [f"{o}_max" for o in self.outputs] + ["cpu_s"])
+        columns = self.result_columns()
+        for y in self.plot_y:
+            if y not in columns:
+                raise SpecError(f"{path}: [plot] y '{y}' is not a column of results.csv ({', '.join(columns)})")
+
+    def result_columns(self):
+        return (list(self.grid_keys) + [f"{o}_{s}" for o in self.outputs for s in ("final", "max")]
+                + ["status", "cpu_s", "message"])
+
+    def job(self):
+        """What a worker needs besides the FMU and the run's start values."""
+        return {"stop_time": self.stop_time, "output_interval": self.output_interval, "outputs": self.outputs,
+                "types": self.types, "refs": self.refs, "cwd": os.path.dirname(self.path)}
 
 
-def grid_points(grid):
-    keys = list(grid)
-    return keys, [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
-
+# ---------------------------------------------------------------------------------------------
+# One run (in a worker process)
+# ---------------------------------------------------------------------------------------------
 
 def _process_state():
-    """A dict that lives as long as this process: the dask worker's, else this module's globals
-    (a function sent to a worker by value gets fresh globals with every task)."""
-    try:
-        from distributed import get_worker
-        holder = get_worker().__dict__
-    except (ImportError, ValueError):
-        holder = globals()
-    return holder.setdefault("_sweep_state", {})
-
-
-def _unpacked(fmu_bytes):
-    """The FMU extracted once per process (by content), so every run reuses it."""
-    from fmpy import extract
-
-    digest = hashlib.sha256(fmu_bytes).hexdigest()[:16]
-    cache = _process_state().setdefault("unpacked", {})
-    if digest not in cache:
-        d = tempfile.mkdtemp(prefix=f"sweep-fmu-{digest}-")
-        path = os.path.join(d, "model.fmu")
-        with open(path, "wb") as f:
-            f.write(fmu_bytes)
-        cache[digest] = (path, extract(path, unzipdir=os.path.join(d, "unzipped")))
-    return cache[digest]
-
-
-def run_one(fmu_bytes, start_values, stop_time, output_interval, outputs):
-    """One run: (status, cpu seconds, message, time series as a list of rows [time, outputs...])."""
+    """State shared by every run in this process, whatever module copy runs it (dask ships this
+    file's functions by value): the lock that keeps the process to one FMU instance at a time
+    and the extracted FMUs."""
     import threading
+    import types
 
-    from fmpy import read_model_description, simulate_fmu
+    key = "_demstepmonitor_sweep_process_state"
+    state = sys.modules.get(key)
+    if state is None:
+        new = types.ModuleType(key)
+        new.lock = threading.Lock()
+        new.unzipped = {}
+        state = sys.modules.setdefault(key, new)
+    return state
 
-    # One FMU instance at a time in this process, whatever the number of threads the worker has.
-    lock = _process_state().setdefault("lock", threading.Lock())
-    with lock:
-        path, unzipdir = _unpacked(fmu_bytes)
-        md = read_model_description(path)
-        warnings = []
 
-        def logger(env, instance, status, category, message):
-            if status == 1:
-                warnings.append(message.decode(errors="replace"))
+def _unzipped(state, fmu_bytes, digest, workdir):
+    """The FMU extracted once per process (and per FMU content) into `workdir`, and its model
+    description: (folder, model description)."""
+    cached = state.unzipped.get(digest)
+    if cached is None or not os.path.isdir(cached[0]):
+        import io
+        import tempfile
+        import zipfile
 
-        cpu = time.process_time()
+        if workdir is None:
+            try:
+                from distributed import get_worker
+                workdir = get_worker().local_directory  # removed by dask with the worker
+            except (ImportError, ValueError):
+                workdir = None
+        if workdir is None:
+            import atexit
+            import shutil
+            workdir = tempfile.mkdtemp(prefix="sweep-fmu-")
+            atexit.register(shutil.rmtree, workdir, True)
+        path = tempfile.mkdtemp(prefix=f"fmu-{digest[:12]}-", dir=workdir)
+        with zipfile.ZipFile(io.BytesIO(fmu_bytes)) as z:
+            z.extractall(path)
+        from fmpy import read_model_description
+        cached = (path, read_model_description(os.path.join(path, "modelDescription.xml")))
+        state.unzipped[digest] = cached
+    return cached
+
+
+def run_one(index, values, job, fmu_bytes, digest, workdir=None):
+    """Run the FMU once with start `values`; return its time series, status and log. Never raises
+    for what the FMU does: a failing call ends the run with status "error"."""
+    state = _process_state()
+    with state.lock:
+        try:  # once per process, outside the run's times: imports, extraction, modelDescription.xml
+            import fmpy.fmi2  # noqa: F401
+            _unzipped(state, fmu_bytes, digest, workdir)
+        except Exception:
+            pass  # the run below records the error
+        cpu0 = time.process_time()
+        wall0 = time.perf_counter()
+        # Relative names the FMU resolves (a scene that is no file) are relative to the spec's folder,
+        # wherever the worker was started, when the worker sees that folder.
+        cwd = os.getcwd()
+        if os.path.isdir(job["cwd"]):
+            os.chdir(job["cwd"])
         try:
-            res = simulate_fmu(unzipdir, model_description=md, start_values=start_values, stop_time=stop_time,
-                               output_interval=output_interval, output=outputs, logger=logger)
-        except Exception as e:  # the FMU's error, as fmpy raises it
-            return "error", time.process_time() - cpu, f"{type(e).__name__}: {e}", []
-        cpu = time.process_time() - cpu
-        # Booleans as 0/1, integers as integers, reals as floats.
-        rows = [[float(r["time"])] + [int(r[o]) if res.dtype[o].kind in "biu" else float(r[o]) for o in outputs] for r in res]
-        return ("warning" if warnings else "ok"), cpu, (warnings[0] if warnings else ""), rows
+            result = _simulate(state, values, job, fmu_bytes, digest, workdir)
+        finally:
+            os.chdir(cwd)
+        result["cpu_s"] = time.process_time() - cpu0
+        result["wall_s"] = time.perf_counter() - wall0
+        result["index"] = index
+        result["pid"] = os.getpid()
+        return result
 
 
-def fmt(x):
-    """A number as Python's repr (round-trips exactly)."""
-    if isinstance(x, float):
-        return repr(x)
-    return str(x)
+def _simulate(state, values, job, fmu_bytes, digest, workdir):
+    from ctypes import byref
+
+    import fmpy
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+
+    log = []  # (status, category, message)
+    worst = [0]  # the worst status any FMI call returned
+
+    def logger(env, instance, status, category, message):
+        log.append((int(status), category.decode(errors="replace"), message.decode(errors="replace")))
+
+    def call_logger(message):
+        # fmpy formats every call as "fmi2Xxx(...) -> STATUS".
+        status = STATUS_CODES.get(message.rsplit(" -> ", 1)[-1].strip())
+        if status is not None:
+            worst[0] = max(worst[0], status)
+
+    outputs, types, refs = job["outputs"], job["types"], job["refs"]
+    times = []
+    series = {o: [] for o in outputs}
+    exception = None
+    fmu = None
+    callbacks = None
+    instantiated = False
+    try:
+        unzipdir, md = _unzipped(state, fmu_bytes, digest, workdir)
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        addLoggerProxy(byref(callbacks))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName="sweep", fmiCallLogger=call_logger)
+        fmu.instantiate(callbacks=callbacks, loggingOn=False)
+        instantiated = True
+        stop, h = job["stop_time"], job["output_interval"]
+        fmu.setupExperiment(startTime=0.0, stopTime=stop)
+        setters = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger,
+                   "Boolean": fmu.setBoolean, "String": fmu.setString}
+        for name, value in values.items():
+            setters[types[name]]([refs[name]], [value])
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+
+        groups = {}
+        for o in outputs:
+            groups.setdefault(types[o], []).append(o)
+        getters = {"Real": fmu.getReal, "Integer": fmu.getInteger, "Enumeration": fmu.getInteger,
+                   "Boolean": fmu.getBoolean, "String": fmu.getString}
+
+        def sample(t):
+            row = {}
+            for kind, names in groups.items():
+                for name, value in zip(names, getters[kind]([refs[n] for n in names])):
+                    row[name] = value
+            times.append(t)
+            for o in outputs:
+                series[o].append(row[o])
+
+        sample(0.0)
+        # Communication points i h (never accumulated), the last one exactly stop_time.
+        ratio = stop / h
+        n = max(1, round(ratio)) if abs(ratio - round(ratio)) <= 1e-9 * ratio else math.ceil(ratio)
+        t = 0.0
+        for i in range(1, n + 1):
+            t_next = stop if i == n else i * h
+            fmu.doStep(currentCommunicationPoint=t, communicationStepSize=t_next - t)
+            t = t_next
+            sample(t)
+        fmu.terminate()
+    except FMICallException as e:
+        worst[0] = max(worst[0], e.status)
+        exception = str(e)
+    except Exception as e:  # the run could not be set up: recorded, the sweep goes on
+        worst[0] = max(worst[0], 4)
+        exception = f"{type(e).__name__}: {e}"
+    finally:
+        if fmu is not None:
+            try:
+                if instantiated:
+                    fmu.fmi2FreeInstance(fmu.component)
+                fmu.freeLibrary()
+            except Exception as e:
+                log.append((4, "sweep", f"freeing the instance failed: {e}"))
+    del callbacks  # only after fmi2FreeInstance: the FMU may log until then
+
+    status = "ok" if worst[0] == 0 else "warning" if worst[0] == 1 else "error"
+    return {"status": status, "worst": worst[0], "exception": exception, "log": log, "times": times,
+            "series": series}
 
 
-def write_results(out, keys, points, outputs, results):
-    os.makedirs(os.path.join(out, "runs"), exist_ok=True)
+# ---------------------------------------------------------------------------------------------
+# Running the grid
+# ---------------------------------------------------------------------------------------------
+
+def _fmu_payload(spec):
+    with open(spec.fmu, "rb") as f:
+        data = f.read()
+    return data, hashlib.sha256(data).hexdigest()
+
+
+def run_serial(spec, progress=False):
+    """Every run in this process, in grid order (no dask)."""
+    import shutil
+    import tempfile
+
+    data, digest = _fmu_payload(spec)
+    workdir = tempfile.mkdtemp(prefix="sweep-")
+    try:
+        results = []
+        runs = enumerate(spec.runs)
+        if progress:
+            from tqdm import tqdm
+            runs = tqdm(runs, total=len(spec.runs), desc=os.path.basename(spec.path), unit="run")
+        for i, values in runs:
+            results.append(run_one(i, values, spec.job(), data, digest, workdir))
+        return results
+    finally:
+        _process_state().unzipped.clear()
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+def run_dask(spec, workers=None, scheduler=None, progress=True, timings=None):
+    """Every run as one dask task: on a LocalCluster of `workers` single-threaded processes, or on
+    the cluster whose scheduler is at `scheduler`. Returns the results in grid order; `timings`
+    (a dict), if given, gets the wall time from the cluster's start to the last result."""
+    timings = {} if timings is None else timings
+    import cloudpickle
+    from distributed import Client, LocalCluster, as_completed
+
+    module = sys.modules[run_one.__module__]
+    if module.__name__ != "__main__":
+        # Workers may not be able to import this file (it is no package): send it by value.
+        cloudpickle.register_pickle_by_value(module)
+
+    data, digest = _fmu_payload(spec)
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout=30)
+    else:
+        # Loopback only; no dashboard, and the scheduler's HTTP server on any free port.
+        cluster = LocalCluster(n_workers=workers, processes=True, threads_per_worker=1, host="127.0.0.1",
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.CRITICAL)
+        client = Client(cluster)
+    try:
+        started = time.perf_counter()
+        fmu_future = client.scatter(data, broadcast=True)
+        job = spec.job()
+        tag = uuid.uuid4().hex[:12]
+        futures = [client.submit(run_one, i, values, job, fmu_future, digest, key=f"sweep-{tag}-run-{i}")
+                   for i, values in enumerate(spec.runs)]
+        results = [None] * len(futures)
+        position = {f.key: i for i, f in enumerate(futures)}
+        done = as_completed(futures)
+        if progress:
+            from tqdm import tqdm
+            done = tqdm(done, total=len(futures), desc=os.path.basename(spec.path), unit="run")
+        for future in done:
+            i = position[future.key]
+            try:
+                results[i] = future.result()
+            except Exception as e:  # the worker died (a crash in the FMU) or the task could not run
+                results[i] = {"index": i, "status": "error", "worst": 4, "exception": f"{type(e).__name__}: {e}",
+                              "log": [], "times": [], "series": {o: [] for o in spec.outputs}, "cpu_s": float("nan"),
+                              "wall_s": float("nan"), "pid": None}
+            future.release()
+        timings["runs_wall_s"] = time.perf_counter() - started
+        return results
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Writing the results
+# ---------------------------------------------------------------------------------------------
+
+def fmt(value):
+    """A value as results.csv and runs/ write it: floats in their shortest round-trip form,
+    booleans of the spec as true/false, output booleans as 0/1 (see `fmt_output`)."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(float(value))
+    return str(value)
+
+
+def fmt_output(value):
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    return fmt(value)
+
+
+def _max(values):
+    """The largest value (NaN if any is NaN: the same on every machine)."""
+    best = None
+    for v in values:
+        if isinstance(v, float) and math.isnan(v):
+            return v
+        if best is None or v > best:
+            best = v
+    return best
+
+
+def _message(result):
+    worst = result["worst"]
+    msgs = [m for s, c, m in result["log"] if s == worst] or [m for s, c, m in result["log"] if s >= 1]
+    parts = []
+    if msgs:
+        parts.append(msgs[0] if len(msgs) == 1 else f"{msgs[0]} (+{len(msgs) - 1} more in runs/)")
+    if result["exception"]:
+        parts.append(result["exception"])
+    return " | ".join(p.replace("\r", " ").replace("\n", " ") for p in parts)
+
+
+def write_results(spec, results, out):
+    """DIR/results.csv, DIR/runs/ and DIR/summary.png; returns the rows of results.csv."""
+    runs_dir = os.path.join(out, "runs")
+    os.makedirs(runs_dir, exist_ok=True)
+    for name in os.listdir(runs_dir):
+        if name.startswith("run_") and name.endswith((".csv", ".log")):
+            os.remove(os.path.join(runs_dir, name))
+    rows = []
+    width = max(4, len(str(len(results) - 1)))
+    for grid_row, r in zip(spec.rows, results):
+        row = [fmt(v) for v in grid_row]
+        for o in spec.outputs:
+            values = r["series"][o]
+            row += [fmt_output(values[-1]) if values else "", fmt_output(_max(values)) if values else ""]
+        row += [r["status"], fmt(float(r["cpu_s"])), _message(r)]
+        rows.append(row)
+        stem = os.path.join(runs_dir, f"run_{r['index']:0{width}d}")
+        with open(stem + ".csv", "w", newline="") as f:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(["time"] + spec.outputs)
+            for k, t in enumerate(r["times"]):
+                w.writerow([fmt(float(t))] + [fmt_output(r["series"][o][k]) for o in spec.outputs])
+        with open(stem + ".log", "w") as f:
+            for s, c, m in r["log"]:
+                f.write(f"[{STATUS_NAMES.get(s, s)}] [{c}] {m}\n")
+            if r["exception"]:
+                f.write(f"[{STATUS_NAMES.get(r['worst'], r['worst'])}] [sweep] {r['exception']}\n")
     with open(os.path.join(out, "results.csv"), "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(keys + [f"{o}_{k}" for o in outputs for k in ("final", "max")] + ["status", "cpu_s"])
-        for n, (p, (status, cpu, _, rows)) in enumerate(zip(points, results)):
-            stats = []
-            for j in range(len(outputs)):
-                column = [r[1 + j] for r in rows]
-                stats += [fmt(column[-1]), fmt(max(column))] if column else ["", ""]
-            w.writerow([fmt(p[k]) for k in keys] + stats + [status, f"{cpu:.3f}"])
-            with open(os.path.join(out, "runs", f"run_{n:03d}.csv"), "w", newline="") as g:
-                rw = csv.writer(g)
-                rw.writerow(["time"] + outputs)
-                for r in rows:
-                    rw.writerow([fmt(x) for x in r])
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(spec.result_columns())
+        w.writerows(rows)
+    plot_summary(spec, rows, os.path.join(out, "summary.png"))
+    return rows
 
 
-def plot_summary(out, keys, points, outputs, results):
-    """<output>_max against the first grid key, one line per combination of the other keys."""
+def plot_summary(spec, rows, path):
+    """One panel per plotted column against the x grid key; one line per combination of the
+    other grid values; warning runs as triangles, error runs as crosses on the panel's floor."""
     import matplotlib
-
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    x_key, others = keys[0], keys[1:]
-    numeric_x = all(isinstance(p[x_key], (int, float)) and not isinstance(p[x_key], bool) for p in points)
-    fig, axes = plt.subplots(len(outputs), 1, figsize=(7, 2.6 * len(outputs)), squeeze=False, sharex=True)
+    columns = spec.result_columns()
+    xi = spec.grid_keys.index(spec.plot_x)
+    others = [k for k in spec.grid_keys if k != spec.plot_x]
+    oi = [spec.grid_keys.index(k) for k in others]
+    status_i = columns.index("status")
+    xs_numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in spec.grid_values[xi])
+    x_values = spec.grid_values[xi]
+
+    def xnum(row_index):
+        v = spec.rows[row_index][xi]
+        return float(v) if xs_numeric else x_values.index(v)
+
     groups = {}
-    for p, r in zip(points, results):
-        groups.setdefault(tuple(p[k] for k in others), []).append((p[x_key], r))
-    labels = [str(p[x_key]) for p in points]
-    for j, o in enumerate(outputs):
-        ax = axes[j][0]
-        for g, members in groups.items():
-            xs, ys, bad = [], [], []
-            for k, (x, (status, _, _, rows)) in enumerate(members):
-                xv = x if numeric_x else labels.index(str(x))
-                if rows:
-                    xs.append(xv)
-                    ys.append(max(r[1 + j] for r in rows))
-                    if status != "ok":
-                        bad.append((xv, ys[-1]))
-            name = ", ".join(f"{k}={os.path.basename(str(v))}" for k, v in zip(others, g)) or o
-            ax.plot(xs, ys, "o-", label=name)
-            if bad:
-                ax.plot(*zip(*bad), "x", color="red", markersize=9)
-        ax.set_ylabel(f"{o} (max)")
-        ys_all = [max(r[1 + j] for r in rows) for (_, _, _, rows) in results if rows]
-        if ys_all and min(ys_all) > 0 and max(ys_all) > 100 * min(ys_all):
-            ax.set_yscale("log")
-        if numeric_x and all(p[x_key] > 0 for p in points) and max(p[x_key] for p in points) > 3 * min(p[x_key] for p in points):
+    for i, row in enumerate(spec.rows):
+        groups.setdefault(tuple(row[j] for j in oi), []).append(i)
+
+    n = len(spec.plot_y)
+    ncols = min(3, n)
+    nrows = math.ceil(n / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.4 * nrows + 0.6), squeeze=False)
+    log_x = xs_numeric and all(float(x) > 0 for x in x_values) and max(map(float, x_values)) >= 10 * min(map(float, x_values))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, col in enumerate(spec.plot_y):
+        ax = axes[k // ncols][k % ncols]
+        ci = columns.index(col)
+        positive = True
+        for g, (label, idx) in enumerate(groups.items()):
+            color = colors[g % len(colors)]
+            pts = []
+            for i in idx:
+                text = rows[i][ci]
+                y = float(text) if text not in ("",) else float("nan")
+                pts.append((xnum(i), y, rows[i][status_i]))
+            name = ", ".join(f"{key}={fmt(v) if not isinstance(v, str) else os.path.splitext(os.path.basename(v))[0]}"
+                             for key, v in zip(others, label)) or None
+            good = [(x, y) for x, y, s in pts if s != "error" and math.isfinite(y)]
+            if good:
+                ax.plot([p[0] for p in good], [p[1] for p in good], "-", color=color, lw=1.2, label=name)
+                positive &= all(p[1] > 0 for p in good)
+            for x, y, s in pts:
+                if s == "error":
+                    ax.plot([x], [0.02], "x", color=color, ms=8, mew=2, transform=ax.get_xaxis_transform())
+                elif math.isfinite(y):
+                    ax.plot([x], [y], "^" if s == "warning" else "o", color=color, ms=6 if s == "warning" else 4,
+                            mfc="none" if s == "warning" else color)
+        if log_x:
             ax.set_xscale("log")
-        if others:
-            ax.legend(fontsize=7)
-    axes[-1][0].set_xlabel(x_key + ("" if numeric_x else " (categories)"))
-    fig.suptitle("sweep: maximum of each output per run (x: warning or error)")
+        if not xs_numeric:
+            ax.set_xticks(range(len(x_values)), [str(v) for v in x_values])
+        if positive and col not in ("status",) and col.endswith(("_max", "_final", "cpu_s")):
+            ys = [float(r[ci]) for r in rows if r[ci] not in ("",) and r[status_i] != "error"]
+            if ys and min(ys) > 0 and max(ys) >= 30 * min(ys):
+                ax.set_yscale("log")
+        unit = spec.units.get(spec.plot_x)
+        ax.set_xlabel(f"{spec.plot_x} [{unit}]" if unit else spec.plot_x)
+        ax.set_title(col, fontsize=10)
+        ax.grid(True, which="major", alpha=0.3)
+        if k == 0 and others:
+            ax.legend(fontsize=8)
+    for k in range(n, nrows * ncols):
+        axes[k // ncols][k % ncols].axis("off")
+    counts = {s: sum(1 for r in rows if r[status_i] == s) for s in ("ok", "warning", "error")}
+    fig.suptitle(f"{os.path.basename(spec.path)}: {len(rows)} runs, stop_time {fmt(spec.stop_time)} s "
+                 f"(o ok {counts['ok']}, \u25b3 warning {counts['warning']}, x error {counts['error']})", fontsize=11)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "summary.png"), dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def run_sweep(spec, out, workers=2, scheduler=None, serial=False, progress=True):
-    """Run the spec's grid; write DIR/results.csv, DIR/runs/, DIR/summary.png. Returns the results."""
-    from tqdm import tqdm
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
 
-    keys, points = grid_points(spec["grid"])
-    if not os.path.isfile(spec["fmu"]):
-        raise SpecError(f"the FMU {spec['fmu']} does not exist (`make fmu` builds the default one)")
-    with open(spec["fmu"], "rb") as f:
-        fmu_bytes = f.read()
-    args = (spec["stop_time"], spec["output_interval"], spec["outputs"])
-    results = [None] * len(points)
-    bar = tqdm(total=len(points), desc="runs", unit="run", disable=not progress, file=sys.stderr)
-    if serial:
-        for n, p in enumerate(points):
-            results[n] = run_one(fmu_bytes, p, *args)
-            bar.update()
-    else:
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-            client = Client(cluster)
-        try:
-            [shared] = client.scatter([fmu_bytes], broadcast=True)
-            futures = {client.submit(run_one, shared, p, *args, pure=False): n for n, p in enumerate(points)}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                bar.update()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    bar.close()
-    write_results(out, keys, points, spec["outputs"], results)
-    plot_summary(out, keys, points, spec["outputs"], results)
-    return keys, points, results
-
-
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("spec", help="the sweep's TOML spec")
-    ap.add_argument("--out", required=True, help="output folder (results.csv, runs/, summary.png)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes of the LocalCluster")
-    ap.add_argument("--scheduler", help="address of an existing dask scheduler (tcp://host:8786) instead of a LocalCluster")
-    ap.add_argument("--serial", action="store_true", help="run in this process, without dask")
-    a = ap.parse_args()
-    if a.workers < 1:
-        ap.error("--workers must be at least 1")
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="See the top of tools/sweep.py for the spec.")
+    p.add_argument("spec", help="the sweep's TOML spec")
+    p.add_argument("--out", required=True, help="output folder (results.csv, runs/, summary.png)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the LocalCluster (default: the number of CPUs); 0: in this process, without dask")
+    p.add_argument("--scheduler", help="address of a running dask scheduler, e.g. tcp://127.0.0.1:8786 (instead of a LocalCluster)")
+    p.add_argument("--fmu", help="the FMU (overrides the spec's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    if args.scheduler and args.workers is not None:
+        p.error("--workers and --scheduler exclude each other (the cluster has its own workers)")
+    if args.workers is not None and args.workers < 0:
+        p.error("--workers must be >= 0")
     try:
-        spec = load_spec(a.spec)
-        keys, points, results = run_sweep(spec, a.out, a.workers, a.scheduler, a.serial)
+        spec = Spec(args.spec, args.fmu)
     except SpecError as e:
         print(f"sweep: {e}", file=sys.stderr)
         return 2
-    counts = {s: sum(1 for r in results if r[0] == s) for s in ("ok", "warning", "error")}
-    print(f"{len(points)} runs: {counts['ok']} ok, {counts['warning']} warning, {counts['error']} error; "
-          f"wrote {os.path.join(a.out, 'results.csv')}, {os.path.join(a.out, 'runs')}/, {os.path.join(a.out, 'summary.png')}")
-    for p, r in zip(points, results):
-        if r[0] == "error":
-            print(f"  error at {p}: {r[2]}", file=sys.stderr)
+    os.makedirs(args.out, exist_ok=True)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    if args.workers == 0:
+        results = run_serial(spec, progress=not args.no_progress)
+        where = "in this process"
+    else:
+        workers = args.workers or os.cpu_count() or 1
+        timings = {}
+        results = run_dask(spec, workers=workers, scheduler=args.scheduler, progress=not args.no_progress, timings=timings)
+        where = f"on {args.scheduler}" if args.scheduler else f"on {workers} local worker process{'es' if workers > 1 else ''}"
+        where += f" ({timings['runs_wall_s']:.2f} s wall from the first task to the last result)"
+    rows = write_results(spec, results, args.out)
+    wall = time.perf_counter() - wall0
+    status_i = spec.result_columns().index("status")
+    counts = {s: sum(1 for r in rows if r[status_i] == s) for s in ("ok", "warning", "error")}
+    cpu_runs = sum(float(r["cpu_s"]) for r in results if math.isfinite(r["cpu_s"]))
+    print(f"{len(rows)} runs {where}: {counts['ok']} ok, {counts['warning']} warning, {counts['error']} error; "
+          f"{wall:.2f} s wall, {cpu_runs:.2f} s CPU in the runs, {time.process_time() - cpu0:.2f} s CPU in this process; "
+          f"wrote {os.path.join(args.out, 'results.csv')}, runs/, summary.png")
     return 0
 
 
