@@ -1,9 +1,10 @@
-//! Issue 3 point 7 and issue 5 points 7-8: the same scene gives bit-identical results on every run,
-//! on one thread or two, and through the specialised or the general kernel where the physics is
-//! the same.
+//! The same scene gives bit-identical results on every run, on one thread or two, through every
+//! form of the force kernel, and through the specialised or the general kernel where the physics
+//! is the same.
 
 mod support;
 
+use dem_step_monitor::dem::forces::{CandidateLoop, Evaluation, KernelOptions};
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
@@ -53,11 +54,13 @@ fn lattice_scene(n: usize, layers: usize, poly: bool, multi: bool, periodic: boo
 }
 
 fn run(scene: &Scene, threads: usize, general: bool, steps: usize) -> World {
+    run_with(scene, threads, KernelOptions { general, ..KernelOptions::default() }, steps)
+}
+
+fn run_with(scene: &Scene, threads: usize, options: KernelOptions, steps: usize) -> World {
     let mut w = World::new(scene, 0.0005).unwrap();
     w.set_threads(threads);
-    if general {
-        w.use_general_kernel();
-    }
+    w.set_kernel_options(options);
     let mut t = 0.0;
     for _ in 0..steps {
         w.step(1e-5, t).unwrap();
@@ -122,8 +125,6 @@ fn specialised_and_general_kernels_agree_bit_for_bit() {
 #[test]
 fn both_candidate_loops_give_the_same_bits() {
     const STEPS_TINY: usize = 3000;
-    use dem_step_monitor::dem::forces::{CandidateLoop, CANDIDATE_LOOP, PREFETCH_FROM_PARTICLES, PREFETCH_MIN_PARTICLES, SIMD_CANDIDATES};
-    use std::sync::atomic::Ordering;
     let scenes = [
         (lattice_scene(10, 10, true, true, false, 0.5, true), 200),
         (lattice_scene(12, 12, false, false, true, 0.0, false), 200),
@@ -133,16 +134,15 @@ fn both_candidate_loops_give_the_same_bits() {
     for (scene, steps) in scenes {
         let mut worlds = vec![];
         for simd in [false, true] {
-            SIMD_CANDIDATES.store(simd, Ordering::Relaxed);
-            // Four at a time, the dense loop also prefetches (as from 50,000 particles on).
-            PREFETCH_FROM_PARTICLES.store(if simd { 0 } else { usize::MAX }, Ordering::Relaxed);
-            for mode in [CandidateLoop::LEAN, CandidateLoop::FULL, CandidateLoop::ADAPTIVE] {
-                CANDIDATE_LOOP.store(mode, Ordering::Relaxed);
-                worlds.push(run(&scene, 1, false, steps));
+            for candidate_loop in [CandidateLoop::Lean, CandidateLoop::Full, CandidateLoop::Adaptive] {
+                // Four at a time, the dense loop also prefetches (as in large scenes).
+                let prefetch_from_particles = if simd { 0 } else { usize::MAX };
+                let options = KernelOptions { simd_candidates: simd, candidate_loop, prefetch_from_particles, ..KernelOptions::default() };
+                let w = run_with(&scene, 1, options, steps);
+                assert_eq!(w.kernel_options(), options);
+                worlds.push(w);
             }
         }
-        CANDIDATE_LOOP.store(CandidateLoop::ADAPTIVE, Ordering::Relaxed);
-        PREFETCH_FROM_PARTICLES.store(PREFETCH_MIN_PARTICLES, Ordering::Relaxed);
         assert!(worlds[0].stats.n_contacts > 0, "no contacts at the end: {}", scene.source);
         for w in &worlds[1..] {
             assert!(same_state(&worlds[0], w), "the candidate loops differ");
@@ -158,8 +158,6 @@ fn both_candidate_loops_give_the_same_bits() {
 /// without AVX-512 the test still checks that source, and the test says which forms it ran.
 #[test]
 fn every_evaluation_form_gives_the_same_bits() {
-    use dem_step_monitor::dem::forces::{Evaluation, EVALUATION};
-    use std::sync::atomic::Ordering;
     let scenes = [
         (lattice_scene(10, 10, true, true, false, 0.5, true), 200),
         (lattice_scene(12, 12, false, false, true, 0.0, false), 200),
@@ -175,29 +173,26 @@ fn every_evaluation_form_gives_the_same_bits() {
             200,
         ),
     ];
-    let mut ran = vec![];
-    for form in [Evaluation::LOOP, Evaluation::AVX2, Evaluation::AVX512] {
-        EVALUATION.store(form, Ordering::Relaxed);
-        if Evaluation::chosen() == form {
-            ran.push(form);
-        }
-    }
-    EVALUATION.store(Evaluation::AUTO, Ordering::Relaxed);
-    eprintln!("evaluation forms run (1 loop, 2 AVX2, 3 AVX-512): {ran:?}");
+    let ran: Vec<Evaluation> = [Evaluation::Loop, Evaluation::Avx2, Evaluation::Avx512].into_iter().filter(|f| f.available()).collect();
+    eprintln!("evaluation forms run: {ran:?}");
+    assert!(ran.contains(&Evaluation::Loop));
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
-        assert!(ran.contains(&Evaluation::AVX2), "the AVX2 form did not run on an AVX2 processor");
+        assert!(ran.contains(&Evaluation::Avx2), "the AVX2 form is not available on an AVX2 processor");
         // The default: the widest intrinsics form the processor has (AVX2 without AVX-512).
-        let best = if ran.contains(&Evaluation::AVX512) { Evaluation::AVX512 } else { Evaluation::AVX2 };
-        assert_eq!(Evaluation::chosen(), best, "the default evaluation form");
+        let best = if ran.contains(&Evaluation::Avx512) { Evaluation::Avx512 } else { Evaluation::Avx2 };
+        assert_eq!(Evaluation::Auto.resolve(), best, "the default evaluation form");
+        let w = run(&scenes[0].0, 1, false, 1);
+        assert_eq!(w.stats.evaluation, Some(best), "the form the default options ran");
     }
     for (scene, steps) in scenes {
         let mut worlds = vec![];
-        for &form in &ran {
-            EVALUATION.store(form, Ordering::Relaxed);
-            worlds.push(run(&scene, 1, false, steps));
+        for &evaluation in &ran {
+            let w = run_with(&scene, 1, KernelOptions { evaluation, ..KernelOptions::default() }, steps);
+            // The world reports the form its force pass ran.
+            assert_eq!(w.stats.evaluation, Some(evaluation), "{}", scene.source);
+            worlds.push(w);
         }
-        EVALUATION.store(Evaluation::AUTO, Ordering::Relaxed);
         assert!(worlds[0].stats.n_contacts > 0, "no contacts at the end: {}", scene.source);
         for w in &worlds[1..] {
             assert!(same_state(&worlds[0], w), "the evaluation forms differ: {}", scene.source);

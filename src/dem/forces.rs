@@ -67,6 +67,8 @@ pub struct PassStats {
     pub worst: Worst,
     /// Sum of the normal forces on the driven wall.
     pub wall_force: f64,
+    /// The form of the batch evaluation the pass ran (none: no batched pass, as for the Hooke law).
+    pub evaluation: Option<Evaluation>,
 }
 
 /// Contiguous particle ranges of whole cell layers, balanced by particle count; a multiple of 3 of
@@ -151,22 +153,98 @@ struct Ctx<'a> {
     /// Monodisperse, single-material constants (used when the features say so).
     r_eff0: f64,
     m_eff0: f64,
-    /// Prefetch the partners' lines in the dense candidate loop (`PREFETCH_FROM_PARTICLES`).
+    /// Prefetch the partners' lines in the dense candidate loop.
     prefetch: bool,
-    /// The form of the batch evaluation (`Evaluation::chosen`).
-    evaluation: u8,
+    /// The form of the batch evaluation (resolved for this processor).
+    evaluation: Evaluation,
+    candidate_loop: CandidateLoop,
+    simd_candidates: bool,
 }
 
-/// From this many particles on (`PREFETCH_FROM_PARTICLES`, the default), the dense candidate
-/// loop prefetches the partners' velocities, spins, forces and torques (software prefetch changes
-/// no value). Measured with alternating `perf scaling-child` runs (docs/performance.md, ninth
-/// round): 1.07x at 10^6 particles, 1.02x at 10^5, none at 10^4, where the arrays are in the
-/// caches and the bed was up to 3% slower.
+/// The default of `KernelOptions::prefetch_from_particles`: from this many particles on, the dense
+/// candidate loop prefetches the partners' velocities, spins, forces and torques (software
+/// prefetch changes no value); below it the arrays are in the caches.
 pub const PREFETCH_MIN_PARTICLES: usize = 50_000;
 
-/// The particle count from which the dense candidate loop prefetches: `PREFETCH_MIN_PARTICLES`,
-/// changed only by tests (to run the prefetching path on small scenes: the same bits).
-pub static PREFETCH_FROM_PARTICLES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(PREFETCH_MIN_PARTICLES);
+/// The form of the batched Hertz kernel's evaluation. Every form gives the same bits for every
+/// number (a NaN may come out with another sign bit: the compiler may swap the operands of an
+/// addition or multiplication, and x86 returns the first operand's NaN; a NaN state stops the run
+/// as non-finite anyway).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Evaluation {
+    /// The widest form the processor has: `Avx512`, else `Avx2`, else `Loop`.
+    #[default]
+    Auto,
+    /// The scalar source, compiled for the baseline instruction set.
+    Loop,
+    /// Four lanes at a time in AVX2 intrinsics.
+    Avx2,
+    /// The `Avx2` source compiled for AVX-512F/VL (32 vector registers, mask-register selects).
+    Avx512,
+}
+
+impl Evaluation {
+    /// The form that runs on this processor for this setting: `Auto` resolved, and a form whose
+    /// instruction set the processor lacks replaced by `Loop`.
+    pub fn resolve(self) -> Evaluation {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::is_x86_feature_detected!("avx2");
+            let avx512 = avx2 && std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl");
+            match self {
+                Evaluation::Auto | Evaluation::Avx512 if avx512 => Evaluation::Avx512,
+                Evaluation::Auto | Evaluation::Avx2 if avx2 => Evaluation::Avx2,
+                _ => Evaluation::Loop,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        Evaluation::Loop
+    }
+
+    /// Whether this processor can run the form (`Auto` and `Loop` run everywhere).
+    pub fn available(self) -> bool {
+        matches!(self, Evaluation::Auto) || self.resolve() == self
+    }
+}
+
+/// Which candidate loop the batched Hertz kernel runs. Both loops fill a batch alike, so the
+/// choice changes no result.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum CandidateLoop {
+    /// Per batch, by the previous batch's share of touching candidates.
+    #[default]
+    Adaptive,
+    /// Only the pair index per candidate; the touching ones are recomputed.
+    Lean,
+    /// Everything the evaluation needs of every candidate.
+    Full,
+}
+
+/// How a world's force kernel is run. Every choice gives the same bits; the options exist so that
+/// tests and benchmarks can run and compare the forms, per world.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct KernelOptions {
+    pub evaluation: Evaluation,
+    pub candidate_loop: CandidateLoop,
+    /// Test candidates four at a time where the processor has AVX2 (else one at a time).
+    pub simd_candidates: bool,
+    /// From this many particles on, the dense candidate loop prefetches.
+    pub prefetch_from_particles: usize,
+    /// Run the general kernel (every feature on) instead of the one specialised on the scene.
+    pub general: bool,
+}
+
+impl Default for KernelOptions {
+    fn default() -> KernelOptions {
+        KernelOptions {
+            evaluation: Evaluation::Auto,
+            candidate_loop: CandidateLoop::Adaptive,
+            simd_candidates: true,
+            prefetch_from_particles: PREFETCH_MIN_PARTICLES,
+            general: false,
+        }
+    }
+}
 
 unsafe impl Sync for Ctx<'_> {}
 
@@ -190,11 +268,12 @@ pub fn compute(
     geo: &Geometry,
     slabs: &Slabs,
     exec: &Exec,
+    options: &KernelOptions,
     dt: f64,
 ) -> PassStats {
     macro_rules! go {
         ($t:literal, $p:literal, $g:literal, $m:literal, $d:literal) => {
-            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, dt)
+            run::<$t, $p, $g, $m, $d>(reset_done, law, limit, gravity, p, nl, mats, walls, geo, slabs, exec, options, dt)
         };
     }
     macro_rules! d {
@@ -245,6 +324,7 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
     geo: &Geometry,
     slabs: &Slabs,
     exec: &Exec,
+    options: &KernelOptions,
     dt: f64,
 ) -> PassStats {
     let n = p.len();
@@ -303,8 +383,10 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
         // The same expressions as the polydisperse path computes for two equal particles.
         r_eff0: r0 * r0 / (r0 + r0),
         m_eff0: m0 * m0 / (m0 + m0),
-        prefetch: p.len() >= PREFETCH_FROM_PARTICLES.load(std::sync::atomic::Ordering::Relaxed),
-        evaluation: Evaluation::chosen(),
+        prefetch: p.len() >= options.prefetch_from_particles,
+        evaluation: options.evaluation.resolve(),
+        candidate_loop: options.candidate_loop,
+        simd_candidates: options.simd_candidates,
     };
     let mut total = PassStats::default();
     let nslab = slabs.len();
@@ -326,6 +408,9 @@ fn run<const T: bool, const P: bool, const G: bool, const M: bool, const D: bool
             total.worst.merge(&r.worst);
             total.wall_force += r.wall_force;
         }
+    }
+    if law == NormalLaw::Hertz && nslab > 0 {
+        total.evaluation = Some(ctx.evaluation);
     }
     total
 }
@@ -784,24 +869,6 @@ macro_rules! phase {
     };
 }
 
-/// Which candidate loop the batched Hertz kernel runs: `ADAPTIVE` (the default: per batch, by the
-/// previous batch's share of touching candidates), `LEAN` or `FULL` always. Both loops fill a
-/// batch alike, so this changes no result; the setting exists so that tests can show that.
-pub static CANDIDATE_LOOP: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(CandidateLoop::ADAPTIVE);
-
-/// Whether the candidate loops test four candidates at a time where the processor has AVX2 (the
-/// default); off, they test one at a time (the same bits: for tests to compare the two).
-pub static SIMD_CANDIDATES: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
-
-/// Values of `CANDIDATE_LOOP`.
-pub struct CandidateLoop;
-
-impl CandidateLoop {
-    pub const ADAPTIVE: u8 = 0;
-    pub const LEAN: u8 = 1;
-    pub const FULL: u8 = 2;
-}
-
 /// Contacts gathered per batch (structure of arrays, so the contact loop vectorises).
 const BATCH: usize = 128;
 const _: () = assert!(BATCH.is_power_of_two());
@@ -867,12 +934,11 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
     let (r_eff0, m_eff0) = (c.r_eff0, c.m_eff0);
     // Monodisperse: every radius is this one (`Features::polydisperse` is false only then).
     let r0 = if a < b { get(radius, a) } else { 0.0 };
-    let forced = CANDIDATE_LOOP.load(std::sync::atomic::Ordering::Relaxed);
-    let mut lean = forced == CandidateLoop::LEAN;
+    let mut lean = c.candidate_loop == CandidateLoop::Lean;
     #[allow(unused_variables)]
-    let simd = V && SIMD_CANDIDATES.load(std::sync::atomic::Ordering::Relaxed);
+    let simd = V && c.simd_candidates;
     // The vector forms of the evaluation only where AVX2 is known to be there (V).
-    let evaluation = if V { c.evaluation } else { Evaluation::LOOP };
+    let evaluation = if V { c.evaluation } else { Evaluation::Loop };
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
@@ -986,7 +1052,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         // batch) take the lean candidate loop: most of the full loop's stores would be
         // overwritten. Either loop fills the batch alike, so the choice changes no result.
         let recompute = lean;
-        if forced == CandidateLoop::ADAPTIVE {
+        if c.candidate_loop == CandidateLoop::Adaptive {
             lean = 2 * n < kb - ka;
         }
         phase!(0);
@@ -1058,12 +1124,12 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
         phase!(2);
         bt.n = n;
         match evaluation {
-            // SAFETY: `Evaluation::chosen` picked these forms only where the processor has their
+            // SAFETY: `Evaluation::resolve` gives these forms only where the processor has their
             // instruction sets.
             #[cfg(target_arch = "x86_64")]
-            Evaluation::AVX512 => unsafe { lanes4::avx512::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
+            Evaluation::Avx512 => unsafe { lanes4::avx512::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
             #[cfg(target_arch = "x86_64")]
-            Evaluation::AVX2 => unsafe { lanes4::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
+            Evaluation::Avx2 => unsafe { lanes4::avx2::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt) },
             _ => evaluate::<T, M, D>(&mut bt, &consts0, r0, r_eff0, m_eff0, c.limit, c.dt),
         }
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
@@ -1120,7 +1186,7 @@ fn batched<const T: bool, const P: bool, const M: bool, const D: bool, const V: 
     if !D && worst_deltan > 0.0 {
         worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
-    PassStats { n_contacts, worst, wall_force: 0.0 }
+    PassStats { n_contacts, worst, ..PassStats::default() }
 }
 
 thread_local! {
@@ -1233,46 +1299,6 @@ fn evaluate<const T: bool, const M: bool, const D: bool>(
         if D {
             bt.ratio[l] = deltan / ri.min(rj);
         }
-    }
-}
-
-/// Which form of the batch evaluation the batched Hertz kernel runs (`EVALUATION`): `AUTO` (the
-/// default: `lanes4` compiled for AVX-512VL where the processor has it, else `lanes4` for AVX2
-/// where it has that, else the compiler's vectorisation of `evaluate`), or one of them always (`LOOP`: `evaluate`; `AVX2`, `AVX512`:
-/// `lanes4` for that instruction set, if the processor has it). All give the same bits for
-/// every number (a NaN may come out with another sign bit: the compiler may swap the operands
-/// of an addition or multiplication, and x86 returns the first operand's NaN; a NaN state stops
-/// the run as non-finite anyway); the setting exists so that tests can show that.
-pub static EVALUATION: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(Evaluation::AUTO);
-
-/// Values of `EVALUATION`.
-pub struct Evaluation;
-
-impl Evaluation {
-    pub const AUTO: u8 = 0;
-    pub const LOOP: u8 = 1;
-    pub const AVX2: u8 = 2;
-    pub const AVX512: u8 = 3;
-
-    /// The form `batched` runs on this processor for the setting `EVALUATION` (AVX-512 needs
-    /// AVX-512F and -VL, AVX2 needs AVX2; without them, `LOOP`). On an AVX2 processor without
-    /// AVX-512, `AUTO` is `AVX2`: on a first-generation EPYC (Zen 1, whose 256-bit operations
-    /// are two 128-bit halves) it ran the bed 1.05x - 1.08x and the poly 1.12x - 1.18x faster
-    /// than the loop; on the Intel Xeon (AVX-512) of the earlier rounds the two were level
-    /// (docs/performance.md, eleventh round).
-    pub fn chosen() -> u8 {
-        #[cfg(target_arch = "x86_64")]
-        {
-            let avx2 = std::is_x86_feature_detected!("avx2");
-            let avx512 = avx2 && std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl");
-            match EVALUATION.load(std::sync::atomic::Ordering::Relaxed) {
-                Evaluation::AUTO | Evaluation::AVX512 if avx512 => Evaluation::AVX512,
-                Evaluation::AUTO | Evaluation::AVX2 if avx2 => Evaluation::AVX2,
-                _ => Evaluation::LOOP,
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        Evaluation::LOOP
     }
 }
 
@@ -1587,7 +1613,7 @@ fn pairs<const T: bool, const P: bool, const M: bool, const D: bool, const HERTZ
     if !D && worst_deltan > 0.0 {
         worst.ratio = worst_deltan / c.radius[worst.i as usize];
     }
-    PassStats { n_contacts, worst, wall_force: 0.0 }
+    PassStats { n_contacts, worst, ..PassStats::default() }
 }
 
 /// Particle-wall contacts of particles a..b (the wall list is sorted by particle).

@@ -11,7 +11,7 @@
 //!    all-pairs search.
 
 use crate::dem::contact::NormalLaw;
-use crate::dem::forces::{self, Exec, Features, Slabs, Worst, WALL_BASE};
+use crate::dem::forces::{self, Evaluation, Exec, Features, KernelOptions, Slabs, Worst, WALL_BASE};
 use crate::dem::integrator;
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::{Geometry, NeighborList};
@@ -47,6 +47,8 @@ pub struct StepStats {
     pub max_overlap: f64,
     /// Sum of the normal forces on the driven wall.
     pub wall_force: f64,
+    /// The form of the batch evaluation the force pass ran (none without a batched pass).
+    pub evaluation: Option<Evaluation>,
 }
 
 /// The FMU's diagnostic outputs.
@@ -120,6 +122,8 @@ pub struct World {
     pub slabs: Slabs,
     /// Where the slabs run (results do not depend on it).
     pub exec: Exec,
+    /// How the force kernel runs (results do not depend on it).
+    kernel: KernelOptions,
     /// Rotational kinetic energy when rotation is not integrated (it is then constant).
     frozen_rotational_energy: f64,
     worst: Worst,
@@ -195,6 +199,7 @@ impl World {
             features: Features::GENERAL,
             slabs: Slabs::default(),
             exec: Exec::Serial,
+            kernel: KernelOptions::default(),
             frozen_rotational_energy: 0.0,
             worst: Worst::default(),
         };
@@ -202,10 +207,7 @@ impl World {
         world.neighbor.no_history = !world.features.tangential;
         world.neighbor.uniform = world.particles.uniform();
         world.rebuild();
-        if !world.features.tangential {
-            world.frozen_rotational_energy =
-                (0..world.particles.len()).map(|i| 0.5 * world.particles.omega[i].norm_squared() / world.particles.inv_inertia[i]).sum();
-        }
+        world.freeze_rotational_energy();
         // Forces at t = 0 (no history update: dt = 0), as LIGGGHTS' setup computes them.
         world.compute_forces(0.0);
         let m = integrator::measure(&world.particles);
@@ -532,17 +534,37 @@ impl World {
         }
     }
 
-    /// Run the general kernel (every feature on) instead of the specialised one: for comparisons.
-    /// Where the physics is the same (a feature unused), positions and velocities stay bit-identical.
-    pub fn use_general_kernel(&mut self) {
-        self.features = Features::GENERAL;
-        // The general kernel keeps histories: all zero so far (the scene's kernel had none, or
-        // kept them already).
-        let nl = &mut self.neighbor;
-        nl.no_history = false;
-        nl.shear.resize(nl.partner.len(), Vec3::zeros());
-        nl.wall_shear.resize(nl.wall_pairs.len(), Vec3::zeros());
-        self.frozen_rotational_energy = 0.0;
+    /// How the force kernel runs: the evaluation form, the candidate loop, the general kernel, ...
+    /// (`KernelOptions`). Where the physics is the same, every choice gives the same bits: the
+    /// options exist for tests and benchmarks to compare the forms.
+    pub fn set_kernel_options(&mut self, options: KernelOptions) {
+        if options.general != self.kernel.general {
+            if options.general {
+                self.features = Features::GENERAL;
+                // The general kernel keeps histories: all zero so far (the scene's kernel had none,
+                // or kept them already).
+                let nl = &mut self.neighbor;
+                nl.no_history = false;
+                nl.shear.resize(nl.partner.len(), Vec3::zeros());
+                nl.wall_shear.resize(nl.wall_pairs.len(), Vec3::zeros());
+            } else {
+                // The histories stay kept (and zero where the scene's kernel has none).
+                self.features = self.scene_features();
+            }
+            self.freeze_rotational_energy();
+        }
+        self.kernel = options;
+    }
+
+    pub fn kernel_options(&self) -> KernelOptions {
+        self.kernel
+    }
+
+    /// Without rotation the rotational kinetic energy is constant: taken once.
+    fn freeze_rotational_energy(&mut self) {
+        let p = &self.particles;
+        self.frozen_rotational_energy =
+            if self.features.tangential { 0.0 } else { (0..p.len()).map(|i| 0.5 * p.omega[i].norm_squared() / p.inv_inertia[i]).sum() };
     }
 
     /// Run on `threads` threads (1: serial; 0: automatic, see `auto_threads`). Results are
@@ -574,11 +596,13 @@ impl World {
             &self.geometry,
             &self.slabs,
             &self.exec,
+            &self.kernel,
             dt,
         );
         self.worst = st.worst;
         self.stats.n_contacts = st.n_contacts;
         self.stats.max_overlap = st.worst.ratio;
         self.stats.wall_force = st.wall_force;
+        self.stats.evaluation = st.evaluation;
     }
 }

@@ -174,28 +174,25 @@ fn main() {
             scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate })
         }
         Cmd::Run { scene, steps_scale, threads, general, evaluation } => {
-            use dem_step_monitor::dem::forces::{Evaluation, EVALUATION};
+            use dem_step_monitor::dem::forces::{Evaluation, KernelOptions};
             let form = match evaluation.as_str() {
-                "auto" => Evaluation::AUTO,
-                "loop" => Evaluation::LOOP,
-                "avx2" => Evaluation::AVX2,
-                "avx512" => Evaluation::AVX512,
+                "auto" => Evaluation::Auto,
+                "loop" => Evaluation::Loop,
+                "avx2" => Evaluation::Avx2,
+                "avx512" => Evaluation::Avx512,
                 other => {
                     eprintln!("--evaluation {other}: expected auto, loop, avx2 or avx512");
                     std::process::exit(2);
                 }
             };
-            EVALUATION.store(form, std::sync::atomic::Ordering::Relaxed);
-            if Evaluation::chosen() != form && form != Evaluation::AUTO {
+            if !form.available() {
                 eprintln!("--evaluation {evaluation}: this processor lacks its instruction set");
                 std::process::exit(2);
             }
             let (name, sc, steps) = compare::scenes(&[scene], steps_scale).remove(0);
             let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
             w.set_threads(threads);
-            if general {
-                w.use_general_kernel();
-            }
+            w.set_kernel_options(KernelOptions { evaluation: form, general, ..KernelOptions::default() });
             let t0 = std::time::Instant::now();
             common::advance_profiled(&mut w, steps, scenes::DT, &name);
             let secs = t0.elapsed().as_secs_f64();

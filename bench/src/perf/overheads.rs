@@ -136,9 +136,7 @@ pub struct Special {
 fn run_world(scene: &Scene, steps: u64, threads: usize, general: bool) -> (f64, f64, World) {
     let mut w = World::new(scene, SKIN).unwrap_or_else(|e| panic!("{}: {e}", scene.source));
     w.set_threads(threads);
-    if general {
-        w.use_general_kernel();
-    }
+    w.set_kernel_options(dem_step_monitor::dem::forces::KernelOptions { general, ..Default::default() });
     let c0 = thread_cpu_seconds();
     let t0 = std::time::Instant::now();
     crate::common::advance(&mut w, steps, DT, "kernel");
