@@ -22,6 +22,8 @@ struct State {
     shutdown: bool,
 }
 
+// SAFETY: the job pointer is only dereferenced while `Pool::run`, which owns the job, waits for
+// the workers (see there); the rest of the state is plain data.
 unsafe impl Send for State {}
 
 struct Shared {
@@ -154,12 +156,16 @@ pub enum Exec {
 
 /// One result slot per task, each written by exactly one thread.
 struct Slots<R>(Vec<UnsafeCell<Option<R>>>);
+// SAFETY: each slot is written by exactly one thread (`put`'s contract) and read only after every
+// writer has finished; the values sent between threads are `Send`.
 unsafe impl<R: Send> Sync for Slots<R> {}
 
 impl<R> Slots<R> {
-    /// SAFETY: slot k must be written by one thread only, and read after all writers finished.
+    /// # Safety
+    /// Slot k is written by one thread only, and read after all writers have finished.
     unsafe fn put(&self, k: usize, r: R) {
-        *self.0[k].get() = Some(r);
+        // SAFETY: the caller's contract: no other access to slot k meanwhile.
+        unsafe { *self.0[k].get() = Some(r) };
     }
 }
 
@@ -246,11 +252,20 @@ mod tests {
         assert_eq!(e.run(&tasks, &|t| t + 1), vec![1, 2, 3, 4]);
     }
 
+    /// Every worker holds the pool's shared state until its thread ends: after the executor is
+    /// dropped, no worker may hold it any more.
     #[test]
     fn dropping_joins_the_workers() {
-        let e = Exec::with_threads(2);
+        let e = Exec::with_threads(3);
+        let shared = match &e {
+            Exec::Threads(pool) => Arc::downgrade(&pool.shared),
+            Exec::Serial => panic!("three threads were asked for"),
+        };
+        // The pool and its two workers.
+        assert_eq!(shared.strong_count(), 3);
         let tasks: Vec<usize> = (0..8).collect();
-        e.run(&tasks, &|t| t);
-        drop(e); // must return (join), not hang
+        assert_eq!(e.run(&tasks, &|t| t), tasks);
+        drop(e);
+        assert_eq!(shared.strong_count(), 0, "a worker thread outlives the executor");
     }
 }

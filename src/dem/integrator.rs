@@ -46,7 +46,7 @@ impl Ke4 {
 /// the largest squared displacement since the last build.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn initial_range<const ROTATION: bool>(
+fn initial_range<const TANGENTIAL: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -73,7 +73,7 @@ fn initial_range<const ROTATION: bool>(
         let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
         m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
     }
-    if ROTATION {
+    if TANGENTIAL {
         let (omega, torque, inv_inertia) = (&mut omega[..n], &torque[..n], &inv_inertia[..n]);
         for i in 0..n {
             let h = half * inv_inertia[i];
@@ -90,7 +90,7 @@ fn initial_range<const ROTATION: bool>(
 /// uses the moment of inertia 0.4 m r^2 (a product, not a division by the stored inverse).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn finalize_range<const ROTATION: bool>(
+fn finalize_range<const TANGENTIAL: bool>(
     v: &mut [Vec3],
     omega: &mut [Vec3],
     f: &[Vec3],
@@ -116,7 +116,7 @@ fn finalize_range<const ROTATION: bool>(
         max_speed_sq = max_nan_ignored(max_speed_sq, sq);
         ke.add(i, mass[i] * sq);
     }
-    if ROTATION {
+    if TANGENTIAL {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &torque[..n], &inv_inertia[..n], &radius[..n]);
         for i in 0..n {
             let h = half * inv_inertia[i];
@@ -149,12 +149,12 @@ pub struct FusedStats {
 /// so the same bits; the kinetic energy is summed over the translational part first, then the
 /// rotational part, as `finalize_range` does). If a speed after the final half-kick is not finite
 /// (the step has blown up and will be reported), the rest of the range gets the final half-kick
-/// only, so the first non-finite particle is reported with its full-step state. `SIMD`: whole
+/// only, so the first non-finite particle is reported with its full-step state. `AVX2`: whole
 /// groups of four particles with AVX2 first (`simd`: the same operations lane by lane, the kinetic
 /// energy still summed particle by particle), the rest one at a time.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
+fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -176,8 +176,8 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
     let mut m = 0.0f64;
     let mut i = 0;
     #[cfg(target_arch = "x86_64")]
-    if SIMD {
-        // SAFETY: SIMD is only set where the processor has AVX2 (`fused_par`); UNIFORM only where
+    if AVX2 {
+        // SAFETY: AVX2 is only set where the processor has AVX2 (`fused_par`); UNIFORM only where
         // every particle has the same mass and radius.
         (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke) };
     }
@@ -210,7 +210,7 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
     }
     if i < n {
         // Blown up at particle i (already kicked and measured): the rest at the full step only.
-        let (mut ms, mut k2) = finalize_range::<ROTATION>(
+        let (mut ms, mut k2) = finalize_range::<TANGENTIAL>(
             &mut v[i + 1..],
             &mut omega[i + 1..],
             &f[i + 1..],
@@ -221,18 +221,18 @@ fn fused_range<const ROTATION: bool, const SIMD: bool, const UNIFORM: bool>(
             &radius[i + 1..],
             dt,
         );
-        if ROTATION {
+        if TANGENTIAL {
             let (m0, r0) = finalize_rot(&mut omega[..=i], &torque[..=i], &inv_inertia[..=i], mass, radius, dt);
             ms = ms.max(m0);
             k2 += r0;
         }
         return FusedStats { max_speed_sq: max_speed_sq.max(ms), ke2: ke.total() + k2, max_disp_sq: m, stopped: true };
     }
-    if ROTATION {
+    if TANGENTIAL {
         let (omega, torque, inv_inertia, radius) = (&mut omega[..n], &mut torque[..n], &inv_inertia[..n], &radius[..n]);
         let mut i = 0;
         #[cfg(target_arch = "x86_64")]
-        if SIMD {
+        if AVX2 {
             // SAFETY: as above.
             i = unsafe { simd::rotational::<UNIFORM>(omega, torque, inv_inertia, mass, radius, dt, &mut ke) };
         }
@@ -286,9 +286,9 @@ unsafe fn range_mut<'a, T>(p: SharedMut<T>, a: usize, len: usize) -> &'a mut [T]
 
 /// First half-kick and drift over the slabs (in parallel where the executor has threads); the
 /// largest squared displacement since the last build.
-pub fn initial_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> f64 {
+pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> f64 {
     if slabs.len() <= 1 {
-        return initial::<ROTATION>(p, x_build, dt);
+        return initial::<TANGENTIAL>(p, x_build, dt);
     }
     let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
     let (f, t, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
@@ -298,7 +298,7 @@ pub fn initial_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt
         let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
         // SAFETY: slabs are disjoint particle ranges.
         unsafe {
-            initial_range::<ROTATION>(
+            initial_range::<TANGENTIAL>(
                 range_mut(x, a, b - a),
                 range_mut(v, a, b - a),
                 range_mut(o, a, b - a),
@@ -316,9 +316,9 @@ pub fn initial_par<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt
 
 /// Second half-kick over the slabs; per-slab partial sums combined in slab order, so the result
 /// does not depend on the number of threads.
-pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Slabs, exec: &Exec) -> KickStats {
+pub fn finalize_par<const TANGENTIAL: bool>(p: &mut Particles, dt: f64, slabs: &Slabs, exec: &Exec) -> KickStats {
     if slabs.len() <= 1 {
-        return finalize::<ROTATION>(p, dt);
+        return finalize::<TANGENTIAL>(p, dt);
     }
     let (v, o) = (SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
     let (f, t, im, ii, mass, radius) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
@@ -328,7 +328,7 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
         let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
         // SAFETY: slabs are disjoint particle ranges.
         unsafe {
-            finalize_range::<ROTATION>(
+            finalize_range::<TANGENTIAL>(
                 range_mut(v, a, b - a),
                 range_mut(o, a, b - a),
                 &f[a..b],
@@ -358,13 +358,13 @@ pub fn finalize_par<const ROTATION: bool>(p: &mut Particles, dt: f64, slabs: &Sl
 /// displacement since the last build after the drift). Per-slab results are combined in slab order,
 /// as `finalize_par` and `initial_par` do, so the result is theirs bit for bit.
 ///
-/// It also leaves every force at `gravity * mass` and every torque (with `ROTATION`) at zero, the
+/// It also leaves every force at `gravity * mass` and every torque (with `TANGENTIAL`) at zero, the
 /// values the next force pass starts from, while they are in the cache: one pass over the arrays
 /// fewer per step. When the pass stopped at a non-finite state (the third value is false) the
 /// forces and torques from that particle on are the step's, for the error report. `uniform`: every
 /// particle has the same mass and radius (a monodisperse single-density scene), so the AVX2 groups
 /// take the constants once instead of loading them per particle (same values, same bits).
-pub fn fused_par<const ROTATION: bool>(
+pub fn fused_par<const TANGENTIAL: bool>(
     p: &mut Particles,
     x_build: &[Vec3],
     dt: f64,
@@ -378,7 +378,7 @@ pub fn fused_par<const ROTATION: bool>(
     #[cfg(not(target_arch = "x86_64"))]
     let simd = false;
     #[allow(clippy::too_many_arguments)]
-    fn range<const ROTATION: bool>(
+    fn range<const TANGENTIAL: bool>(
         simd: bool,
         uniform: bool,
         x: &mut [Vec3],
@@ -396,16 +396,16 @@ pub fn fused_par<const ROTATION: bool>(
     ) -> FusedStats {
         match (simd, uniform) {
             (true, true) => {
-                fused_range::<ROTATION, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
+                fused_range::<TANGENTIAL, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
             }
             (true, false) => {
-                fused_range::<ROTATION, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
+                fused_range::<TANGENTIAL, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
             }
-            _ => fused_range::<ROTATION, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            _ => fused_range::<TANGENTIAL, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
         }
     }
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        vec![range::<ROTATION>(
+        vec![range::<TANGENTIAL>(
             simd,
             uniform,
             &mut p.x,
@@ -431,7 +431,7 @@ pub fn fused_par<const ROTATION: bool>(
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
             // SAFETY: slabs are disjoint particle ranges.
             unsafe {
-                range::<ROTATION>(
+                range::<TANGENTIAL>(
                     simd,
                     uniform,
                     range_mut(x, a, b - a),
@@ -466,8 +466,8 @@ pub fn fused_par<const ROTATION: bool>(
 /// First half-kick and drift. Returns the largest squared displacement since the last neighbour
 /// build (`x_build`), for the skin/2 rebuild trigger.
 #[inline]
-pub fn initial<const ROTATION: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64) -> f64 {
-    initial_range::<ROTATION>(&mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, x_build, dt)
+pub fn initial<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64) -> f64 {
+    initial_range::<TANGENTIAL>(&mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, x_build, dt)
 }
 
 /// What the final half-kick measures on the way (so no extra pass is needed).
@@ -481,9 +481,9 @@ pub struct KickStats {
 
 /// Second half-kick; measures the largest speed and the kinetic energy.
 #[inline]
-pub fn finalize<const ROTATION: bool>(p: &mut Particles, dt: f64) -> KickStats {
+pub fn finalize<const TANGENTIAL: bool>(p: &mut Particles, dt: f64) -> KickStats {
     let (mut max_speed_sq, ke2) =
-        finalize_range::<ROTATION>(&mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, dt);
+        finalize_range::<TANGENTIAL>(&mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius, dt);
     // max() drops NaN: keep it visible for the non-finite check.
     if ke2.is_nan() {
         max_speed_sq = f64::NAN;

@@ -7,6 +7,7 @@
 pub mod contact;
 pub mod exec;
 pub mod forces;
+pub mod geometry;
 pub mod integrator;
 pub mod material;
 pub mod memory;

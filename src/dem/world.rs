@@ -11,10 +11,11 @@
 //!    all-pairs search.
 
 use crate::dem::contact::NormalLaw;
-use crate::dem::forces::{self, Evaluation, Exec, Features, KernelOptions, Slabs, Worst, WALL_BASE};
+use crate::dem::forces::{self, Evaluation, Exec, Features, KernelOptions, Partner, Slabs, Worst};
+use crate::dem::geometry::Geometry;
 use crate::dem::integrator;
 use crate::dem::material::MaterialTable;
-use crate::dem::neighbor::{Geometry, NeighborList};
+use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
 use crate::dem::scene::{NormalModel, Scene, TangentialModel};
 use crate::dem::walls::Wall;
@@ -464,8 +465,8 @@ impl World {
         let w = self.worst;
         if w.ratio > 1.0 {
             let i = w.i as usize;
-            if w.j >= WALL_BASE - 64 {
-                let wall = (WALL_BASE - w.j) as usize;
+            if let Partner::Wall(wall) = w.j {
+                let wall = wall as usize;
                 let driven = if self.driven_wall == Some(wall) {
                     format!("; wall {} is the driven wall, which also pushes particles through when it closes on them faster than they can give way", wall + 1)
                 } else {
@@ -479,7 +480,8 @@ impl World {
                     p.radius[i]
                 ));
             }
-            let j = w.j as usize;
+            let Partner::Particle(j) = w.j else { unreachable!("a wall contact has returned above") };
+            let j = j as usize;
             return Err(format!(
                 "particles {} and {} overlap by {:e} m, more than the smaller radius {:e} m {STEP_HINT}",
                 p.id[i] + 1,

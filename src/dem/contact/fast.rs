@@ -1,46 +1,26 @@
-//! The contact of `resolve` written out on plain components for the force kernel: the same
-//! operations in the same order (so the same bits), with the per-pair constants of the normal law
-//! hoisted out of the contact loop (`LawConsts`) and no intermediate structs. `resolve` stays the
-//! readable reference; `tests` below check that both give identical bits.
+//! The Hertz-Mindlin contact of `resolve` on plain components, generic over `Lanes`: one lane for
+//! the one-contact-at-a-time kernels (pairs, walls), four for the batched kernel. The same
+//! operations in the same order as `resolve` (so the same bits), with the per-pair constants of the
+//! normal law hoisted out of the contact loop (`LawConsts`) and the branches of the tangential law
+//! as selects. `resolve` stays the readable reference; `tests` below check that both give
+//! identical bits.
 
+use super::lanes::{add3, cross3, dot3, scale3, sub3, Lanes, Scalar};
 use super::{hooke, NormalLaw};
 use crate::dem::material::PairProps;
 
 pub type V = [f64; 3];
 
-#[inline(always)]
-pub fn sub(a: V, b: V) -> V {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-#[inline(always)]
-pub fn add(a: V, b: V) -> V {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-#[inline(always)]
-pub fn scale(a: V, s: f64) -> V {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-/// (a0 b0 + a1 b1) + a2 b2, as nalgebra's `dot` for 3-vectors.
-#[inline(always)]
-pub fn dot(a: V, b: V) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-/// As nalgebra's `cross`.
-#[inline(always)]
-pub fn cross(a: V, b: V) -> V {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
 /// Constants of one material pair for the contact loop.
 #[derive(Clone, Copy, Debug)]
-pub struct LawConsts {
+pub struct LawConsts<L = f64> {
     /// Hertz: kn = kn_coef sqrt(R* delta), kn_coef = 4/3 Y*.
-    pub kn_coef: f64,
+    pub kn_coef: L,
     /// Hertz: kt = kt_coef sqrt(R* delta), kt_coef = 8 G*.
-    pub kt_coef: f64,
-    pub gn_coef: f64,
-    pub gt_coef: f64,
-    pub mu: f64,
+    pub kt_coef: L,
+    pub gn_coef: L,
+    pub gt_coef: L,
+    pub mu: L,
 }
 
 impl LawConsts {
@@ -48,20 +28,32 @@ impl LawConsts {
     pub fn new(p: &PairProps) -> LawConsts {
         LawConsts { kn_coef: 4.0 / 3.0 * p.y_eff, kt_coef: 8.0 * p.g_eff, gn_coef: p.gn_coef, gt_coef: p.gt_coef, mu: p.mu }
     }
+
+    /// The same constants in every lane.
+    #[inline(always)]
+    pub fn splat<L: Lanes>(&self, isa: L::Isa) -> LawConsts<L> {
+        LawConsts {
+            kn_coef: L::splat(isa, self.kn_coef),
+            kt_coef: L::splat(isa, self.kt_coef),
+            gn_coef: L::splat(isa, self.gn_coef),
+            gt_coef: L::splat(isa, self.gt_coef),
+            mu: L::splat(isa, self.mu),
+        }
+    }
 }
 
 /// The kinematics of one contact on components (see `Kinematics`).
 #[derive(Clone, Copy, Debug)]
-pub struct Kin {
-    pub en: V,
-    pub deltan: f64,
-    pub vr: V,
-    pub omega_i: V,
-    pub omega_j: V,
-    pub cri: f64,
-    pub crj: f64,
-    pub r_eff: f64,
-    pub m_eff: f64,
+pub struct Kin<L = f64> {
+    pub en: [L; 3],
+    pub deltan: L,
+    pub vr: [L; 3],
+    pub omega_i: [L; 3],
+    pub omega_j: [L; 3],
+    pub cri: L,
+    pub crj: L,
+    pub r_eff: L,
+    pub m_eff: L,
 }
 
 /// Force on i and the torque factor: torque_i = tor * (-cri), torque_j = tor * (-crj).
@@ -73,10 +65,73 @@ pub struct Out {
     pub fn_: f64,
 }
 
-/// One contact (`HERTZ`: the Hertz law, else the law in `law`); updates `shear` if `T`.
+/// The Hertz normal force (clamped at +0.0 where `limit` and pulling) and the tangential stiffness
+/// and damping: (fn, kt, gamma_t), as `hertz::normal`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn contact<const T: bool, const HERTZ: bool>(
+pub fn hertz_normal<L: Lanes>(isa: L::Isa, limit: bool, deltan: L, vn: L, r_eff: L, m_eff: L, c: &LawConsts<L>) -> (L, L, L) {
+    let sqrtval = (r_eff * deltan).sqrt();
+    let kn = c.kn_coef * sqrtval;
+    let kt = c.kt_coef * sqrtval;
+    let root = (m_eff * sqrtval).sqrt();
+    let gamman = c.gn_coef * root;
+    let gammat = c.gt_coef * root;
+    let fn_raw = kn * deltan - gamman * vn;
+    // `limit && fn_raw < 0.0` (false for NaN): +0.0 there.
+    let fn_ = if limit { L::and_not(fn_raw.lt(L::splat(isa, 0.0)), fn_raw) } else { fn_raw };
+    (fn_, kt, gammat)
+}
+
+/// The tangential history law (`tangential::history`): the tangential force, the new shear, and
+/// where the contact slides. `vn` = vr . en.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn tangential<L: Lanes>(
+    isa: L::Isa,
+    k: &Kin<L>,
+    vn: L,
+    kt: L,
+    gammat: L,
+    mu: L,
+    fn_: L,
+    shear: [L; 3],
+    dt: L,
+) -> ([L; 3], [L; 3], L::Mask) {
+    let vt = sub3(k.vr, scale3(k.en, vn));
+    let wr = add3(scale3(k.omega_i, k.cri), scale3(k.omega_j, k.crj));
+    let vtr = add3(vt, cross3(k.en, wr));
+    let mut s = add3(shear, scale3(vtr, dt));
+    let rsht = dot3(s, k.en);
+    s = sub3(s, scale3(k.en, rsht));
+    let shrmag = dot3(s, s).sqrt();
+    let ft0 = scale3(s, -kt);
+    let ft_shear = kt * shrmag;
+    let ft_friction = mu * fn_.abs();
+    // `ft_shear > ft_friction` (false for NaN).
+    let slide = ft_shear.gt(ft_friction);
+    // Sticking: the damping term.
+    let ft_stick = sub3(ft0, scale3(vtr, gammat));
+    let mut ft = ft_stick;
+    let mut s_out = s;
+    if L::may_any(slide) {
+        // Sliding: ft scaled to the Coulomb limit (zero if there is no shear: `shrmag != 0.0` is
+        // true for NaN), the shear rescaled to match.
+        let nonzero = shrmag.ne(L::splat(isa, 0.0));
+        let ft_slide = scale3(ft0, ft_friction / ft_shear);
+        let s_slide = scale3(ft_slide, L::splat(isa, -1.0) / kt);
+        let slide_nonzero = L::mask_and(slide, nonzero);
+        for q in 0..3 {
+            ft[q] = L::select(slide, L::and(nonzero, ft_slide[q]), ft_stick[q]);
+            s_out[q] = L::select(slide_nonzero, s_slide[q], s[q]);
+        }
+    }
+    (ft, s_out, slide)
+}
+
+/// One contact (`HERTZ`: the Hertz law, else the law in `law`); updates `shear` if `TANGENTIAL`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn contact<const TANGENTIAL: bool, const HERTZ: bool>(
     law: NormalLaw,
     limit: bool,
     k: &Kin,
@@ -85,19 +140,9 @@ pub fn contact<const T: bool, const HERTZ: bool>(
     shear: &mut V,
     dt: f64,
 ) -> Out {
-    let vn = dot(k.vr, k.en);
+    let vn = dot3(k.vr, k.en);
     let (fn_, kt, gammat) = if HERTZ {
-        let sqrtval = (k.r_eff * k.deltan).sqrt();
-        let kn = c.kn_coef * sqrtval;
-        let kt = c.kt_coef * sqrtval;
-        let root = (k.m_eff * sqrtval).sqrt();
-        let gamman = c.gn_coef * root;
-        let gammat = c.gt_coef * root;
-        let mut fn_ = kn * k.deltan - gamman * vn;
-        if limit && fn_ < 0.0 {
-            fn_ = 0.0;
-        }
-        (fn_, kt, gammat)
+        hertz_normal::<f64>(Scalar, limit, k.deltan, vn, k.r_eff, k.m_eff, c)
     } else {
         let cv = match law {
             NormalLaw::Hooke { characteristic_velocity } => characteristic_velocity,
@@ -106,37 +151,16 @@ pub fn contact<const T: bool, const HERTZ: bool>(
         let n = hooke::normal(k.deltan, vn, k.r_eff, k.m_eff, p, cv, limit);
         (n.fn_, n.kt, n.gammat)
     };
-    let mut force = scale(k.en, fn_);
+    let mut force = scale3(k.en, fn_);
     let mut tor = [0.0; 3];
-    if T {
-        let vt = sub(k.vr, scale(k.en, vn));
-        let wr = add(scale(k.omega_i, k.cri), scale(k.omega_j, k.crj));
-        let vtr = add(vt, cross(k.en, wr));
-        // tangential::history on components.
-        let mut s = add(*shear, scale(vtr, dt));
-        let rsht = dot(s, k.en);
-        s = sub(s, scale(k.en, rsht));
-        let shrmag = dot(s, s).sqrt();
-        let mut ft = scale(s, -kt);
-        let ft_shear = kt * shrmag;
-        let ft_friction = c.mu * fn_.abs();
-        if ft_shear > ft_friction {
-            if shrmag != 0.0 {
-                ft = scale(ft, ft_friction / ft_shear);
-                s = scale(ft, -1.0 / kt);
-            } else {
-                ft = [0.0; 3];
-            }
-        } else {
-            ft = sub(ft, scale(vtr, gammat));
-        }
+    if TANGENTIAL {
+        let (ft, s, _) = tangential::<f64>(Scalar, k, vn, kt, gammat, c.mu, fn_, *shear, dt);
         *shear = s;
-        force = add(force, ft);
-        tor = cross(k.en, ft);
+        force = add3(force, ft);
+        tor = cross3(k.en, ft);
     }
     Out { force, tor, fn_ }
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -166,7 +190,7 @@ mod tests {
                 for limit in [false, true] {
                     for _ in 0..300 {
                         let en0 = [rnd(), rnd(), rnd()];
-                        let en = scale(en0, 1.0 / dot(en0, en0).sqrt());
+                        let en = scale3(en0, 1.0 / dot3(en0, en0).sqrt());
                         let k = Kin {
                             en,
                             deltan: 1e-5 * (1.0 + rnd()),
@@ -199,8 +223,8 @@ mod tests {
                             _ => contact::<true, false>(law, limit, &k, &c, p, &mut s, 1e-5),
                         };
                         assert_eq!(v(o.force), r.force);
-                        assert_eq!(v(scale(o.tor, -k.cri)), r.torque_i);
-                        assert_eq!(v(scale(o.tor, -k.crj)), r.torque_j);
+                        assert_eq!(v(scale3(o.tor, -k.cri)), r.torque_i);
+                        assert_eq!(v(scale3(o.tor, -k.crj)), r.torque_j);
                         assert_eq!(v(s), s_ref);
                         assert_eq!(o.fn_.to_bits(), r.fn_.to_bits());
                         cases += 1;

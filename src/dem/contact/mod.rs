@@ -4,6 +4,7 @@
 pub mod fast;
 pub mod hertz;
 pub mod hooke;
+pub mod lanes;
 pub mod tangential;
 
 use crate::dem::material::PairProps;
