@@ -7,6 +7,9 @@
 //! `dem` (the physics) and `monitor` (the time-step check). `variables` is generated from
 //! modelDescription.xml by build.rs.
 
+#![deny(unsafe_op_in_unsafe_fn)]
+#![deny(clippy::undocumented_unsafe_blocks)]
+
 pub mod dem;
 pub mod fmi2;
 pub mod math;

@@ -192,6 +192,7 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
         let sq = vi.x * vi.x + vi.y * vi.y + vi.z * vi.z;
         max_speed_sq = max_nan_ignored(max_speed_sq, sq);
         ke.add(i, mass[i] * sq);
+        #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "true for NaN, which must also stop here")]
         if !(sq < f64::INFINITY) {
             break;
         }
@@ -246,6 +247,7 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
             let inertia = INERTIA * mass[i] * radius[i] * radius[i];
             let e = (o.x * o.x + o.y * o.y + o.z * o.z) * inertia;
             ke.add(i, e);
+            #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "true for NaN, which must also stop here")]
             if !(e < f64::INFINITY) {
                 break;
             }
@@ -281,7 +283,8 @@ fn finalize_rot(omega: &mut [Vec3], torque: &[Vec3], inv_inertia: &[f64], mass: 
 /// # Safety
 /// `p` points to at least `a + len` elements, and no one else accesses `a..a + len` meanwhile.
 unsafe fn range_mut<'a, T>(p: SharedMut<T>, a: usize, len: usize) -> &'a mut [T] {
-    std::slice::from_raw_parts_mut(p.0.add(a), len)
+    // SAFETY: the caller upholds this function's contract (`# Safety`).
+    unsafe { std::slice::from_raw_parts_mut(p.0.add(a), len) }
 }
 
 /// First half-kick and drift over the slabs (in parallel where the executor has threads); the
@@ -519,8 +522,7 @@ mod simd {
 
     /// In ranges of at least this many particles (the slabs of a large scene, whose arrays come
     /// from memory), the passes prefetch their streams this many particles ahead. Software
-    /// prefetch changes no value. Measured at 10^6 particles (docs/performance.md, ninth round):
-    /// 1.02x - 1.05x in medians of alternating runs.
+    /// prefetch changes no value.
     const PREFETCH_FROM: usize = crate::dem::forces::PREFETCH_MIN_PARTICLES;
     const AHEAD: usize = 64;
 
@@ -529,10 +531,13 @@ mod simd {
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn prefetch_ahead<const K: usize>(arrays: [*const Vec3; K], i: usize, n: usize) {
-        if i + AHEAD + 4 <= n {
-            for a in arrays {
-                _mm_prefetch::<_MM_HINT_T0>(a.add(i + AHEAD) as *const i8);
-                _mm_prefetch::<_MM_HINT_T0>(a.add(i + AHEAD + 2) as *const i8);
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            if i + AHEAD + 4 <= n {
+                for a in arrays {
+                    _mm_prefetch::<_MM_HINT_T0>(a.add(i + AHEAD) as *const i8);
+                    _mm_prefetch::<_MM_HINT_T0>(a.add(i + AHEAD + 2) as *const i8);
+                }
             }
         }
     }
@@ -541,71 +546,93 @@ mod simd {
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn load3(p: *const Vec3) -> [__m256d; 3] {
-        let q = p as *const f64;
-        transpose(_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)), _mm256_loadu_pd(q.add(8)))
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let q = p as *const f64;
+            transpose(_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)), _mm256_loadu_pd(q.add(8)))
+        }
     }
 
     /// Four consecutive 3-vectors as stored (x0 y0 z0 x1, y1 z1 x2 y2, z2 x3 y3 z3), unchanged.
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn load_aos(p: *const Vec3) -> [__m256d; 3] {
-        let q = p as *const f64;
-        [_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)), _mm256_loadu_pd(q.add(8))]
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let q = p as *const f64;
+            [_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)), _mm256_loadu_pd(q.add(8))]
+        }
     }
 
     /// The inverse of `load_aos`.
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn store_aos(p: *mut Vec3, v: [__m256d; 3]) {
-        let q = p as *mut f64;
-        _mm256_storeu_pd(q, v[0]);
-        _mm256_storeu_pd(q.add(4), v[1]);
-        _mm256_storeu_pd(q.add(8), v[2]);
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let q = p as *mut f64;
+            _mm256_storeu_pd(q, v[0]);
+            _mm256_storeu_pd(q.add(4), v[1]);
+            _mm256_storeu_pd(q.add(8), v[2]);
+        }
     }
 
     /// Stored order (x0 y0 z0 x1, y1 z1 x2 y2, z2 x3 y3 z3) to (x, y, z) lanes.
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn transpose(a: __m256d, b: __m256d, c: __m256d) -> [__m256d; 3] {
-        let m1 = _mm256_blend_pd::<0b1100>(a, b); // x0 y0 x2 y2
-        let m2 = _mm256_blend_pd::<0b1100>(b, c); // y1 z1 y3 z3
-        let m3 = _mm256_permute2f128_pd::<0x21>(a, c); // z0 x1 z2 x3
-        [_mm256_blend_pd::<0b1010>(m1, m3), _mm256_shuffle_pd::<0b0101>(m1, m2), _mm256_blend_pd::<0b1010>(m3, m2)]
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let m1 = _mm256_blend_pd::<0b1100>(a, b); // x0 y0 x2 y2
+            let m2 = _mm256_blend_pd::<0b1100>(b, c); // y1 z1 y3 z3
+            let m3 = _mm256_permute2f128_pd::<0x21>(a, c); // z0 x1 z2 x3
+            [_mm256_blend_pd::<0b1010>(m1, m3), _mm256_shuffle_pd::<0b0101>(m1, m2), _mm256_blend_pd::<0b1010>(m3, m2)]
+        }
     }
 
     /// The inverse of `load3`.
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn store3(p: *mut Vec3, v: [__m256d; 3]) {
-        let q = p as *mut f64;
-        let m1 = _mm256_unpacklo_pd(v[0], v[1]); // x0 y0 x2 y2
-        let m2 = _mm256_unpackhi_pd(v[1], v[2]); // y1 z1 y3 z3
-        let m3 = _mm256_blend_pd::<0b1010>(v[2], v[0]); // z0 x1 z2 x3
-        _mm256_storeu_pd(q, _mm256_permute2f128_pd::<0x20>(m1, m3));
-        _mm256_storeu_pd(q.add(4), _mm256_blend_pd::<0b1100>(m2, m1));
-        _mm256_storeu_pd(q.add(8), _mm256_permute2f128_pd::<0x31>(m3, m2));
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let q = p as *mut f64;
+            let m1 = _mm256_unpacklo_pd(v[0], v[1]); // x0 y0 x2 y2
+            let m2 = _mm256_unpackhi_pd(v[1], v[2]); // y1 z1 y3 z3
+            let m3 = _mm256_blend_pd::<0b1010>(v[2], v[0]); // z0 x1 z2 x3
+            _mm256_storeu_pd(q, _mm256_permute2f128_pd::<0x20>(m1, m3));
+            _mm256_storeu_pd(q.add(4), _mm256_blend_pd::<0b1100>(m2, m1));
+            _mm256_storeu_pd(q.add(8), _mm256_permute2f128_pd::<0x31>(m3, m2));
+        }
     }
 
     /// Lane-wise `if x > m { x } else { m }` (super::max_nan_ignored).
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn max_lanes(m: __m256d, x: __m256d) -> __m256d {
-        _mm256_blendv_pd(m, x, _mm256_cmp_pd::<_CMP_GT_OQ>(x, m))
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe { _mm256_blendv_pd(m, x, _mm256_cmp_pd::<_CMP_GT_OQ>(x, m)) }
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn lanes(v: __m256d) -> [f64; 4] {
-        let mut o = [0.0; 4];
-        _mm256_storeu_pd(o.as_mut_ptr(), v);
-        o
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let mut o = [0.0; 4];
+            _mm256_storeu_pd(o.as_mut_ptr(), v);
+            o
+        }
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn kick(v: &mut [__m256d; 3], f: &[__m256d; 3], h: __m256d) {
-        for q in 0..3 {
-            v[q] = _mm256_add_pd(v[q], _mm256_mul_pd(f[q], h));
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            for q in 0..3 {
+                v[q] = _mm256_add_pd(v[q], _mm256_mul_pd(f[q], h));
+            }
         }
     }
 
@@ -613,12 +640,15 @@ mod simd {
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn max_of_lanes(a: __m256d, b: __m256d) -> (f64, f64) {
-        let (mut ma, mut mb) = (0.0f64, 0.0f64);
-        for (x, y) in lanes(a).into_iter().zip(lanes(b)) {
-            ma = super::max_nan_ignored(ma, x);
-            mb = super::max_nan_ignored(mb, y);
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let (mut ma, mut mb) = (0.0f64, 0.0f64);
+            for (x, y) in lanes(a).into_iter().zip(lanes(b)) {
+                ma = super::max_nan_ignored(ma, x);
+                mb = super::max_nan_ignored(mb, y);
+            }
+            (ma, mb)
         }
-        (ma, mb)
     }
 
     /// Per particle (x x + y y) + z z of four 3-vectors as stored (`load_aos`): the squares
@@ -626,15 +656,19 @@ mod simd {
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn norm_sq_aos(a: &[__m256d; 3]) -> __m256d {
-        let t = transpose(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1]), _mm256_mul_pd(a[2], a[2]));
-        _mm256_add_pd(_mm256_add_pd(t[0], t[1]), t[2])
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let t = transpose(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1]), _mm256_mul_pd(a[2], a[2]));
+            _mm256_add_pd(_mm256_add_pd(t[0], t[1]), t[2])
+        }
     }
 
     /// (a0 a0 + a1 a1) + a2 a2.
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn norm_sq(a: &[__m256d; 3]) -> __m256d {
-        _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1])), _mm256_mul_pd(a[2], a[2]))
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe { _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(a[0], a[0]), _mm256_mul_pd(a[1], a[1])), _mm256_mul_pd(a[2], a[2])) }
     }
 
     /// Four particles' 3-vectors: transposed into (x, y, z) lanes (`load3`), or as stored
@@ -642,10 +676,13 @@ mod simd {
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn load<const AOS: bool>(p: *const Vec3) -> [__m256d; 3] {
-        if AOS {
-            load_aos(p)
-        } else {
-            load3(p)
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            if AOS {
+                load_aos(p)
+            } else {
+                load3(p)
+            }
         }
     }
 
@@ -653,10 +690,13 @@ mod simd {
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn store<const AOS: bool>(p: *mut Vec3, v: [__m256d; 3]) {
-        if AOS {
-            store_aos(p, v)
-        } else {
-            store3(p, v)
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            if AOS {
+                store_aos(p, v)
+            } else {
+                store3(p, v)
+            }
         }
     }
 
@@ -664,10 +704,13 @@ mod simd {
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn norm<const AOS: bool>(a: &[__m256d; 3]) -> __m256d {
-        if AOS {
-            norm_sq_aos(a)
-        } else {
-            norm_sq(a)
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            if AOS {
+                norm_sq_aos(a)
+            } else {
+                norm_sq(a)
+            }
         }
     }
 
@@ -692,61 +735,68 @@ mod simd {
         gravity: Vec3,
         ke: &mut Ke4,
     ) -> (usize, f64, f64) {
-        let n = x.len();
-        assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
-        let half = _mm256_set1_pd(0.5 * dt);
-        let dtv = _mm256_set1_pd(dt);
-        let inf = _mm256_set1_pd(f64::INFINITY);
-        let g = [_mm256_set1_pd(gravity.x), _mm256_set1_pd(gravity.y), _mm256_set1_pd(gravity.z)];
-        // UNIFORM: the same products as per particle (half * inv_mass, gravity * mass), once; the
-        // reset as stored: (gx m, gy m, gz m, gx m), (gy m, gz m, gx m, gy m), ...
-        let (h_u, m_u, reset_u) = if UNIFORM && n > 0 {
-            let gm = gravity * mass[0];
-            (
-                _mm256_set1_pd(0.5 * dt * inv_mass[0]),
-                _mm256_set1_pd(mass[0]),
-                [_mm256_setr_pd(gm.x, gm.y, gm.z, gm.x), _mm256_setr_pd(gm.y, gm.z, gm.x, gm.y), _mm256_setr_pd(gm.z, gm.x, gm.y, gm.z)],
-            )
-        } else {
-            (half, half, g)
-        };
-        let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let mut i = 0;
-        let pf = n >= PREFETCH_FROM;
-        while i + 4 <= n {
-            if pf {
-                prefetch_ahead([x.as_ptr(), v.as_ptr(), f.as_ptr(), xb.as_ptr()], i, n);
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let n = x.len();
+            assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
+            let half = _mm256_set1_pd(0.5 * dt);
+            let dtv = _mm256_set1_pd(dt);
+            let inf = _mm256_set1_pd(f64::INFINITY);
+            let g = [_mm256_set1_pd(gravity.x), _mm256_set1_pd(gravity.y), _mm256_set1_pd(gravity.z)];
+            // UNIFORM: the same products as per particle (half * inv_mass, gravity * mass), once; the
+            // reset as stored: (gx m, gy m, gz m, gx m), (gy m, gz m, gx m, gy m), ...
+            let (h_u, m_u, reset_u) = if UNIFORM && n > 0 {
+                let gm = gravity * mass[0];
+                (
+                    _mm256_set1_pd(0.5 * dt * inv_mass[0]),
+                    _mm256_set1_pd(mass[0]),
+                    [
+                        _mm256_setr_pd(gm.x, gm.y, gm.z, gm.x),
+                        _mm256_setr_pd(gm.y, gm.z, gm.x, gm.y),
+                        _mm256_setr_pd(gm.z, gm.x, gm.y, gm.z),
+                    ],
+                )
+            } else {
+                (half, half, g)
+            };
+            let (mut max_sq, mut max_d) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+            let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
+            let mut i = 0;
+            let pf = n >= PREFETCH_FROM;
+            while i + 4 <= n {
+                if pf {
+                    prefetch_ahead([x.as_ptr(), v.as_ptr(), f.as_ptr(), xb.as_ptr()], i, n);
+                }
+                let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
+                let fi = load::<UNIFORM>(f.as_ptr().add(i));
+                let mut vi = load::<UNIFORM>(v.as_ptr().add(i));
+                kick(&mut vi, &fi, h);
+                let sq = norm::<UNIFORM>(&vi);
+                if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
+                    break; // the scalar loop redoes this group and stops at the non-finite speed
+                }
+                max_sq = max_lanes(max_sq, sq);
+                let mi = if UNIFORM { m_u } else { _mm256_loadu_pd(mass.as_ptr().add(i)) };
+                kev = _mm256_add_pd(kev, _mm256_mul_pd(mi, sq));
+                kick(&mut vi, &fi, h);
+                let mut xi = load::<UNIFORM>(x.as_ptr().add(i));
+                for q in 0..3 {
+                    xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
+                }
+                let bi = load::<UNIFORM>(xb.as_ptr().add(i));
+                let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
+                max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
+                store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
+                store::<UNIFORM>(x.as_mut_ptr().add(i), xi);
+                // gravity * mass, component by component, as the scalar pass.
+                let reset = if UNIFORM { reset_u } else { [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)] };
+                store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
+                i += 4;
             }
-            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_mass.as_ptr().add(i))) };
-            let fi = load::<UNIFORM>(f.as_ptr().add(i));
-            let mut vi = load::<UNIFORM>(v.as_ptr().add(i));
-            kick(&mut vi, &fi, h);
-            let sq = norm::<UNIFORM>(&vi);
-            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(sq, inf)) != 0b1111 {
-                break; // the scalar loop redoes this group and stops at the non-finite speed
-            }
-            max_sq = max_lanes(max_sq, sq);
-            let mi = if UNIFORM { m_u } else { _mm256_loadu_pd(mass.as_ptr().add(i)) };
-            kev = _mm256_add_pd(kev, _mm256_mul_pd(mi, sq));
-            kick(&mut vi, &fi, h);
-            let mut xi = load::<UNIFORM>(x.as_ptr().add(i));
-            for q in 0..3 {
-                xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vi[q], dtv));
-            }
-            let bi = load::<UNIFORM>(xb.as_ptr().add(i));
-            let d = [_mm256_sub_pd(xi[0], bi[0]), _mm256_sub_pd(xi[1], bi[1]), _mm256_sub_pd(xi[2], bi[2])];
-            max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
-            store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
-            store::<UNIFORM>(x.as_mut_ptr().add(i), xi);
-            // gravity * mass, component by component, as the scalar pass.
-            let reset = if UNIFORM { reset_u } else { [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)] };
-            store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
-            i += 4;
+            ke.0 = lanes(kev);
+            let (ms, md) = max_of_lanes(max_sq, max_d);
+            (i, ms, md)
         }
-        ke.0 = lanes(kev);
-        let (ms, md) = max_of_lanes(max_sq, max_d);
-        (i, ms, md)
     }
 
     /// Rotational part: particles done; 2 x kinetic energy added to `ke`. `UNIFORM`: as for
@@ -762,46 +812,49 @@ mod simd {
         dt: f64,
         ke: &mut Ke4,
     ) -> usize {
-        let n = omega.len();
-        assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
-        let half = _mm256_set1_pd(0.5 * dt);
-        let inertia_factor = _mm256_set1_pd(INERTIA);
-        let inf = _mm256_set1_pd(f64::INFINITY);
-        // UNIFORM: the same products as per particle (half * inv_inertia, 0.4 m r r), once.
-        let (h_u, inertia_u) = if UNIFORM && n > 0 {
-            (_mm256_set1_pd(0.5 * dt * inv_inertia[0]), _mm256_set1_pd(INERTIA * mass[0] * radius[0] * radius[0]))
-        } else {
-            (half, half)
-        };
-        let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
-        let mut i = 0;
-        let pf = n >= PREFETCH_FROM;
-        while i + 4 <= n {
-            if pf {
-                prefetch_ahead([omega.as_ptr(), torque.as_ptr()], i, n);
-            }
-            let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i))) };
-            let t = load::<UNIFORM>(torque.as_ptr().add(i));
-            let mut o = load::<UNIFORM>(omega.as_ptr().add(i));
-            kick(&mut o, &t, h);
-            let inertia = if UNIFORM {
-                inertia_u
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let n = omega.len();
+            assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
+            let half = _mm256_set1_pd(0.5 * dt);
+            let inertia_factor = _mm256_set1_pd(INERTIA);
+            let inf = _mm256_set1_pd(f64::INFINITY);
+            // UNIFORM: the same products as per particle (half * inv_inertia, 0.4 m r r), once.
+            let (h_u, inertia_u) = if UNIFORM && n > 0 {
+                (_mm256_set1_pd(0.5 * dt * inv_inertia[0]), _mm256_set1_pd(INERTIA * mass[0] * radius[0] * radius[0]))
             } else {
-                let r = _mm256_loadu_pd(radius.as_ptr().add(i));
-                _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r)
+                (half, half)
             };
-            let ev = _mm256_mul_pd(norm::<UNIFORM>(&o), inertia);
-            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
-                break;
+            let mut kev = _mm256_loadu_pd(ke.0.as_ptr());
+            let mut i = 0;
+            let pf = n >= PREFETCH_FROM;
+            while i + 4 <= n {
+                if pf {
+                    prefetch_ahead([omega.as_ptr(), torque.as_ptr()], i, n);
+                }
+                let h = if UNIFORM { h_u } else { _mm256_mul_pd(half, _mm256_loadu_pd(inv_inertia.as_ptr().add(i))) };
+                let t = load::<UNIFORM>(torque.as_ptr().add(i));
+                let mut o = load::<UNIFORM>(omega.as_ptr().add(i));
+                kick(&mut o, &t, h);
+                let inertia = if UNIFORM {
+                    inertia_u
+                } else {
+                    let r = _mm256_loadu_pd(radius.as_ptr().add(i));
+                    _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(inertia_factor, _mm256_loadu_pd(mass.as_ptr().add(i))), r), r)
+                };
+                let ev = _mm256_mul_pd(norm::<UNIFORM>(&o), inertia);
+                if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(ev, inf)) != 0b1111 {
+                    break;
+                }
+                kev = _mm256_add_pd(kev, ev);
+                kick(&mut o, &t, h);
+                store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
+                store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
+                i += 4;
             }
-            kev = _mm256_add_pd(kev, ev);
-            kick(&mut o, &t, h);
-            store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
-            store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
-            i += 4;
+            ke.0 = lanes(kev);
+            i
         }
-        ke.0 = lanes(kev);
-        i
     }
 }
 

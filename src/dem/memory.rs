@@ -98,6 +98,7 @@ pub fn available_bytes() -> Option<u64> {
             // SAFETY: getrlimit writes into the struct we own.
             if unsafe { libc::getrlimit(resource, &mut lim) } == 0 && lim.rlim_cur != libc::RLIM_INFINITY {
                 let used = kb_field(&status, used).unwrap_or(0);
+                #[allow(clippy::unnecessary_cast, reason = "rlim_t is not u64 on every platform")]
                 take((lim.rlim_cur as u64).saturating_sub(used));
             }
         }

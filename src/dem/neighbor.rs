@@ -84,6 +84,7 @@ impl PartialEq for Scratch {
 #[inline(always)]
 fn cell_coord(x: f64, lo: f64, inv: f64, n: usize) -> usize {
     let t = (x - lo) * inv;
+    #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "a NaN coordinate goes to cell 0")]
     if !(t >= 1.0) {
         0
     } else if t >= (n - 1) as f64 {
@@ -313,36 +314,39 @@ mod lanes4 {
             b: usize,
             shift: [__m256d; 3],
         ) -> usize {
-            debug_assert!(a <= b);
-            let [cx, cy, cz, cr] = self.col;
-            let mut q = a;
-            loop {
-                let mut dx = _mm256_sub_pd(self.xi[0], _mm256_loadu_pd(cx.add(q)));
-                let mut dy = _mm256_sub_pd(self.xi[1], _mm256_loadu_pd(cy.add(q)));
-                let mut dz = _mm256_sub_pd(self.xi[2], _mm256_loadu_pd(cz.add(q)));
-                if SHIFT {
-                    dx = _mm256_add_pd(dx, shift[0]);
-                    dy = _mm256_add_pd(dy, shift[1]);
-                    dz = _mm256_add_pd(dz, shift[2]);
+            // SAFETY: the caller upholds this function's contract (`# Safety`).
+            unsafe {
+                debug_assert!(a <= b);
+                let [cx, cy, cz, cr] = self.col;
+                let mut q = a;
+                loop {
+                    let mut dx = _mm256_sub_pd(self.xi[0], _mm256_loadu_pd(cx.add(q)));
+                    let mut dy = _mm256_sub_pd(self.xi[1], _mm256_loadu_pd(cy.add(q)));
+                    let mut dz = _mm256_sub_pd(self.xi[2], _mm256_loadu_pd(cz.add(q)));
+                    if SHIFT {
+                        dx = _mm256_add_pd(dx, shift[0]);
+                        dy = _mm256_add_pd(dy, shift[1]);
+                        dz = _mm256_add_pd(dz, shift[2]);
+                    }
+                    let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
+                    let cut_sq = if MONO {
+                        self.cut_sq_mono
+                    } else {
+                        let cut = _mm256_add_pd(_mm256_add_pd(self.ri, _mm256_loadu_pd(cr.add(q))), self.skin);
+                        _mm256_mul_pd(cut, cut)
+                    };
+                    let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
+                    let mask = hit & LOW[(b - q).min(4)];
+                    let idx = _mm_add_epi32(_mm_set1_epi32(q as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
+                    _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
+                    m += mask.count_ones() as usize;
+                    q += 4;
+                    if q >= b {
+                        break;
+                    }
                 }
-                let d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
-                let cut_sq = if MONO {
-                    self.cut_sq_mono
-                } else {
-                    let cut = _mm256_add_pd(_mm256_add_pd(self.ri, _mm256_loadu_pd(cr.add(q))), self.skin);
-                    _mm256_mul_pd(cut, cut)
-                };
-                let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut_sq)) as u32;
-                let mask = hit & LOW[(b - q).min(4)];
-                let idx = _mm_add_epi32(_mm_set1_epi32(q as i32), _mm_loadu_si128(COMPRESS[mask as usize].as_ptr() as *const __m128i));
-                _mm_storeu_si128(out.add(m) as *mut __m128i, idx);
-                m += mask.count_ones() as usize;
-                q += 4;
-                if q >= b {
-                    break;
-                }
+                m
             }
-            m
         }
     }
 
@@ -363,12 +367,15 @@ mod lanes4 {
         soa: &super::Columns,
         skin: f64,
     ) -> usize {
-        let probe = Probe::new(xi, ri, soa, skin);
-        let none = [_mm256_setzero_pd(); 3];
-        for r in ranges {
-            m = probe.range::<MONO, false>(out, m, r.start, r.end, none);
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let probe = Probe::new(xi, ri, soa, skin);
+            let none = [_mm256_setzero_pd(); 3];
+            for r in ranges {
+                m = probe.range::<MONO, false>(out, m, r.start, r.end, none);
+            }
+            m
         }
-        m
     }
 
     /// A boundary cell's runs `(first cell, last cell, shift code)` for particle i of cell c, in
@@ -395,23 +402,26 @@ mod lanes4 {
         skin: f64,
         shifts: &[Vec3],
     ) -> (usize, bool) {
-        let probe = Probe::new(xi, ri, soa, skin);
-        let none = [_mm256_setzero_pd(); 3];
-        let mut wrapped = false;
-        for &(c0, c1, code) in runs {
-            let (c0, c1) = (c0 as usize, c1 as usize);
-            let from = if c0 == c { i + 1 } else { *cs.get_unchecked(c0) as usize };
-            let to = *cs.get_unchecked(c1 + 1) as usize;
-            if code == 0 {
-                m = probe.range::<MONO, false>(out, m, from, to, none);
-            } else {
-                let before = m;
-                let sh = shifts.get_unchecked(code as usize);
-                m = probe.range::<MONO, true>(out, m, from, to, [_mm256_set1_pd(sh.x), _mm256_set1_pd(sh.y), _mm256_set1_pd(sh.z)]);
-                wrapped |= m > before;
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let probe = Probe::new(xi, ri, soa, skin);
+            let none = [_mm256_setzero_pd(); 3];
+            let mut wrapped = false;
+            for &(c0, c1, code) in runs {
+                let (c0, c1) = (c0 as usize, c1 as usize);
+                let from = if c0 == c { i + 1 } else { *cs.get_unchecked(c0) as usize };
+                let to = *cs.get_unchecked(c1 + 1) as usize;
+                if code == 0 {
+                    m = probe.range::<MONO, false>(out, m, from, to, none);
+                } else {
+                    let before = m;
+                    let sh = shifts.get_unchecked(code as usize);
+                    m = probe.range::<MONO, true>(out, m, from, to, [_mm256_set1_pd(sh.x), _mm256_set1_pd(sh.y), _mm256_set1_pd(sh.z)]);
+                    wrapped |= m > before;
+                }
             }
+            (m, wrapped)
         }
-        (m, wrapped)
     }
 
     /// The lanes of a group that lie in its range, by the number of places left (at most 4).
@@ -850,6 +860,7 @@ impl NeighborList {
             }
             for a in 0..3 {
                 let (l, h) = (mn[a].max(geo.lo[a]), mx[a].min(geo.hi[a]));
+                #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "true for NaN bounds too")]
                 if geo.periodic[a] || !(l <= h) {
                     continue; // the domain (also when no position is finite)
                 }

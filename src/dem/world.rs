@@ -22,10 +22,9 @@ use crate::dem::walls::Wall;
 use crate::math::{self, Vec3};
 use std::ops::ControlFlow;
 
-/// From this many particles on, `set_threads(0)` (automatic) runs on two threads: measured with
-/// `perf kernel` (docs/performance.md), two threads lose at 10,000 particles of the settled bed
-/// (0.8x: three slabs, one per colour, so only the integrator runs in parallel) and win from
-/// about 30,000 on (1.3x at 30,000, 1.6x at 100,000).
+/// From this many particles on, `set_threads(0)` (automatic) runs on two threads. Below it a scene
+/// has few slabs (three: one per colour), so only the integrator would run in parallel and the
+/// second thread costs more than it gives (`perf kernel` measures it; docs/performance.md).
 pub const AUTO_THREADS_MIN_PARTICLES: usize = 20_000;
 
 /// The thread count `set_threads(0)` chooses for `n` particles: 1 below

@@ -11,6 +11,7 @@
 //! least the given lengths.
 #![allow(non_snake_case, non_upper_case_globals)]
 #![allow(clippy::missing_safety_doc)]
+#![allow(unsafe_op_in_unsafe_fn, reason = "every function here relies throughout on the master's pointer contract (`# Safety` above)")]
 
 use std::any::Any;
 use std::ffi::{c_char, CStr};
@@ -463,6 +464,7 @@ pub unsafe extern "C" fn fmi2SetString(
             let s = unsafe { CStr::from_ptr(*p) }.to_str().map_err(|_| Failure::error(format!("value[{k}] is not valid UTF-8")))?;
             Ok(Value::String(s))
         },
+        // SAFETY: p points into the master's array of strings, each NUL-terminated or NULL.
         |p| match unsafe { opt_str(*p) } {
             Some(s) => format!("{s:?}"),
             None => "NULL".into(),

@@ -323,9 +323,8 @@ mod x86 {
     }
     const TABLES: ([[i32; 8]; 16], [[i32; 4]; 16]) = tables();
 
-    // SAFETY (every `unsafe` block of this impl): an `F64x4`, a `Mask4` or an `Avx2` operand proves
-    // that the processor has AVX2; pointer contracts are the callers' (see the trait).
-    #[allow(clippy::undocumented_unsafe_blocks)]
+    // Every `unsafe` block of this impl: an `F64x4`, a `Mask4` or an `Avx2` operand proves that the
+    // processor has AVX2; pointer contracts are the callers' (see the trait).
     impl Lanes for F64x4 {
         type Isa = Avx2;
         type Mask = Mask4;
@@ -334,85 +333,105 @@ mod x86 {
 
         #[inline(always)]
         fn splat(_: Avx2, x: f64) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_set1_pd(x) })
         }
         #[inline(always)]
         unsafe fn load(_: Avx2, p: *const f64) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_loadu_pd(p) })
         }
         #[inline(always)]
         unsafe fn store(self, p: *mut f64) {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe { _mm256_storeu_pd(p, self.0) }
         }
         #[inline(always)]
         fn sqrt(self) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_sqrt_pd(self.0) })
         }
         #[inline(always)]
         fn abs(self) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
         }
         #[inline(always)]
         fn lt(self, o: F64x4) -> Mask4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             Mask4(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
         }
         #[inline(always)]
         fn gt(self, o: F64x4) -> Mask4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             Mask4(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
         }
         #[inline(always)]
         fn ne(self, o: F64x4) -> Mask4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             Mask4(unsafe { _mm256_cmp_pd::<_CMP_NEQ_UQ>(self.0, o.0) })
         }
         #[inline(always)]
         fn not_ge(self, o: F64x4) -> Mask4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             Mask4(unsafe { _mm256_cmp_pd::<_CMP_NGE_UQ>(self.0, o.0) })
         }
         /// `_mm256_min_pd(a, b)` is `a < b ? a : b`.
         #[inline(always)]
         fn min(self, o: F64x4) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_min_pd(self.0, o.0) })
         }
         #[inline(always)]
         fn select(m: Mask4, a: F64x4, b: F64x4) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_blendv_pd(b.0, a.0, m.0) })
         }
         #[inline(always)]
         fn and(m: Mask4, a: F64x4) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_and_pd(m.0, a.0) })
         }
         #[inline(always)]
         fn and_not(m: Mask4, a: F64x4) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_andnot_pd(m.0, a.0) })
         }
         #[inline(always)]
         fn mask_and(a: Mask4, b: Mask4) -> Mask4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             Mask4(unsafe { _mm256_and_pd(a.0, b.0) })
         }
         #[inline(always)]
         fn may_any(m: Mask4) -> bool {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe { _mm256_movemask_pd(m.0) != 0 }
         }
         #[inline(always)]
         fn bits(m: Mask4) -> usize {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe { _mm256_movemask_pd(m.0) as usize }
         }
         #[inline(always)]
         unsafe fn load_index(_: Avx2, p: *const u32) -> __m128i {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe { _mm_loadu_si128(p as *const __m128i) }
         }
         #[inline(always)]
         unsafe fn read_indices(p: *const u32) -> [u32; 4] {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe { [*p, *p.add(1), *p.add(2), *p.add(3)] }
         }
         #[inline(always)]
         fn from_fn(_: Avx2, f: impl Fn(usize) -> f64) -> F64x4 {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             F64x4(unsafe { _mm256_setr_pd(f(0), f(1), f(2), f(3)) })
         }
         /// Each element's (x, y) and z loaded, then shuffled (no gather instruction: loads and
         /// shuffles are faster, and nothing past an element is read).
         #[inline(always)]
         unsafe fn gather3(_: Avx2, p: *const f64, i: [u32; 4]) -> [F64x4; 3] {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe {
                 let at = |q: usize| p.add(3 * i[q] as usize);
                 let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(_mm_loadu_pd(at(0))), _mm_loadu_pd(at(2))); // x0 y0 x2 y2
@@ -428,6 +447,7 @@ mod x86 {
         }
         #[inline(always)]
         unsafe fn store_packed(self, bits: usize, p: *mut f64) {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe {
                 let idx = _mm256_loadu_si256(TABLES.0[bits & 15].as_ptr() as *const __m256i);
                 _mm256_storeu_pd(p, _mm256_castsi256_pd(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(self.0), idx)))
@@ -435,6 +455,7 @@ mod x86 {
         }
         #[inline(always)]
         unsafe fn store_index_packed(_: Avx2, i: __m128i, bits: usize, p: *mut u32) {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe {
                 let idx = _mm_loadu_si128(TABLES.1[bits & 15].as_ptr() as *const __m128i);
                 _mm_storeu_si128(p as *mut __m128i, _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(i), idx)))
@@ -442,6 +463,7 @@ mod x86 {
         }
         #[inline(always)]
         fn index_sequence(_: Avx2, k: u32) -> __m128i {
+            // SAFETY: AVX2, proven by an operand; pointers as the trait's contract.
             unsafe { _mm_add_epi32(_mm_set1_epi32(k as i32), _mm_setr_epi32(0, 1, 2, 3)) }
         }
     }

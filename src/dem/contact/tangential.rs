@@ -6,6 +6,7 @@
 use crate::math::Vec3;
 
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn history(shear: &mut Vec3, vtr: &Vec3, en: &Vec3, dt: f64, kt: f64, gammat: f64, mu: f64, fn_: f64) -> Vec3 {
     *shear += vtr * dt;
     let rsht = shear.dot(en);

@@ -143,7 +143,16 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
     let simd = AVX2 && c.simd_candidates;
     // The vector forms of the evaluation only where AVX2 is known to be there.
     let evaluation = if AVX2 { c.evaluation } else { Evaluation::Loop };
-    let scalar_consts = lanes::CandidateConsts::<f64>::new(Scalar, c, r0);
+    let scalar = lanes::CandidateConsts::<f64>::new(Scalar, c, r0);
+    // Four lanes at a time: the proof of AVX2 and the candidate test's constants.
+    #[cfg(target_arch = "x86_64")]
+    let four = if simd {
+        // SAFETY: simd is set only in the pass compiled for AVX2 (`slab_hertz_avx2`).
+        let isa = unsafe { Avx2::new_unchecked() };
+        Some((isa, lanes::CandidateConsts::<F64x4>::new(isa, c, r0)))
+    } else {
+        None
+    };
     let mut i = a;
     while i < b {
         // A batch is the particles i0..i1 whose candidate pairs (a contiguous range of the list)
@@ -184,27 +193,27 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
         let mut k0 = ka;
         if lean {
             #[cfg(target_arch = "x86_64")]
-            if simd {
-                // SAFETY: AVX2 (simd only so); ka..kb are this batch's pairs.
-                (n, k0) = unsafe { lanes::lean::<F64x4, PERIODIC, POLYDISPERSE>(Avx2::new_unchecked(), c, ka, kb, r0, &mut bt.k, n) };
+            if let Some((isa, cs)) = &four {
+                // SAFETY: ka..kb are this batch's pairs.
+                (n, k0) = unsafe { lanes::lean_avx2::<PERIODIC, POLYDISPERSE>(*isa, c, ka, kb, cs, &mut bt.k, n) };
             }
             // SAFETY: k0..kb are this batch's pairs.
-            (n, _) = unsafe { lanes::lean::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, k0, kb, r0, &mut bt.k, n) };
+            (n, _) = unsafe { lanes::lean::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, k0, kb, &scalar, &mut bt.k, n) };
         } else {
             #[cfg(target_arch = "x86_64")]
-            if simd {
-                // SAFETY: AVX2 (simd only so); ka..kb are this batch's pairs, at most BATCH of them.
-                (n, k0) = unsafe { lanes::full::<F64x4, PERIODIC, POLYDISPERSE>(Avx2::new_unchecked(), c, ka, kb, r0, &mut bt, n) };
+            if let Some((isa, cs)) = &four {
+                // SAFETY: ka..kb are this batch's pairs, at most BATCH of them.
+                (n, k0) = unsafe { lanes::full_avx2::<PERIODIC, POLYDISPERSE>(*isa, c, ka, kb, cs, &mut bt, n) };
             }
             // SAFETY: k0..kb are this batch's pairs, at most BATCH of them.
-            (n, _) = unsafe { lanes::full::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, k0, kb, r0, &mut bt, n) };
+            (n, _) = unsafe { lanes::full::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, k0, kb, &scalar, &mut bt, n) };
         }
         // The lean loop stored only the pair indices: the touching lanes' particles and
         // displacements are recomputed (the same operations, so the same values).
         if lean {
             for l in 0..n {
                 // SAFETY: bt.k[l] is one of this batch's pairs.
-                let g = unsafe { lanes::group::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, bt.k[l] as usize, &scalar_consts) };
+                let g = unsafe { lanes::group::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, bt.k[l] as usize, &scalar) };
                 bt.i[l] = g.i;
                 bt.j[l] = g.j;
                 for q in 0..3 {
@@ -228,9 +237,9 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
         #[allow(unused_mut, reason = "changed on x86_64 only")]
         let mut l0 = 0;
         #[cfg(target_arch = "x86_64")]
-        if simd {
-            // SAFETY: AVX2 (simd only so); lanes 0..n hold pairs of this slab.
-            l0 = unsafe { lanes::gather::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(Avx2::new_unchecked(), c, &mut bt, 0, n) };
+        if let Some((isa, _)) = &four {
+            // SAFETY: lanes 0..n hold pairs of this slab.
+            l0 = unsafe { lanes::gather_avx2::<TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(*isa, c, &mut bt, n) };
         }
         // SAFETY: lanes l0..n hold pairs of this slab.
         unsafe { lanes::gather::<f64, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(Scalar, c, &mut bt, l0, n) };

@@ -24,11 +24,8 @@ impl<L: Lanes> CandidateConsts<L> {
     #[inline(always)]
     pub(super) fn new(isa: L::Isa, c: &Ctx, r0: f64) -> CandidateConsts<L> {
         let rs0 = r0 + r0;
-        CandidateConsts {
-            axes: [0usize, 1, 2].map(|a| (c.geo.periodic[a], L::splat(isa, c.len[a]), L::splat(isa, 0.5 * c.len[a]))),
-            cut0: L::splat(isa, rs0 * rs0),
-            r0: L::splat(isa, r0),
-        }
+        let axis = |a: usize| (c.geo.periodic[a], L::splat(isa, c.len[a]), L::splat(isa, 0.5 * c.len[a]));
+        CandidateConsts { axes: [axis(0), axis(1), axis(2)], cut0: L::splat(isa, rs0 * rs0), r0: L::splat(isa, r0) }
     }
 }
 
@@ -109,15 +106,14 @@ pub(super) unsafe fn lean<L: Lanes, const PERIODIC: bool, const POLYDISPERSE: bo
     c: &Ctx,
     ka: usize,
     kb: usize,
-    r0: f64,
+    cs: &CandidateConsts<L>,
     out: &mut [u32; BATCH],
     mut n: usize,
 ) -> (usize, usize) {
-    let cs = CandidateConsts::<L>::new(isa, c, r0);
     let mut k = ka;
     while k + L::N <= kb {
         // SAFETY: k + N <= kb (the caller's contract).
-        let m = L::bits(unsafe { group::<L, PERIODIC, POLYDISPERSE>(isa, c, k, &cs) }.touching);
+        let m = L::bits(unsafe { group::<L, PERIODIC, POLYDISPERSE>(isa, c, k, cs) }.touching);
         for q in 0..L::N {
             // The mask (a no-op: n < BATCH, as the batch's candidates fit) removes the bounds check.
             out[n & (BATCH - 1)] = (k + q) as u32;
@@ -142,18 +138,17 @@ pub(super) unsafe fn full<L: Lanes, const PERIODIC: bool, const POLYDISPERSE: bo
     c: &Ctx,
     ka: usize,
     kb: usize,
-    r0: f64,
+    cs: &CandidateConsts<L>,
     bt: &mut Batch,
     mut n: usize,
 ) -> (usize, usize) {
     debug_assert!(kb - ka <= BATCH);
-    let cs = CandidateConsts::<L>::new(isa, c, r0);
     let mut k = ka;
     // n + N <= BATCH follows from kb - ka <= BATCH (n <= k - ka), which rests on the owner array;
     // tested here too, so that whole-group stores stay inside the batch whatever the list holds.
     while k + L::N <= kb && n + L::N <= BATCH {
         // SAFETY: k + N <= kb (the caller's contract).
-        let g = unsafe { group::<L, PERIODIC, POLYDISPERSE>(isa, c, k, &cs) };
+        let g = unsafe { group::<L, PERIODIC, POLYDISPERSE>(isa, c, k, cs) };
         #[cfg(target_arch = "x86_64")]
         if c.prefetch {
             // SAFETY: pairs k..k + N exist; prefetching changes no value.
@@ -236,8 +231,8 @@ pub(super) unsafe fn gather<L: Lanes, const TANGENTIAL: bool, const MULTI_MATERI
         unsafe {
             let (i, j) = (L::read_indices(bt.i.as_ptr().add(l)), L::read_indices(bt.j.as_ptr().add(l)));
             let vr = sub3(L::gather3(isa, vp, i), L::gather3(isa, vp, j));
-            for q in 0..3 {
-                vr[q].store(bt.vr[q].as_mut_ptr().add(l));
+            for (x, a) in vr.iter().zip(bt.vr.iter_mut()) {
+                x.store(a.as_mut_ptr().add(l));
             }
             if TANGENTIAL {
                 let k = L::read_indices(bt.k.as_ptr().add(l));
@@ -297,7 +292,7 @@ pub(super) fn evaluate<L: Lanes, const TANGENTIAL: bool, const MULTI_MATERIAL: b
     let c0 = c0.splat::<L>(isa);
     let mut l = 0;
     while l < n {
-        // SAFETY (every load and store below): l is a multiple of N below n <= BATCH, and BATCH is
+        // SAFETY: (every load and store below) l is a multiple of N below n <= BATCH, and BATCH is
         // a multiple of N, so lanes l..l + N lie inside the batch's arrays.
         let ld = |a: &[f64; BATCH]| unsafe { L::load(isa, a.as_ptr().add(l)) };
         let ld3 = |a: &[[f64; BATCH]; 3]| [ld(&a[0]), ld(&a[1]), ld(&a[2])];
@@ -357,6 +352,66 @@ pub(super) fn evaluate<L: Lanes, const TANGENTIAL: bool, const MULTI_MATERIAL: b
         }
         l += L::N;
     }
+}
+
+/// `lean` four candidates at a time, compiled for AVX2 on its own (not inlined into the pass, whose
+/// register allocation it would otherwise share).
+///
+/// # Safety
+/// As `lean` (the proof `isa` stands for AVX2).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn lean_avx2<const PERIODIC: bool, const POLYDISPERSE: bool>(
+    isa: Avx2,
+    c: &Ctx,
+    ka: usize,
+    kb: usize,
+    cs: &CandidateConsts<F64x4>,
+    out: &mut [u32; BATCH],
+    n: usize,
+) -> (usize, usize) {
+    // SAFETY: the caller's contract.
+    unsafe { lean::<F64x4, PERIODIC, POLYDISPERSE>(isa, c, ka, kb, cs, out, n) }
+}
+
+/// `full` four candidates at a time, compiled for AVX2 on its own (see `lean_avx2`).
+///
+/// # Safety
+/// As `full`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn full_avx2<const PERIODIC: bool, const POLYDISPERSE: bool>(
+    isa: Avx2,
+    c: &Ctx,
+    ka: usize,
+    kb: usize,
+    cs: &CandidateConsts<F64x4>,
+    bt: &mut Batch,
+    n: usize,
+) -> (usize, usize) {
+    // SAFETY: the caller's contract.
+    unsafe { full::<F64x4, PERIODIC, POLYDISPERSE>(isa, c, ka, kb, cs, bt, n) }
+}
+
+/// `gather` four lanes at a time, compiled for AVX2 on its own (see `lean_avx2`).
+///
+/// # Safety
+/// As `gather`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+pub(super) unsafe fn gather_avx2<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
+    isa: Avx2,
+    c: &Ctx,
+    bt: &mut Batch,
+    n: usize,
+) -> usize {
+    // SAFETY: the caller's contract.
+    unsafe { gather::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(isa, c, bt, 0, n) }
 }
 
 /// `evaluate` four lanes at a time in AVX2.
