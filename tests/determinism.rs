@@ -204,6 +204,27 @@ fn every_evaluation_form_gives_the_same_bits() {
     }
 }
 
+/// Kernel options belong to their world: worlds stepping at the same time on several threads, each
+/// with its own evaluation form, each run and report their own form, and give the same bits.
+#[test]
+fn kernel_options_are_per_world() {
+    let scene = lattice_scene(8, 8, true, false, false, 0.5, true);
+    let forms: Vec<Evaluation> = [Evaluation::Loop, Evaluation::Avx2, Evaluation::Avx512].into_iter().filter(|f| f.available()).collect();
+    let handles: Vec<_> = forms
+        .iter()
+        .map(|&evaluation| {
+            let scene = scene.clone();
+            std::thread::spawn(move || run_with(&scene, 1, KernelOptions { evaluation, ..KernelOptions::default() }, 100))
+        })
+        .collect();
+    let worlds: Vec<World> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+    for (w, &form) in worlds.iter().zip(&forms) {
+        assert_eq!(w.kernel_options().evaluation, form);
+        assert_eq!(w.stats.evaluation, Some(form), "the world ran another form than its own");
+        assert!(same_state(&worlds[0], w));
+    }
+}
+
 #[test]
 fn automatic_thread_count_follows_the_measured_threshold() {
     use dem_step_monitor::dem::world::{auto_threads, AUTO_THREADS_MIN_PARTICLES};
