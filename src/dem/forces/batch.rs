@@ -195,7 +195,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
             #[cfg(target_arch = "x86_64")]
             if let Some((isa, cs)) = &four {
                 // SAFETY: ka..kb are this batch's pairs.
-                (n, k0) = unsafe { lanes::lean_avx2::<PERIODIC, POLYDISPERSE>(*isa, c, ka, kb, cs, &mut bt.k, n) };
+                (n, k0) = unsafe { lanes::lean::<F64x4, PERIODIC, POLYDISPERSE>(*isa, c, ka, kb, cs, &mut bt.k, n) };
             }
             // SAFETY: k0..kb are this batch's pairs.
             (n, _) = unsafe { lanes::lean::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, k0, kb, &scalar, &mut bt.k, n) };
@@ -203,7 +203,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
             #[cfg(target_arch = "x86_64")]
             if let Some((isa, cs)) = &four {
                 // SAFETY: ka..kb are this batch's pairs, at most BATCH of them.
-                (n, k0) = unsafe { lanes::full_avx2::<PERIODIC, POLYDISPERSE>(*isa, c, ka, kb, cs, &mut bt, n) };
+                (n, k0) = unsafe { lanes::full::<F64x4, PERIODIC, POLYDISPERSE>(*isa, c, ka, kb, cs, &mut bt, n) };
             }
             // SAFETY: k0..kb are this batch's pairs, at most BATCH of them.
             (n, _) = unsafe { lanes::full::<f64, PERIODIC, POLYDISPERSE>(Scalar, c, k0, kb, &scalar, &mut bt, n) };
@@ -239,7 +239,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
         #[cfg(target_arch = "x86_64")]
         if let Some((isa, _)) = &four {
             // SAFETY: lanes 0..n hold pairs of this slab.
-            l0 = unsafe { lanes::gather_avx2::<TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(*isa, c, &mut bt, n) };
+            l0 = unsafe { lanes::gather::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(*isa, c, &mut bt, 0, n) };
         }
         // SAFETY: lanes l0..n hold pairs of this slab.
         unsafe { lanes::gather::<f64, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(Scalar, c, &mut bt, l0, n) };

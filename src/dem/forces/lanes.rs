@@ -354,66 +354,6 @@ pub(super) fn evaluate<L: Lanes, const TANGENTIAL: bool, const MULTI_MATERIAL: b
     }
 }
 
-/// `lean` four candidates at a time, compiled for AVX2 on its own (not inlined into the pass, whose
-/// register allocation it would otherwise share).
-///
-/// # Safety
-/// As `lean` (the proof `isa` stands for AVX2).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn lean_avx2<const PERIODIC: bool, const POLYDISPERSE: bool>(
-    isa: Avx2,
-    c: &Ctx,
-    ka: usize,
-    kb: usize,
-    cs: &CandidateConsts<F64x4>,
-    out: &mut [u32; BATCH],
-    n: usize,
-) -> (usize, usize) {
-    // SAFETY: the caller's contract.
-    unsafe { lean::<F64x4, PERIODIC, POLYDISPERSE>(isa, c, ka, kb, cs, out, n) }
-}
-
-/// `full` four candidates at a time, compiled for AVX2 on its own (see `lean_avx2`).
-///
-/// # Safety
-/// As `full`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn full_avx2<const PERIODIC: bool, const POLYDISPERSE: bool>(
-    isa: Avx2,
-    c: &Ctx,
-    ka: usize,
-    kb: usize,
-    cs: &CandidateConsts<F64x4>,
-    bt: &mut Batch,
-    n: usize,
-) -> (usize, usize) {
-    // SAFETY: the caller's contract.
-    unsafe { full::<F64x4, PERIODIC, POLYDISPERSE>(isa, c, ka, kb, cs, bt, n) }
-}
-
-/// `gather` four lanes at a time, compiled for AVX2 on its own (see `lean_avx2`).
-///
-/// # Safety
-/// As `gather`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline(never)]
-pub(super) unsafe fn gather_avx2<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
-    isa: Avx2,
-    c: &Ctx,
-    bt: &mut Batch,
-    n: usize,
-) -> usize {
-    // SAFETY: the caller's contract.
-    unsafe { gather::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(isa, c, bt, 0, n) }
-}
-
 /// `evaluate` four lanes at a time in AVX2.
 ///
 /// # Safety
