@@ -76,9 +76,10 @@ fn err<T>(line: usize, reason: impl Into<String>) -> Result<T, DataError> {
     Err(DataError { line: Some(line), reason: reason.into() })
 }
 
-/// Read and parse a data file.
+/// Read (a regular file of at most `MAX_DATA_FILE_BYTES`) and parse a data file.
 pub fn read(path: &Path) -> Result<DataFile, DataError> {
-    let bytes = std::fs::read(path).map_err(|e| DataError { line: None, reason: format!("cannot read: {e}") })?;
+    let bytes = super::read::read_regular(path, super::read::MAX_DATA_FILE_BYTES, "data file")
+        .map_err(|reason| DataError { line: None, reason })?;
     // Bytes that are not UTF-8 are tolerated where the parser ignores the text (the title line,
     // comments); anywhere else the replacement character fails to parse, naming the line.
     parse(&String::from_utf8_lossy(&bytes))

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use super::builtin::{embedded, BUILTIN_SCENES};
 use super::error::{line_col, line_excerpt, SceneError};
 use super::file::SceneFile;
+use super::read::{read_regular, MAX_SCENE_FILE_BYTES};
 use super::validate::{build, Origin};
 use super::Scene;
 
@@ -53,7 +54,7 @@ fn absolute(p: &Path) -> PathBuf {
 }
 
 fn read(path: &Path, label: &str) -> Result<String, SceneError> {
-    let bytes = std::fs::read(path).map_err(|e| SceneError::new(format!("{label}: cannot read: {e}")))?;
+    let bytes = read_regular(path, MAX_SCENE_FILE_BYTES, "scene file").map_err(|e| SceneError::new(format!("{label}: {e}")))?;
     String::from_utf8(bytes).map_err(|e| {
         // TOML is UTF-8: name the line of the first byte that is not.
         let at = e.utf8_error().valid_up_to();

@@ -109,9 +109,11 @@ mod error;
 mod file;
 pub mod generate;
 mod load;
+mod read;
 mod validate;
 
 pub use builtin::{embedded as builtin_text, BUILTIN_SCENES};
 pub use error::SceneError;
 pub use load::{load_file, parse_str, resolve};
+pub use read::{read_regular, MAX_DATA_FILE_BYTES, MAX_SCENE_FILE_BYTES};
 pub use validate::{Origin, DENSITY_TOLERANCE, MAX_PARTICLES};
