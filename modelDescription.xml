@@ -85,77 +85,80 @@
     <!-- 12 --><ScalarVariable name="threads" valueReference="12" causality="parameter" variability="fixed" initial="exact"
       description="Threads for the DEM step: 0 = automatic (two from 20,000 particles on, where it pays), 1 = serial; results are bit-identical for any value">
       <Integer start="0" min="0" max="64"/></ScalarVariable>
-    <!-- 13 --><ScalarVariable name="wall_velocity" valueReference="100" causality="input" variability="continuous"
+    <!-- 13 --><ScalarVariable name="max_particle_steps" valueReference="13" causality="parameter" variability="tunable" initial="exact"
+      description="Most work one fmi2DoStep may take, in particle-steps (particles times DEM steps); a call that needs more is refused with fmi2Error before any step. Raise it for long communication steps on large scenes">
+      <Real start="1e9" min="1.0"/></ScalarVariable>
+    <!-- 14 --><ScalarVariable name="wall_velocity" valueReference="100" causality="input" variability="continuous"
       description="Velocity of the driven wall along its normal (added to the scene's own drive, if any; nonzero on a scene without a driven wall, it is said once as a warning)">
       <Real start="0.0" unit="m/s"/></ScalarVariable>
-    <!-- 14 --><ScalarVariable name="fraction_rayleigh" valueReference="200" causality="output" variability="continuous" initial="calculated"
+    <!-- 15 --><ScalarVariable name="fraction_rayleigh" valueReference="200" causality="output" variability="continuous" initial="calculated"
       description="dt / Rayleigh time (latest check)">
       <Real/></ScalarVariable>
-    <!-- 15 --><ScalarVariable name="fraction_hertz" valueReference="201" causality="output" variability="continuous" initial="calculated"
+    <!-- 16 --><ScalarVariable name="fraction_hertz" valueReference="201" causality="output" variability="continuous" initial="calculated"
       description="dt / Hertz time (latest check); 0 when nothing moves">
       <Real/></ScalarVariable>
-    <!-- 16 --><ScalarVariable name="skin_ratio" valueReference="202" causality="output" variability="continuous" initial="calculated"
+    <!-- 17 --><ScalarVariable name="skin_ratio" valueReference="202" causality="output" variability="continuous" initial="calculated"
       description="skin / (v_rel_max dt), should be greater than 1; 1.7976931348623157e308 (DBL_MAX) when nothing moves">
       <Real/></ScalarVariable>
-    <!-- 17 --><ScalarVariable name="violation" valueReference="203" causality="output" variability="discrete" initial="calculated"
+    <!-- 18 --><ScalarVariable name="violation" valueReference="203" causality="output" variability="discrete" initial="calculated"
       description="True when any check during the last communication step violated a criterion (latched for that step)">
       <Boolean/></ScalarVariable>
-    <!-- 18 --><ScalarVariable name="violation_flags" valueReference="204" causality="output" variability="discrete" initial="calculated"
+    <!-- 19 --><ScalarVariable name="violation_flags" valueReference="204" causality="output" variability="discrete" initial="calculated"
       description="Criteria violated during the last communication step: 1 Rayleigh, 2 Hertz, 4 skin, 8 travel beyond the smallest radius">
       <Integer/></ScalarVariable>
-    <!-- 19 --><ScalarVariable name="violation_count" valueReference="205" causality="output" variability="discrete" initial="calculated"
+    <!-- 20 --><ScalarVariable name="violation_count" valueReference="205" causality="output" variability="discrete" initial="calculated"
       description="Number of violating checks since the start">
       <Integer/></ScalarVariable>
-    <!-- 20 --><ScalarVariable name="rayleigh_time" valueReference="206" causality="output" variability="continuous" initial="calculated"
+    <!-- 21 --><ScalarVariable name="rayleigh_time" valueReference="206" causality="output" variability="continuous" initial="calculated"
       description="Rayleigh time, minimum over particles">
       <Real unit="s"/></ScalarVariable>
-    <!-- 21 --><ScalarVariable name="hertz_time" valueReference="207" causality="output" variability="continuous" initial="calculated"
+    <!-- 22 --><ScalarVariable name="hertz_time" valueReference="207" causality="output" variability="continuous" initial="calculated"
       description="Hertz time at v_rel_max, minimum over particles; DBL_MAX when nothing moves">
       <Real unit="s"/></ScalarVariable>
-    <!-- 22 --><ScalarVariable name="v_rel_max" valueReference="208" causality="output" variability="continuous" initial="calculated"
+    <!-- 23 --><ScalarVariable name="v_rel_max" valueReference="208" causality="output" variability="continuous" initial="calculated"
       description="Largest relative velocity assumed by the monitor: max(2 v_p, v_p + v_wall)">
       <Real unit="m/s"/></ScalarVariable>
-    <!-- 23 --><ScalarVariable name="dt_limit" valueReference="209" causality="output" variability="continuous" initial="calculated"
+    <!-- 24 --><ScalarVariable name="dt_limit" valueReference="209" causality="output" variability="continuous" initial="calculated"
       description="Largest dt meeting all criteria at the latest check: min(fraction_r t_r, fraction_h t_h, skin/v_rel, r_min/v_rel)">
       <Real unit="s"/></ScalarVariable>
-    <!-- 24 --><ScalarVariable name="dt_used" valueReference="210" causality="output" variability="discrete" initial="calculated"
+    <!-- 25 --><ScalarVariable name="dt_used" valueReference="210" causality="output" variability="discrete" initial="calculated"
       description="DEM time step actually used in the last communication step (h/n, never above dt beyond rounding)">
       <Real unit="s"/></ScalarVariable>
-    <!-- 25 --><ScalarVariable name="kinetic_energy" valueReference="211" causality="output" variability="continuous" initial="calculated"
+    <!-- 26 --><ScalarVariable name="kinetic_energy" valueReference="211" causality="output" variability="continuous" initial="calculated"
       description="Translational plus rotational kinetic energy of all particles">
       <Real unit="J"/></ScalarVariable>
-    <!-- 26 --><ScalarVariable name="n_particles" valueReference="212" causality="output" variability="discrete" initial="calculated"
+    <!-- 27 --><ScalarVariable name="n_particles" valueReference="212" causality="output" variability="discrete" initial="calculated"
       description="Number of particles">
       <Integer/></ScalarVariable>
-    <!-- 27 --><ScalarVariable name="n_contacts" valueReference="213" causality="output" variability="discrete" initial="calculated"
+    <!-- 28 --><ScalarVariable name="n_contacts" valueReference="213" causality="output" variability="discrete" initial="calculated"
       description="Particle-particle and particle-wall pairs with positive overlap">
       <Integer/></ScalarVariable>
-    <!-- 28 --><ScalarVariable name="max_overlap" valueReference="214" causality="output" variability="continuous" initial="calculated"
+    <!-- 29 --><ScalarVariable name="max_overlap" valueReference="214" causality="output" variability="continuous" initial="calculated"
       description="Largest overlap divided by the smaller radius of its pair">
       <Real/></ScalarVariable>
-    <!-- 29 --><ScalarVariable name="wall_force" valueReference="215" causality="output" variability="continuous" initial="calculated"
+    <!-- 30 --><ScalarVariable name="wall_force" valueReference="215" causality="output" variability="continuous" initial="calculated"
       description="Normal force the particles exert on the driven wall, along the wall normal into the wall">
       <Real unit="N"/></ScalarVariable>
-    <!-- 30 --><ScalarVariable name="wall_position" valueReference="216" causality="output" variability="continuous" initial="calculated"
+    <!-- 31 --><ScalarVariable name="wall_position" valueReference="216" causality="output" variability="continuous" initial="calculated"
       description="Displacement of the driven wall along its normal since the start">
       <Real unit="m"/></ScalarVariable>
-    <!-- 31 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
+    <!-- 32 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
       description="DEM steps taken since the start">
       <Integer/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
     <Outputs>
-      <Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/>
-      <Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/>
-      <Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/>
-      <Unknown index="29"/><Unknown index="30"/><Unknown index="31"/>
+      <Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/><Unknown index="19"/>
+      <Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/><Unknown index="24"/>
+      <Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/><Unknown index="29"/>
+      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="14"/><Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/>
-      <Unknown index="19"/><Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/>
-      <Unknown index="24"/><Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/>
-      <Unknown index="29"/><Unknown index="30"/><Unknown index="31"/>
+      <Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/><Unknown index="19"/>
+      <Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/><Unknown index="24"/>
+      <Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/><Unknown index="29"/>
+      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

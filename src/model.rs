@@ -26,6 +26,8 @@ pub struct Params {
     pub check_neighbors: bool,
     /// 0 = automatic, 1 = serial, n = n threads.
     pub threads: i32,
+    /// Most particle-steps (particles x DEM steps) one `do_step` may take (`work_for`).
+    pub max_particle_steps: f64,
 }
 
 /// Input values (causality = input).
@@ -130,6 +132,13 @@ pub const STEP_TOLERANCE: f64 = 1e-12;
 /// for hours without returning to the master; it is refused with a message instead.
 pub const MAX_STEPS_PER_CALL: u64 = 1_000_000_000;
 
+/// The work of `steps` DEM steps on `particles` particles, in particle-steps: what
+/// `Params::max_particle_steps` bounds for one call (the time of a DEM step grows with the number
+/// of particles, so a bound on the steps alone lets a call on a large scene run for hours).
+pub fn work_for(steps: u64, particles: usize) -> f64 {
+    steps as f64 * particles as f64
+}
+
 /// Number of equal DEM steps for a communication step h with largest step dt: the smallest n with
 /// h/n <= dt (1 + STEP_TOLERANCE), so the step actually used never exceeds dt beyond rounding.
 /// None when that is more than `MAX_STEPS_PER_CALL` (or h / dt is not a finite number).
@@ -166,6 +175,63 @@ fn non_finite(c: &Check) -> Option<String> {
     ];
     let bad: Vec<String> = figures.iter().filter(|(_, v)| !v.is_finite()).map(|(n, v)| format!("{n} = {v}")).collect();
     (!bad.is_empty()).then(|| bad.join(", "))
+}
+
+/// The Real outputs that are not finite, if any.
+fn non_finite_outputs(o: &Outputs) -> Option<String> {
+    let figures = [
+        ("fraction_rayleigh", o.fraction_rayleigh),
+        ("fraction_hertz", o.fraction_hertz),
+        ("skin_ratio", o.skin_ratio),
+        ("rayleigh_time", o.rayleigh_time),
+        ("hertz_time", o.hertz_time),
+        ("v_rel_max", o.v_rel_max),
+        ("dt_limit", o.dt_limit),
+        ("dt_used", o.dt_used),
+        ("kinetic_energy", o.kinetic_energy),
+        ("max_overlap", o.max_overlap),
+        ("wall_force", o.wall_force),
+        ("wall_position", o.wall_position),
+    ];
+    let bad: Vec<String> = figures.iter().filter(|(_, v)| !v.is_finite()).map(|(n, v)| format!("{n} = {v}")).collect();
+    (!bad.is_empty()).then(|| bad.join(", "))
+}
+
+/// The driven wall over a communication step from t to t + h with input `wall_velocity`: its
+/// speed (input plus the drive's peak speed), its travel (input times h plus twice the drive's
+/// amplitude) added to where it is, and the drive's phase 2 pi frequency t must all be finite,
+/// or the wall's position, its speed and the contacts with it would not be numbers. The reason
+/// otherwise.
+fn wall_check(world: &World, wall_velocity: f64, t: f64, h: f64) -> Result<(), String> {
+    let Some(k) = world.driven_wall else { return Ok(()) };
+    let wall = &world.walls[k];
+    let (amplitude, omega) = match wall.drive {
+        Some(d) => (d.amplitude, 2.0 * std::f64::consts::PI * d.frequency),
+        None => (0.0, 0.0),
+    };
+    let speed = wall_velocity.abs() + amplitude * omega;
+    if !speed.is_finite() || !wall.velocity.is_finite() {
+        return Err(format!(
+            "wall_velocity = {wall_velocity:e} m/s plus the drive's peak speed amplitude * 2 pi frequency = {:e} m/s is not a finite speed of the driven wall",
+            amplitude * omega
+        ));
+    }
+    let travel = wall_velocity.abs() * h + 2.0 * amplitude;
+    if !(wall.offset.abs() + travel).is_finite() {
+        return Err(format!(
+            "wall_velocity = {wall_velocity:e} m/s over communicationStepSize = {h:e} s moves the driven wall by {travel:e} m from its displacement {:e} m, beyond what double precision holds",
+            wall.offset
+        ));
+    }
+    let phase = omega * t.abs().max((t + h).abs());
+    if !phase.is_finite() {
+        return Err(format!(
+            "the drive of the driven wall (frequency {:e} Hz) has a phase 2 pi frequency t that is not finite at t = {:e} s (wall_velocity = {wall_velocity:e} m/s)",
+            omega / (2.0 * std::f64::consts::PI),
+            t + h
+        ));
+    }
+    Ok(())
 }
 
 impl Model {
@@ -222,7 +288,10 @@ impl Model {
         let flags = check.flags;
         self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check, told_no_driven_wall: false });
         self.outputs.violation_count = if flags != 0 { 1 } else { 0 };
-        self.refresh_outputs(flags, self.params.dt);
+        if let Err(bad) = self.refresh_outputs_checked(flags, self.params.dt) {
+            self.sim = None;
+            return Err(ModelError::new(format!("{}: {bad}", scene.source)));
+        }
         if flags != 0 && self.params.warn {
             outcome.warning = true;
             let check = self.sim.as_ref().unwrap().last_check.clone();
@@ -249,6 +318,15 @@ impl Model {
         let dt = if (h - n as f64 * nominal).abs() <= STEP_TOLERANCE * h { nominal } else { h / n as f64 };
         let wall_velocity = self.inputs.wall_velocity;
         let sim = self.sim.as_mut().ok_or_else(|| ModelError::new("the model is not initialized"))?;
+        let particles = sim.world.n_particles();
+        let work = work_for(n, particles);
+        if work > self.params.max_particle_steps {
+            return Err(ModelError::refusal(format!(
+                "communicationStepSize = {h:e} s needs {n} DEM steps of dt = {dt:e} s for {particles} particles, {work:e} particle-steps, more than max_particle_steps = {:e} allows in one fmi2DoStep: nothing was computed; call fmi2DoStep with shorter steps, set a larger dt, or raise max_particle_steps",
+                self.params.max_particle_steps
+            )));
+        }
+        wall_check(&sim.world, wall_velocity, t, h).map_err(|why| ModelError::refusal(format!("{why}: nothing was computed")))?;
         // dt and vmax are tunable: a value that makes the check overflow is refused before any step.
         if let Some(bad) = non_finite(&sim.monitor.check(&sim.world, dt, &settings)) {
             return Err(ModelError::refusal(format!(
@@ -315,12 +393,13 @@ impl Model {
         }
         if let Some(msgs) = stop {
             self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
-            self.refresh_outputs(latched, dt);
+            // Outputs that would not be finite keep their last values; the violation is the error.
+            let _ = self.refresh_outputs_checked(latched, dt);
             let text: Vec<String> = msgs.into_iter().map(|m| m.text).collect();
             return Err(ModelError::new(format!("time-step check failed and error = true, stopping: {}", text.join("; "))));
         }
         self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
-        self.refresh_outputs(latched, dt);
+        self.refresh_outputs_checked(latched, dt).map_err(|bad| ModelError::new(format!("at t = {:.9e} s: {bad}", t + h)))?;
         if !notes.is_empty() {
             // Said (a step that fails returns its error instead, and the note comes with a later step).
             if let Some(sim) = self.sim.as_mut() {
@@ -337,6 +416,20 @@ impl Model {
             }
         }
         Ok(outcome)
+    }
+
+    /// `refresh_outputs`, unless an output would not be finite: then the outputs keep their last
+    /// values, and the outputs that are not finite are named.
+    fn refresh_outputs_checked(&mut self, latched: u32, dt_used: f64) -> Result<(), String> {
+        let before = self.outputs.clone();
+        self.refresh_outputs(latched, dt_used);
+        match non_finite_outputs(&self.outputs) {
+            None => Ok(()),
+            Some(bad) => {
+                self.outputs = before;
+                Err(format!("outputs would not be finite ({bad}); they keep their last values"))
+            }
+        }
     }
 
     /// Copy the world's diagnostics and the latest check into the outputs.

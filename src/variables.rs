@@ -202,6 +202,7 @@ pub fn get(model: &Model, var: Var) -> Value<'_> {
         Var::LiggghtsCompatible => Value::Boolean(p.liggghts_compatible),
         Var::CheckNeighbors => Value::Boolean(p.check_neighbors),
         Var::Threads => Value::Integer(p.threads),
+        Var::MaxParticleSteps => Value::Real(p.max_particle_steps),
         Var::WallVelocity => Value::Real(i.wall_velocity),
         Var::FractionRayleigh => Value::Real(o.fraction_rayleigh),
         Var::FractionHertz => Value::Real(o.fraction_hertz),
@@ -316,6 +317,7 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         Var::LiggghtsCompatible => put!(p.liggghts_compatible, Boolean),
         Var::CheckNeighbors => put!(p.check_neighbors, Boolean),
         Var::Threads => put!(p.threads, Integer),
+        Var::MaxParticleSteps => put!(p.max_particle_steps, Real),
         Var::WallVelocity => put!(i.wall_velocity, Real),
         Var::FractionRayleigh
         | Var::FractionHertz
@@ -454,7 +456,7 @@ mod tests {
     #[test]
     fn every_settable_variable_maps_to_its_own_field() {
         let settable: Vec<Var> = Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
-        assert_eq!(settable.len(), 13);
+        assert_eq!(settable.len(), 14);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
             let before: Vec<String> = Var::all().map(|v| format!("{:?}", get(&m, v))).collect();

@@ -24,6 +24,8 @@ fn params(dt: f64) -> Params {
         liggghts_compatible: false,
         check_neighbors: false,
         threads: 1,
+        // No bound on the work of one call.
+        max_particle_steps: f64::INFINITY,
     }
 }
 

@@ -97,12 +97,21 @@ pub(crate) unsafe fn call(
     status
 }
 
+/// A length no array in memory can have (its bytes beyond isize::MAX): a count that is garbage.
+fn impossible_length<T>(n: usize, what: &str) -> Result<(), Failure> {
+    if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        return Err(Failure::error(format!("{what} has length {n}, more than any array in memory can hold")));
+    }
+    Ok(())
+}
+
 unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Failure> {
     if n == 0 {
         Ok(&[])
     } else if p.is_null() {
         Err(Failure::error(format!("{what} is NULL, but its length is {n}")))
     } else {
+        impossible_length::<T>(n, what)?;
         Ok(std::slice::from_raw_parts(p, n))
     }
 }
@@ -113,6 +122,7 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T
     } else if p.is_null() {
         Err(Failure::error(format!("{what} is NULL, but its length is {n}")))
     } else {
+        impossible_length::<T>(n, what)?;
         Ok(std::slice::from_raw_parts_mut(p, n))
     }
 }

@@ -331,9 +331,11 @@ impl Instance {
 
     /// Largest difference between `currentCommunicationPoint` and the FMU's time that counts as
     /// the same point: a millionth of the step (masters compute t = start + n h, which wobbles in
-    /// the last digits) plus a few ulps of the time itself.
+    /// the last digits) plus a few ulps of the time itself, but never more than half the step, so
+    /// that at large times, where the ulps of t come close to h, neither the point before nor the
+    /// one after is taken for this one.
     pub fn time_tolerance(&self, t: f64, h: f64) -> f64 {
-        1e-6 * h + 8.0 * f64::EPSILON * t.abs().max(self.time.abs())
+        (1e-6 * h + 8.0 * f64::EPSILON * t.abs().max(self.time.abs())).min(0.5 * h)
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
@@ -349,6 +351,15 @@ impl Instance {
                 "currentCommunicationPoint = {t:.17e} does not match the time of the FMU, {:.17e} (difference {:.3e}, tolerance {tol:.3e}): steps must follow each other without gaps or overlaps",
                 self.time,
                 t - self.time
+            )));
+        }
+        // Where doubles near t are too far apart for h, t + h is not h after t (at t = 1e300,
+        // t + 1e-3 == t): the time would not move while the DEM world does.
+        let advance = (t + h) - t;
+        if (advance - h).abs() > tol {
+            let spacing = f64::from_bits(t.abs().to_bits() + 1) - t.abs();
+            return Err(Failure::error(format!(
+                "communicationStepSize = {h:e} s cannot advance the time from {t:e} s: doubles there are {spacing:e} s apart, so t + h is {advance:e} s after t (tolerance {tol:.3e} s); use a larger step or a start time nearer 0"
             )));
         }
         if let Some(stop) = self.stop_time {
@@ -447,6 +458,20 @@ mod tests {
         let t = 0.1 + 3.0 * f64::EPSILON;
         let e = i.do_step(t, 1e-3).unwrap_err();
         assert!(!e.message.contains("does not match"), "{}", e.message);
+    }
+
+    #[test]
+    fn the_time_tolerance_never_reaches_half_the_step() {
+        let mut i = inst();
+        i.time = 1e12;
+        assert_eq!(i.time_tolerance(1e12, 1e-3), 0.5e-3);
+        i.time = 1.0;
+        assert!(i.time_tolerance(1.0, 1e-3) < 1.1e-9);
+        i.state = State::StepComplete;
+        i.time = 1e300;
+        let e = i.do_step(1e300, 1e-3).unwrap_err();
+        assert!(e.message.contains("cannot advance the time"), "{}", e.message);
+        assert_eq!((i.time, i.state), (1e300, State::StepComplete));
     }
 
     #[test]

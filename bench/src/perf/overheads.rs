@@ -22,6 +22,8 @@ fn params(nevery: i32) -> Params {
         liggghts_compatible: false,
         check_neighbors: false,
         threads: 1,
+        // No bound on the work of one call.
+        max_particle_steps: f64::INFINITY,
     }
 }
 

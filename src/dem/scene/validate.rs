@@ -74,6 +74,40 @@ fn physical(r: f64, rho: f64, v: &Vec3, w: &Vec3) -> Result<(), String> {
     Ok(())
 }
 
+/// What the wall computes from a drive, each finite: the angular frequency 2 pi frequency, the peak
+/// speed amplitude * 2 pi frequency and the peak acceleration (2 pi frequency)^2 * amplitude. Checks
+/// of the inputs alone would let a frequency near the largest double through, whose 2 pi frequency
+/// overflows and makes the wall's position NaN. The key and the reason otherwise.
+fn drive_figures(amplitude: f64, frequency: f64) -> Result<(), (&'static str, String)> {
+    let omega = 2.0 * std::f64::consts::PI * frequency;
+    if !omega.is_finite() {
+        return Err(("drive.frequency", format!("{} Hz is too large: 2 pi frequency = {omega} rad/s is not finite", num(frequency))));
+    }
+    let speed = amplitude * omega;
+    if !speed.is_finite() {
+        return Err((
+            "drive",
+            format!(
+                "amplitude {} m and frequency {} Hz give a peak speed amplitude * 2 pi frequency = {speed} m/s that is not finite",
+                num(amplitude),
+                num(frequency)
+            ),
+        ));
+    }
+    let acceleration = speed * omega;
+    if !acceleration.is_finite() {
+        return Err((
+            "drive",
+            format!(
+                "amplitude {} m and frequency {} Hz give a peak acceleration (2 pi frequency)^2 * amplitude = {acceleration} m/s^2 that is not finite",
+                num(amplitude),
+                num(frequency)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn fmt3(a: &Vec3) -> String {
     format!("[{}, {}, {}]", num(a[0]), num(a[1]), num(a[2]))
 }
@@ -413,6 +447,7 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
                 if frequency < 0.0 {
                     return Err(o.err(&format!("{key} drive.frequency"), format!("{frequency} is negative (Hz)")));
                 }
+                drive_figures(amplitude, frequency).map_err(|(k, why)| o.err(&format!("{key} {k}"), why))?;
                 Some(Drive { amplitude, frequency })
             }
         };
