@@ -2,8 +2,11 @@
 //! logging, threads, the `fmi` crate importer on the packaged FMU, and the README table.
 
 mod bad_calls;
+mod bad_input_table;
 mod docs;
+mod hostile_input;
 mod importer;
+mod logger_threads;
 mod logging;
 mod sequence;
 mod signatures;

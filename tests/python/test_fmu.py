@@ -225,6 +225,16 @@ seed = 3
     assert one["n_contacts"][-1] == two["n_contacts"][-1] > 0
 
 
+def check_max_particle_steps(fmu_path, log):
+    # 100 DEM steps per communication step on 2 particles: 200 particle-steps. At the limit it runs;
+    # one below, fmi2DoStep is refused with the figures.
+    res = run(fmu_path, scene=SMALL, max_particle_steps=200.0)
+    assert res["n_steps"][-1] == 200
+    with pytest.raises(FMICallException, match="fmi2DoStep failed with status 3"):
+        run(fmu_path, scene=SMALL, max_particle_steps=199.0, log=log)
+    assert log.matching(3, "fmi2DoStep:", "100 DEM steps", "2 particles", "max_particle_steps = 1.99e2"), log.dump()
+
+
 def check_wall_velocity(fmu_path, log):
     a = run(fmu_path, scene="shaker")["wall_position"][-1]
     b = run(fmu_path, scene="shaker", wall_velocity=0.1)["wall_position"][-1]
