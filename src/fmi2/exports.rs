@@ -140,9 +140,22 @@ unsafe fn opt_str<'a>(s: *const c_char) -> Option<std::borrow::Cow<'a, str>> {
     }
 }
 
+/// Most elements of an array argument that a logFmiCalls line shows (and reads): a huge or bogus
+/// count must not make the log line itself allocate without bound.
+const SHOWN: usize = 32;
+
+/// `items` (the first of `n`) as "a, b, c", with the count when some are left out.
+fn shown<T>(items: &[T], n: usize, show: impl Fn(&T) -> String) -> String {
+    let mut parts: Vec<String> = items.iter().map(show).collect();
+    if n > items.len() {
+        parts.push(format!("... ({n} in all)"));
+    }
+    parts.join(", ")
+}
+
 unsafe fn vrs_text(vr: *const fmi2ValueReference, nvr: usize) -> String {
-    match slice(vr, nvr, "vr") {
-        Ok(v) => format!("vr = {v:?}, nvr = {nvr}"),
+    match slice(vr, nvr.min(SHOWN), "vr") {
+        Ok(v) => format!("vr = [{}], nvr = {nvr}", shown(v, nvr, |x| x.to_string())),
         Err(_) => format!("vr = NULL, nvr = {nvr}"),
     }
 }
@@ -201,9 +214,14 @@ unsafe fn set_values<T: Copy>(
         c,
         f,
         || {
-            let values = match slice(value, nvr, "value") {
-                Ok(v) => v.iter().map(&show).collect::<Vec<_>>().join(", "),
-                Err(_) => "NULL".into(),
+            // Without vr[] the call is refused before value[] is read: so is it here.
+            let values = if !value.is_null() && vr.is_null() && nvr > 0 {
+                "(not read)".into()
+            } else {
+                match slice(value, nvr.min(SHOWN), "value") {
+                    Ok(v) => shown(v, nvr, &show),
+                    Err(_) => "NULL".into(),
+                }
             };
             format!("{}, value = [{values}]", vrs_text(vr, nvr))
         },

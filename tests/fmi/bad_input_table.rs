@@ -437,6 +437,38 @@ fn rows() -> Vec<Row> {
         ),
         row(
             "fmi2SetReal",
+            "logFmiCalls on, vr = NULL, nvr = 2^40, value = a 1-element array",
+            StepComplete,
+            ERROR,
+            "fmi2SetReal: vr[] is NULL, but its length is 1099511627776",
+            CarriesOn,
+            |cx| {
+                assert_eq!(unsafe { lib().fmi2SetDebugLogging(cx.f.c, 1, 0, null()) }, OK);
+                unsafe { lib().fmi2SetReal(cx.f.c, null(), 1 << 40, [1.0].as_ptr()) }
+            },
+        ),
+        row(
+            "fmi2GetReal",
+            "logFmiCalls on, nvr = 100 (the call's log line shows 32 of them)",
+            StepComplete,
+            OK,
+            "nvr = 100",
+            CarriesOn,
+            |cx| {
+                assert_eq!(unsafe { lib().fmi2SetDebugLogging(cx.f.c, 1, 0, null()) }, OK);
+                let vrs = [vr::KINETIC_ENERGY; 100];
+                let mut v = [0.0; 100];
+                let s = unsafe { lib().fmi2GetReal(cx.f.c, vrs.as_ptr(), 100, v.as_mut_ptr()) };
+                let shown = cx.f.log.matching(OK, &["fmi2GetReal(vr = [211, 211", "211, ... (100 in all)], nvr = 100) = fmi2OK"]);
+                if shown.len() == 1 {
+                    s
+                } else {
+                    ERROR
+                }
+            },
+        ),
+        row(
+            "fmi2SetReal",
             "in Error",
             Error,
             ERROR,
