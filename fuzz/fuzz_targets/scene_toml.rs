@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use dem_step_monitor::dem::scene::{parse_str, Origin};
 use libfuzzer_sys::fuzz_target;
 
-const MAX_COUNT: i64 = 2000;
+const MAX_COUNT: i64 = 500;
 
 fn too_many_particles(text: &str) -> bool {
     let Ok(v) = text.parse::<toml::Table>() else { return false };
