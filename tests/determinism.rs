@@ -1,14 +1,13 @@
-//! Issue 3 point 7 and issue 5 points 7-8: the same scene gives bit-identical results on every run,
-//! on one thread or two, and through the specialised or the general kernel where the physics is
-//! the same.
+//! The same scene gives bit-identical results on every run, on one thread or two, and through the
+//! specialised or the general kernel where the physics is the same.
 
-mod support;
+mod scene_builders;
 
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
 use rand::{Rng, SeedableRng};
-use support::*;
+use scene_builders::*;
 
 /// A jittered lattice of `n` x `n` x `layers` spheres (radius r, or r..1.5r if `poly`) with random
 /// velocities, in a box with a floor and side walls (or fully periodic), 2 materials if `multi`.

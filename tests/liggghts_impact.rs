@@ -1,20 +1,18 @@
-//! Issue 3, point 16: side by side with LIGGGHTS 3.8, the same sphere-sphere and sphere-wall damped
+//! Side by side with LIGGGHTS 3.8, the same sphere-sphere and sphere-wall damped
 //! impacts with friction give the same rebound velocities and spins to 1e-6 relative.
 //!
 //! Each case builds one `Scene`, runs it here and in LIGGGHTS (same particles through the same data
-//! file, same dt and number of steps, see `common::liggghts`), and compares every particle's final
+//! file, same dt and number of steps, see `dem_testkit::liggghts`), and compares every particle's final
 //! velocity and angular velocity after the contact has ended: |a - b| / |b| <= 1e-6, b LIGGGHTS'
 //! vector (for the spin, floored at |v|/r so that a nearly spin-free result is not compared to 0).
 //! The cases are oblique (the stick-slip regime, so both the sticking and the Coulomb branch of the
 //! tangential law run), three-dimensional, with initial spins and unequal materials and radii.
 
-mod common;
-
-use common::liggghts::{self, rel_vec, Setup};
 use dem_step_monitor::dem::contact::hertz;
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
+use dem_testkit::liggghts::{self, rel_vec, Setup};
 
 const TOL: f64 = 1e-6;
 
@@ -275,7 +273,7 @@ fn double_bounce_scene() -> Scene {
 /// The one difference in the physics (docs/liggghts-reference.md, "contact history"): LIGGGHTS 3.8
 /// keeps a particle pair's tangential history after the pair separates, until the next neighbour
 /// list build; if the pair touches again before that, the old shear displacement acts at once.
-/// Ours drops it when the contact ends (issue 3, point 3). Measured with the double bounce:
+/// Ours drops it when the contact ends. Measured with the double bounce:
 /// - skin 1 mm: a rebuild falls between the two contacts; the codes agree to rounding throughout;
 /// - skin 4 mm: no rebuild between them; the codes agree to rounding until the second contact
 ///   starts and differ by far more than 1e-6 after it.
@@ -417,8 +415,8 @@ fn sphere_sphere_frictionless_limit_force() {
     side_by_side("impact_frictionless_limitforce", &s, dt, steps, 0.2 * r2);
 }
 
-/// Why issue 3's 1e-6 (point 15) and issue 6's 1e-5 (point 6) for the elastic gas are out of reach
-/// of velocity Verlet, ours and LIGGGHTS' alike: every elastic Hertz collision leaves a small
+/// Why energy conservation to 1e-6 (10^5 steps) or 1e-5 (10^6 steps) in the elastic gas is out of
+/// reach of velocity Verlet, ours and LIGGGHTS' alike: every elastic Hertz collision leaves a small
 /// energy error behind, whose size and sign depend on where the steps fall in the contact, and
 /// LIGGGHTS 3.8 leaves the same one. Identical spheres, e = 1, no tangential force, head-on, dt =
 /// t_c/50, the first touch at five places within a step: both codes give the same rebound, so the

@@ -1,4 +1,4 @@
-//! Issue 4, point 11: LIGGGHTS 3.8's `fix check/timestep/gran` and our monitor on the same particles.
+//! LIGGGHTS 3.8's `fix check/timestep/gran` and our monitor on the same particles.
 //!
 //! A two-material polydisperse gas (random radii, velocities and spins, under gravity) is written
 //! as a LIGGGHTS data file (`write_data` format) plus a scene file whose particles come from it
@@ -20,12 +20,10 @@
 //! step 0 (asserted below, as the documented reference behaviour), whereas ours is evaluated at
 //! initialization.
 
-mod common;
-
-use common::liggghts::{self, rel, Setup};
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
+use dem_testkit::liggghts::{self, rel, Setup};
 fn v3a(a: [f64; 3]) -> Vec3 {
     v3(a[0], a[1], a[2])
 }

@@ -1,14 +1,14 @@
-//! Issue 4, point 10: the monitor's formulas against hand-computed values (single and multi-material,
+//! The monitor's formulas against hand-computed values (single and multi-material,
 //! polydisperse, vmax, a moving wall), nevery, latching, and the warn and error paths, through the
 //! FMI-independent model layer.
 
-mod support;
+mod scene_builders;
 
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::math::{v3, Vec3};
 use dem_step_monitor::model::{Model, Params};
 use dem_step_monitor::monitor::{self, FLAG_HERTZ, FLAG_RAYLEIGH, FLAG_RMIN, FLAG_SKIN, INFINITE};
-use support::*;
+use scene_builders::*;
 
 fn params(dt: f64) -> Params {
     Params {

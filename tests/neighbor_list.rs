@@ -1,4 +1,4 @@
-//! Issue 5 point 5: the neighbour build (half stencil of contiguous cell runs for interior cells,
+//! The neighbour build (half stencil of contiguous cell runs for interior cells,
 //! wrap-around for boundary cells) lists exactly the pairs within r_i + r_j + skin, each once with
 //! j > i, sorted per particle, on periodic and walled domains, monodisperse and polydisperse, and
 //! carries the contact histories over when the particles are re-sorted; and the particles whose

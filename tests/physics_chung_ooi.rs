@@ -1,14 +1,14 @@
-//! Issue 3, point 14: Chung & Ooi (2011), "Benchmark tests for verifying discrete element modelling
+//! Chung & Ooi (2011), "Benchmark tests for verifying discrete element modelling
 //! codes at particle impact level", Granular Matter 13:643-656, tests 1-4, with their materials and
 //! their expected values (quoted from the paper's tables as collected in reference-numbers.md).
 
-mod support;
+mod scene_builders;
 
 use dem_step_monitor::dem::contact::hertz;
 use dem_step_monitor::dem::scene::MaterialSpec;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
-use support::*;
+use scene_builders::*;
 
 fn mass(r: f64, rho: f64) -> f64 {
     4.0 / 3.0 * std::f64::consts::PI * r * r * r * rho
@@ -123,7 +123,7 @@ fn chung_ooi_test3_normal_restitution() {
 
 /// The option `limit_force` (normal force clamped at zero) raises the restitution. Reference values
 /// from numerical integration of the contact ODE (reference-numbers.md): e = 0.1 -> 0.253,
-/// 0.3 -> 0.397, 0.5 -> 0.550, 0.7 -> 0.718, 0.9 -> 0.902, 0.98 -> 0.980. Documented in the README.
+/// 0.3 -> 0.397, 0.5 -> 0.550, 0.7 -> 0.718, 0.9 -> 0.902, 0.98 -> 0.980. Documented in docs/physics.md.
 #[test]
 fn clamped_normal_force_restitution() {
     let mat = material(380e9, 0.23, 4000.0);

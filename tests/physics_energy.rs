@@ -1,14 +1,15 @@
-//! Issue 3, point 15: an elastic frictionless gas in a periodic box conserves total energy to 1e-6
-//! relative over 10^5 steps at dt = t_h/50; a damped bed loses energy monotonically and comes to rest.
+//! An elastic frictionless gas in a periodic box keeps its total energy over 10^5 steps within a
+//! bound that shrinks at second order in dt; a damped bed loses energy monotonically and comes to
+//! rest.
 
-mod support;
+mod scene_builders;
 
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
 use dem_step_monitor::monitor::{Monitor, MonitorSettings};
 use rand::{Rng, SeedableRng};
-use support::*;
+use scene_builders::*;
 
 /// Particles on a jittered cubic lattice filling [lo, hi] with spacing `a`.
 fn lattice(n_side: [usize; 3], lo: Vec3, a: f64, r: f64, sigma_v: f64, seed: u64) -> Vec<ParticleSpec> {
@@ -67,7 +68,7 @@ fn gas_energy_error(steps_per_th: f64) -> (f64, f64, usize) {
 /// between two steps with a singular second derivative (F ~ delta^1.5), so each collision leaves an
 /// O(dt^2) error in the pair's energy. Measured on this gas (343 spheres, 9% solid fraction,
 /// 10^5 steps): at t_h/50 the total energy deviates by at most 2.6e-5 relative (1.9e-6 at the end),
-/// at t_h/100 6.4e-6, at t_h/200 1.5e-6: second order, no secular drift. The issue's 1e-6 at t_h/50
+/// at t_h/100 6.4e-6, at t_h/200 1.5e-6: second order, no secular drift. A bound of 1e-6 at t_h/50
 /// is therefore not met by the algorithm (LIGGGHTS' nve/sphere is the same algorithm, and leaves
 /// the same energy error in each collision to rounding: tests/liggghts_impact.rs,
 /// `elastic_impact_leaves_the_same_energy_error_in_liggghts`); this test holds the measured figures

@@ -1,15 +1,15 @@
-//! Issue 3, point 13: Hertz elastic head-on impact and sphere-wall impact against theory
+//! Hertz elastic head-on impact and sphere-wall impact against theory
 //! (contact duration 2.868 (m*^2/(R* Y*^2 v))^(1/5), maximum overlap (15 m* v^2/(16 Y* sqrt(R*)))^(2/5),
 //! rebound speed = impact speed), within 0.1% at 50 steps per contact, with observed second-order
 //! convergence in dt. Theory: Johnson, Contact Mechanics (1985), ch. 11; constants in
 //! shared reference-numbers.md.
 
-mod support;
+mod scene_builders;
 
 use dem_step_monitor::dem::contact::hertz;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
-use support::*;
+use scene_builders::*;
 
 const R: f64 = 0.002;
 const Y: f64 = 5e6;

@@ -1,4 +1,4 @@
-//! Issue 6, point 7: a fast subset of the stress sweep (`cargo run --release -p dem-bench --bin
+//! A fast subset of the stress sweep (`cargo run --release -p dem-bench --bin
 //! accuracy -- stress` runs the full one). Small scenes are swept in dt from half the default
 //! dt_limit up to failure; the test fails if any run fails (non-finite state, overlap beyond a
 //! radius, a particle behind a wall, a contact the neighbour list missed (all-pairs check after every
@@ -6,16 +6,12 @@
 //! flag (default thresholds) having gone up at or before the failure, if too few runs fail for the
 //! test to mean anything, or if a run at or below dt_limit fails.
 //!
-//! The run and its verdict are the benchmark's own code (bench/src/accuracy/stress_core.rs).
-
-#[allow(dead_code)]
-#[path = "../bench/src/accuracy/stress_core.rs"]
-mod stress_core;
+//! The run and its verdict are the benchmark's own code (`dem_testkit::stress`).
 
 use dem_step_monitor::dem::scene::{parse_str, Origin, Scene};
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::monitor::Monitor;
-use stress_core::{default_settings, ContactCheck};
+use dem_testkit::stress::{self, default_settings, ContactCheck};
 
 const SKIN: f64 = 0.0005;
 
@@ -127,13 +123,13 @@ fn sweep(scene: &Scene, duration: f64) -> (usize, usize, Vec<String>, Vec<String
     let mut w = World::new(scene, SKIN).unwrap();
     w.set_wall_velocity(0.0);
     let dt_limit0 = Monitor::new(&w, false).check(&w, 1.0, &default_settings(SKIN)).dt_limit;
-    let (reference, members) = stress_core::reference(scene, SKIN, 0.1 * dt_limit0, duration, 3, ContactCheck::AllPairs);
+    let (reference, members) = stress::reference(scene, SKIN, 0.1 * dt_limit0, duration, 3, ContactCheck::AllPairs);
     let dt_limit = members.iter().map(|r| r.min_dt_limit).fold(dt_limit0, f64::min);
     let (mut runs, mut failed, mut missed, mut unsafe_default) = (0, 0, Vec::new(), Vec::new());
     let mut consecutive = 0;
     for k in -3..=18 {
         let dt = dt_limit * 2f64.powf(k as f64 / 3.0);
-        let r = stress_core::run(scene, SKIN, dt, duration, Some(&reference), ContactCheck::AllPairs);
+        let r = stress::run(scene, SKIN, dt, duration, Some(&reference), ContactCheck::AllPairs);
         runs += 1;
         println!(
             "{}: dt = {:.3} dt_limit, flags {:2} (first at check {:?}), {}",
@@ -192,7 +188,7 @@ fn missed_contacts_are_detected() {
     let s = dense_gas();
     let mut w = World::new(&s, SKIN).unwrap();
     assert!(w.verify_neighbors().is_ok());
-    assert!(stress_core::list_invariant_holds(&w));
+    assert!(stress::list_invariant_holds(&w));
     // Put particle 0 onto a particle it is not listed with, behind the list's back (positions only,
     // no rebuild).
     let a = 0;
@@ -200,5 +196,5 @@ fn missed_contacts_are_detected() {
     let target = w.particles.x[b] + dem_step_monitor::math::v3(0.0039, 0.0, 0.0);
     w.particles.x[a] = target;
     assert!(w.verify_neighbors().is_err(), "the all-pairs check must see the missed contact");
-    assert!(!stress_core::list_invariant_holds(&w), "the invariant must fail when a particle jumps beyond skin/2");
+    assert!(!stress::list_invariant_holds(&w), "the invariant must fail when a particle jumps beyond skin/2");
 }

@@ -1,4 +1,4 @@
-//! `accuracy long-run`: long-run stability over 10^6 steps (issue 6, point 6).
+//! `accuracy long-run`: long-run stability over 10^6 steps.
 //!
 //! 1. The elastic gas: the built-in `gas` scene (500 spheres, periodic, no gravity) made elastic and
 //!    frictionless (e = 1, mu = 0), so that its total energy E = kinetic + elastic is exactly
@@ -30,7 +30,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::csv::Csv;
 use super::scenes;
-use super::stress_core::{cpu_seconds, default_settings};
+use dem_testkit::stress::{cpu_seconds, default_settings};
 
 pub const SKIN: f64 = 0.0005;
 pub const SAMPLE_EVERY: u64 = 100;

@@ -1,4 +1,4 @@
-//! The `accuracy` command (issue 6): work-precision sweeps, stress sweeps to failure with the
+//! The `accuracy` command: work-precision sweeps, stress sweeps to failure with the
 //! monitor flag's record, and long-run stability.
 
 pub mod csv;
@@ -6,5 +6,4 @@ pub mod exact;
 pub mod longrun;
 pub mod scenes;
 pub mod stress;
-pub mod stress_core;
 pub mod workprec;

@@ -1,5 +1,5 @@
 //! `accuracy stress`: sweep dt up to failure on the stress scenes and record, per run, the monitor's
-//! flag at default thresholds and whether, when and how the run failed (criteria: `stress_core`).
+//! flag at default thresholds and whether, when and how the run failed (criteria: `dem_testkit::stress`).
 
 use std::path::Path;
 
@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::csv::{Csv, Field};
 use super::scenes;
-use super::stress_core::{self, default_settings, ContactCheck, RunResult};
+use dem_testkit::stress::{default_settings, ContactCheck, RunResult};
 
 /// The FMU's default neighbour skin (modelDescription.xml).
 pub const SKIN: f64 = 0.0005;
@@ -48,7 +48,7 @@ pub struct Row {
     pub scenario: &'static str,
     pub k: i32,
     pub dt_scale: f64,
-    pub reference: stress_core::Reference,
+    pub reference: dem_testkit::stress::Reference,
     pub run: RunResult,
 }
 
@@ -113,7 +113,7 @@ pub fn sweep(out: &Path, only: &[String], contacts: ContactCheck) -> std::io::Re
             REFERENCE_MEMBERS,
             dt_ref
         );
-        let (reference, members) = stress_core::reference(&scene, SKIN, dt_ref, sc.duration, REFERENCE_MEMBERS, contacts);
+        let (reference, members) = dem_testkit::stress::reference(&scene, SKIN, dt_ref, sc.duration, REFERENCE_MEMBERS, contacts);
         for (m, r) in members.iter().enumerate() {
             refs.row(vec![
                 sc.scene.into(),
@@ -144,7 +144,7 @@ pub fn sweep(out: &Path, only: &[String], contacts: ContactCheck) -> std::io::Re
         let mut consecutive = 0;
         for k in K_FIRST..=K_LAST {
             let dt = dt_scale * 2f64.powf(k as f64 / STEPS_PER_OCTAVE as f64);
-            let r = stress_core::run(&scene, SKIN, dt, sc.duration, Some(&reference), contacts);
+            let r = dem_testkit::stress::run(&scene, SKIN, dt, sc.duration, Some(&reference), contacts);
             bar.set_message(format!("dt/dt_limit = {:.3}: {}", dt / dt_scale, r.failure.map(|f| f.name()).unwrap_or("ok")));
             bar.inc(1);
             csv.row(vec![

@@ -45,7 +45,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::csv::Csv;
 use super::exact::ContactOde;
 use super::scenes;
-use super::stress_core::{cpu_seconds, default_settings, perturbed};
+use dem_testkit::stress::{cpu_seconds, default_settings, perturbed};
 
 /// The FMU's default skin.
 pub const SKIN: f64 = 0.0005;

@@ -1,5 +1,5 @@
 //! `cargo run --release -p dem-bench --bin accuracy -- <command>`: the accuracy and stability
-//! benchmarks of issue 6 (docs/accuracy.md explains the results).
+//! benchmarks (docs/accuracy.md explains the results).
 //!
 //! - `work-precision`: dt sweeps on impact, wall_impact, bed_small and shaker_small; error against
 //!   the exact answer or a reference run, run time, the monitor's ratios; observed orders.
@@ -13,11 +13,11 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dem_bench::accuracy::stress_core::ContactCheck;
 use dem_bench::accuracy::{longrun, stress, workprec};
+use dem_testkit::stress::ContactCheck;
 
 #[derive(Parser)]
-#[command(about = "Accuracy and stability benchmarks of DemStepMonitor (issue 6)")]
+#[command(about = "Accuracy and stability benchmarks of DemStepMonitor")]
 struct Cli {
     /// Where the CSV files and summaries go.
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/accuracy"))]

@@ -1,23 +1,8 @@
 //! `cargo run --release -p dem-bench --bin perf -- <subcommand>`: performance of this project,
 //! side by side with LIGGGHTS 3.8 (serial). See docs/performance.md.
 
-#[path = "../perf/abi.rs"]
-mod abi;
-#[path = "../perf/common.rs"]
-mod common;
-#[path = "../perf/compare.rs"]
-mod compare;
-#[path = "../../../tests/common/liggghts.rs"]
-#[allow(dead_code)]
-mod liggghts;
-#[path = "../perf/overheads.rs"]
-mod overheads;
-#[path = "../perf/scaling.rs"]
-mod scaling;
-#[path = "../perf/scenes.rs"]
-mod scenes;
-
 use clap::{Parser, Subcommand};
+use dem_bench::perf::{common, compare, overheads, scaling, scenes};
 
 #[derive(Parser)]
 #[command(about = "Performance benchmarks of DemStepMonitor (docs/performance.md)")]

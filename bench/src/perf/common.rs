@@ -90,7 +90,7 @@ pub fn children_cpu_seconds() -> f64 {
 pub const STEPS_PER_CALL: u64 = 100;
 
 /// `advance`, and with the feature `phase-timing` the force pass's phase profile of those steps
-/// on stderr (time-stamp-counter ticks per particle-step; docs/performance.md, sixth round).
+/// on stderr (time-stamp-counter ticks per particle-step; docs/performance.md, "Where the time goes").
 pub fn advance_profiled(w: &mut World, steps: u64, dt: f64, label: &str) {
     #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
     {

@@ -22,9 +22,9 @@ use std::time::Instant;
 use dem_step_monitor::dem::scene::Scene;
 use dem_step_monitor::dem::world::World;
 
-use crate::common::{advance, children_cpu_seconds, median, thread_cpu_seconds, Contacts};
-use crate::liggghts::{self, Setup};
-use crate::scenes::{self, DT, SKIN};
+use super::common::{advance, children_cpu_seconds, median, thread_cpu_seconds, Contacts};
+use super::scenes::{self, DT, SKIN};
+use dem_testkit::liggghts::{self, Setup};
 
 #[derive(Clone, Debug)]
 pub struct Row {

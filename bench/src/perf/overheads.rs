@@ -5,8 +5,8 @@ use dem_step_monitor::dem::scene::{self, Scene};
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::model::{Model, Params};
 
-use crate::common::{median, thread_cpu_seconds};
-use crate::scenes::{self, DT, SKIN};
+use super::common::{median, thread_cpu_seconds};
+use super::scenes::{self, DT, SKIN};
 
 fn params(nevery: i32) -> Params {
     Params {
@@ -141,7 +141,7 @@ fn run_world(scene: &Scene, steps: u64, threads: usize, general: bool) -> (f64, 
     }
     let c0 = thread_cpu_seconds();
     let t0 = std::time::Instant::now();
-    crate::common::advance(&mut w, steps, DT, "kernel");
+    super::common::advance(&mut w, steps, DT, "kernel");
     (thread_cpu_seconds() - c0, t0.elapsed().as_secs_f64(), w)
 }
 
@@ -179,7 +179,7 @@ pub struct ThreadPoint {
 
 /// Wall-clock time per particle-step on one and on two threads, for beds of the scaling series.
 pub fn threads(sizes: &[usize], runs: usize) -> Vec<ThreadPoint> {
-    let tile = crate::scaling::tile();
+    let tile = super::scaling::tile();
     let mut out = Vec::new();
     for &n in sizes {
         let bed = scenes::tiled_bed(&tile, n);

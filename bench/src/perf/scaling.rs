@@ -13,8 +13,8 @@ use std::time::Instant;
 
 use dem_step_monitor::dem::world::World;
 
-use crate::common::{median, peak_rss_bytes, thread_cpu_seconds, Contacts};
-use crate::scenes::{self, DT, SKIN};
+use super::common::{median, peak_rss_bytes, thread_cpu_seconds, Contacts};
+use super::scenes::{self, DT, SKIN};
 
 /// The settled scaling tile (settled once, cached as target/perf/tile.data).
 pub fn tile() -> dem_step_monitor::dem::scene::Scene {
@@ -98,7 +98,7 @@ pub fn child(n: usize, steps: u64, threads: usize, variant: Variant) {
     w.set_threads(threads);
     let c0 = thread_cpu_seconds();
     let t0 = Instant::now();
-    crate::common::advance_profiled(&mut w, steps, DT, "scaling bed");
+    super::common::advance_profiled(&mut w, steps, DT, "scaling bed");
     let wall = t0.elapsed().as_secs_f64();
     let cpu = thread_cpu_seconds() - c0;
     let z = Contacts::of(&w).coordination(w.n_particles());
@@ -133,8 +133,8 @@ pub fn steps_for(n: usize) -> u64 {
     (2e7 / n as f64).round().clamp(20.0, 20_000.0) as u64
 }
 
-/// `runs` rounds, each running every size once in turn (so that the machine's load, which drifts
-/// over minutes on a shared machine, falls on all sizes alike and the sizes of one round can be
+/// `runs` passes, each running every size once in turn (so that the machine's load, which drifts
+/// over minutes on a shared machine, falls on all sizes alike and the sizes of one pass can be
 /// compared pairwise).
 pub fn run(sizes: &[usize], runs: usize, threads: usize) -> Vec<Point> {
     let _ = tile(); // settle and cache before the children start
@@ -172,15 +172,15 @@ pub fn run(sizes: &[usize], runs: usize, threads: usize) -> Vec<Point> {
     out
 }
 
-/// Median over the rounds of the ratio of `p`'s time to `base`'s in the same round.
+/// Median over the passes of the ratio of `p`'s time to `base`'s in the same pass.
 pub fn paired_ratio(p: &Point, base: &Point) -> f64 {
     let r: Vec<f64> = p.cpu_ns.iter().zip(&base.cpu_ns).map(|(a, b)| a / b).collect();
     median(&r)
 }
 
 pub fn print(points: &[Point]) -> Vec<String> {
-    println!("scaling: settled bed (periodic in x and y, floor), one thread; CPU time per particle-step, median over the rounds");
-    println!("(each round runs every size once; \"vs smallest, paired\": the median over the rounds of the ratio within a round)");
+    println!("scaling: settled bed (periodic in x and y, floor), one thread; CPU time per particle-step, median over the passes");
+    println!("(each pass runs every size once; \"vs smallest, paired\": the median over the passes of the ratio within a pass)");
     println!("| particles | steps | ns per particle-step | vs smallest | vs smallest, paired | Z | peak RSS per particle (B) | RSS while running per particle (B) | world arrays per particle (B) |");
     println!("|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let base = median(&points[0].cpu_ns);

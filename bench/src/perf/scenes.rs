@@ -8,9 +8,9 @@ use std::time::Instant;
 use dem_step_monitor::dem::scene::{self, Origin, ParticleSpec, Scene};
 use dem_step_monitor::dem::world::World;
 
-use crate::liggghts;
+use dem_testkit::liggghts;
 
-/// Time step and neighbour skin of every benchmark scene (issue 5: dt = 1e-5 s, skin = 0.5 mm).
+/// Time step and neighbour skin of every benchmark scene (dt = 1e-5 s, skin = 0.5 mm).
 pub const DT: f64 = 1e-5;
 pub const SKIN: f64 = 0.0005;
 

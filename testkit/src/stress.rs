@@ -1,11 +1,10 @@
 //! One stress run and its verdict: did the time step, not the physics, go wrong, and had the
 //! monitor's flag (default thresholds) gone up at or before that?
 //!
-//! This file only uses `dem_step_monitor`, `libc` (a dependency of both crates) and `std`: the fast
-//! subset in `tests/stress_flag.rs` includes it with `#[path]`, so the test suite and the
-//! `accuracy stress` command judge runs with the same code.
+//! The fast subset in `tests/stress_flag.rs` and the `accuracy stress` command both use it, so the
+//! test suite and the benchmark judge runs with the same code.
 //!
-//! A run FAILS (issue 6, point 4) at the first of:
+//! A run FAILS at the first of:
 //! - `NonFinite`: the state is no longer finite (`World::step` reports it);
 //! - `OverlapBeyondRadius`: two particles overlap by more than the smaller radius (`World::step`);
 //! - `WallCrossed`: a particle's overlap with a wall exceeds its radius, i.e. its centre is behind

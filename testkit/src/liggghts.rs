@@ -12,13 +12,12 @@
 //!   `mesh/surface` plane moved by `move/mesh linear`), gravity, `nve/sphere`, neighbour settings
 //!   that trigger like ours (`neigh_modify delay 0 every 1 check yes`, skin/2), full-precision thermo
 //!   and `dump custom` output, and any extra commands ([`Setup`]).
-//! - [`run`] / [`run_files`]: write the files into a fresh work directory under cargo's
-//!   `CARGO_TARGET_TMPDIR` (kept for inspection), run `liggghts -in in.script`, and panic with
+//! - [`run`] / [`run_files`]: write the files into a fresh work directory ([`work_dir`], kept for
+//!   inspection), run `liggghts -in in.script`, and panic with
 //!   LIGGGHTS' output if it is missing, exits non-zero or prints an ERROR (a side-by-side test never
 //!   skips). [`Output`] holds the parsed thermo tables, dump frames and `Loop time` lines.
 //!
 //! The binary is `$LIGGGHTS` if set, else `liggghts` on the PATH.
-#![allow(dead_code)]
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -248,7 +247,7 @@ pub fn particles_from_data(
         .collect()
 }
 
-/// A scene file (TOML, README "Scene files") describing `scene` with its particles read from the data
+/// A scene file (TOML, docs/scenes.md) describing `scene` with its particles read from the data
 /// file `data` (a path as the scene file should hold it: relative paths are relative to the scene
 /// file). With [`data_file`] written to that path, loading this scene file gives back `scene`
 /// (except `source`).
@@ -547,11 +546,24 @@ pub fn binary() -> PathBuf {
     std::env::var_os("LIGGGHTS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("liggghts"))
 }
 
-/// A fresh (emptied) work directory `CARGO_TARGET_TMPDIR/liggghts/NAME` (cargo sets that for
-/// integration tests and benchmarks; elsewhere the system's temporary directory), kept after the run.
+/// Where [`work_dir`] puts its directories: `$CARGO_TARGET_TMPDIR` if set; for a test binary
+/// (`<target>/<profile>/deps/<name>`) cargo's own temporary directory `<target>/tmp`, the one cargo
+/// gives integration tests as `CARGO_TARGET_TMPDIR`; else the system's temporary directory.
+pub fn work_root() -> PathBuf {
+    if let Some(dir) = std::env::var_os("CARGO_TARGET_TMPDIR") {
+        return PathBuf::from(dir);
+    }
+    let exe = std::env::current_exe().ok();
+    let deps = exe.as_deref().and_then(Path::parent).filter(|d| d.file_name().is_some_and(|n| n == "deps"));
+    match deps.and_then(Path::parent).and_then(Path::parent) {
+        Some(target) => target.join("tmp"),
+        None => std::env::temp_dir(),
+    }
+}
+
+/// A fresh (emptied) work directory `liggghts/NAME` under [`work_root`], kept after the run.
 pub fn work_dir(name: &str) -> PathBuf {
-    let base = option_env!("CARGO_TARGET_TMPDIR").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
-    let dir = base.join("liggghts").join(name);
+    let dir = work_root().join("liggghts").join(name);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
     dir
