@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The core clock in GHz, for converting the phase profile's time-stamp-counter ticks into core
-# cycles (docs/performance.md, tenth round): times a chain of dependent 64-bit multiplications
+# cycles (docs/performance.md): times a chain of dependent 64-bit multiplications
 # (3 cycles each on recent x86 cores), three runs. Needs a C compiler (build-essential).
 set -euo pipefail
 d=$(mktemp -d)

@@ -1,5 +1,5 @@
 /* Throughput of 256-bit square roots and divisions, and the core clock against the time-stamp
- * counter, on this processor (docs/performance.md, twelfth round).
+ * counter, on this processor (docs/performance.md).
  *
  *   gcc -O2 -mavx2 bench/scripts/divider.c -o /tmp/divider && /tmp/divider
  *

@@ -5,9 +5,8 @@
 //! least `HUGE_MIN_BYTES` is advised `MADV_HUGEPAGE` before it is first written, so that the kernel
 //! backs it with 2 MiB pages where transparent huge pages are enabled ("always" or "madvise", the
 //! usual default). The advice covers only memory this library allocated itself, changes no value
-//! (results are bit-identical with and without it), and is ignored where unsupported. Measured with
-//! `perf scaling-child` runs (docs/performance.md, fourth round): 6 - 11% less time per particle-step
-//! at 10^5 particles, 7 - 8% at 10^6.
+//! (results are bit-identical with and without it), and is ignored where unsupported. What it
+//! gains is measured in docs/performance.md (`perf scaling`).
 
 /// Arrays smaller than this stay as the allocator gives them (a huge page would be mostly empty).
 pub const HUGE_MIN_BYTES: usize = 4 << 20;

@@ -1,4 +1,4 @@
-"""Issue 4, point 12: the monitor through fmpy, an output and a flag at a time. One sphere (r = 2 mm,
+"""The monitor through fmpy, an output and a flag at a time. One sphere (r = 2 mm,
 Y = 5 MPa, nu = 0.45, rho = 2500 kg/m^3) flies at 1 m/s through empty space, so every quantity of
 the check is known by hand: v_rel = 2 m/s,
   t_r = pi r sqrt(rho/G) / (0.1631 nu + 0.8766) = 2.518503449e-4 s  (G = Y / (2 (1 + nu))),
