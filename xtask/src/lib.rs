@@ -100,8 +100,8 @@ pub fn fmu_entries(root: &Path, library: &Path) -> Result<Vec<(String, Vec<u8>, 
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         entries.push((format!("resources/scenes/{name}"), read(&f)?, 0o644));
     }
-    let readme = fs::read_to_string(root.join("README.md")).unwrap_or_default();
-    entries.push(("documentation/index.html".to_string(), documentation_html_with(&md, scene_reference(&readme)).into_bytes(), 0o644));
+    let scenes = fs::read_to_string(root.join("docs/scenes.md")).unwrap_or_default();
+    entries.push(("documentation/index.html".to_string(), documentation_html_with(&md, scene_reference(&scenes)).into_bytes(), 0o644));
     Ok(entries)
 }
 
@@ -188,13 +188,10 @@ pub fn readme_with_table(readme: &str, md: &ModelDescription) -> Result<String, 
     Ok(format!("{}{MARK_BEGIN}\n{}{}", &readme[..b], variable_table_markdown(md), &readme[e..]))
 }
 
-/// The README's "Scene files" section (its markdown, up to the next second-level heading), so that
-/// the FMU's documentation page tells a user who has only the .fmu how to write a scene.
-pub fn scene_reference(readme: &str) -> Option<&str> {
-    let start = readme.find("\n## Scene files\n")? + 1;
-    let rest = &readme[start..];
-    let end = rest[3..].find("\n## ").map(|k| k + 4).unwrap_or(rest.len());
-    Some(rest[..end].trim_end())
+/// The scene-file reference: the markdown of docs/scenes.md (titled "# Scene files"), so that the
+/// FMU's documentation page tells a user who has only the .fmu how to write a scene.
+pub fn scene_reference(scenes_md: &str) -> Option<&str> {
+    scenes_md.starts_with("# Scene files\n").then(|| scenes_md.trim_end())
 }
 
 /// The documentation page of the FMU (documentation/index.html), without the scene reference.
@@ -202,7 +199,7 @@ pub fn documentation_html(md: &ModelDescription) -> String {
     documentation_html_with(md, None)
 }
 
-/// The documentation page of the FMU, with the README's scene-file reference if given.
+/// The documentation page of the FMU, with the scene-file reference (docs/scenes.md) if given.
 pub fn documentation_html_with(md: &ModelDescription, scene_md: Option<&str>) -> String {
     let id = &md.co_simulation.model_identifier;
     let mut h = String::new();
@@ -291,7 +288,7 @@ pub fn documentation_html_with(md: &ModelDescription, scene_md: Option<&str>) ->
     h.push_str("</ul>\n");
     if let Some(scene) = scene_md {
         h.push_str(
-            "<h2>Scene files</h2>\n<p>From the project's README (markdown). The built-in scenes in \
+            "<h2>Scene files</h2>\n<p>From the project's docs/scenes.md (markdown). The built-in scenes in \
                     <code>resources/scenes/</code> are examples.</p>\n<pre>",
         );
         h.push_str(&html_escape(scene));
@@ -313,11 +310,11 @@ mod tests {
         assert!(t.contains("| `dt` | 2 | Real | parameter | tunable | 1e-5 | >= 0.0 | s |"), "{t}");
         let html = documentation_html(&md);
         assert_eq!(html.matches("<tr><td><code>").count(), md.model_variables.variables.len() + 11);
-        // The FMU's page carries the README's scene-file reference, up to the next section.
-        let readme = fs::read_to_string(workspace_root().join("README.md")).unwrap();
-        let scene = scene_reference(&readme).expect("the README has a Scene files section");
+        // The FMU's page carries the scene-file reference, docs/scenes.md.
+        let scenes = fs::read_to_string(workspace_root().join("docs/scenes.md")).unwrap();
+        let scene = scene_reference(&scenes).expect("docs/scenes.md is the scene-file reference");
         assert!(
-            scene.starts_with("## Scene files") && scene.contains("### Errors") && !scene.contains("\n## "),
+            scene.starts_with("# Scene files") && scene.contains("## Errors") && scene.contains("## Built-in scenes"),
             "{}",
             &scene[..200.min(scene.len())]
         );

@@ -53,8 +53,8 @@ fn run(args: &[String]) -> Result<(), String> {
             if let Some(d) = out.parent() {
                 std::fs::create_dir_all(d).map_err(|e| e.to_string())?;
             }
-            let readme = std::fs::read_to_string(root.join("README.md")).unwrap_or_default();
-            std::fs::write(&out, documentation_html_with(&md, scene_reference(&readme))).map_err(|e| e.to_string())?;
+            let scenes = std::fs::read_to_string(root.join("docs/scenes.md")).unwrap_or_default();
+            std::fs::write(&out, documentation_html_with(&md, scene_reference(&scenes))).map_err(|e| e.to_string())?;
             println!("wrote {}", out.display());
         }
         Some("readme") | Some("check-readme") => {

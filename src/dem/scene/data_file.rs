@@ -1,6 +1,6 @@
 //! Reader for LAMMPS/LIGGGHTS `write_data` files of atom style granular (`sphere` in LAMMPS).
 //!
-//! Accepted layout (the one `write_data` produces; see README "Scene files"):
+//! Accepted layout (the one `write_data` produces; see docs/scenes.md):
 //!
 //! ```text
 //! title line (ignored)

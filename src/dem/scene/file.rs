@@ -1,4 +1,4 @@
-//! The scene file as written (TOML, deserialized with serde): every key of README "Scene files", unknown
+//! The scene file as written (TOML, deserialized with serde): every key of docs/scenes.md, unknown
 //! keys rejected. Nothing here is validated beyond its type; `validate` turns it into a `Scene`.
 
 use serde::de::{self, Deserializer, SeqAccess, Visitor};

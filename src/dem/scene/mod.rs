@@ -1,4 +1,4 @@
-//! Scenes: the TOML scene file (see README "Scene files"), the LAMMPS/LIGGGHTS
+//! Scenes: the TOML scene file (see docs/scenes.md), the LAMMPS/LIGGGHTS
 //! `write_data` reader (`data_file`), random non-overlapping placement (`generate`), the built-in
 //! scenes, and the resolved, validated description (`Scene`) from which `World::new` builds the
 //! simulation.
