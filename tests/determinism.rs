@@ -2,14 +2,14 @@
 //! form of the force kernel, and through the specialised or the general kernel where the physics
 //! is the same.
 
-mod support;
+mod scene_builders;
 
 use dem_step_monitor::dem::forces::{CandidateLoop, Evaluation, KernelOptions};
 use dem_step_monitor::dem::scene::*;
 use dem_step_monitor::dem::world::World;
 use dem_step_monitor::math::{v3, Vec3};
 use rand::{Rng, SeedableRng};
-use support::*;
+use scene_builders::*;
 
 /// A jittered lattice of `n` x `n` x `layers` spheres (radius r, or r..1.5r if `poly`) with random
 /// velocities, in a box with a floor and side walls (or fully periodic), 2 materials if `multi`.
