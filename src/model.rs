@@ -173,6 +173,7 @@ pub fn steps_for(h: f64, dt: f64) -> Option<u64> {
     }
     let estimate = q.ceil().max(1.0);
     // Checked before the conversion: beyond 2^53 the loops below could not move n at all.
+    #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "a NaN estimate must take this branch too")]
     if !(estimate <= MAX_STEPS_PER_CALL as f64) {
         return None;
     }

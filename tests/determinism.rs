@@ -294,7 +294,9 @@ fn fused_steps_report_a_blow_up_as_single_steps() {
     let bed = lattice_scene(8, 8, false, false, false, 0.5, true);
     let gas = lattice_scene(8, 8, false, false, true, 0.5, false);
     // (scene, dt, poison: particle, velocity or spin, after how many steps)
-    let cases: [(&Scene, f64, Option<(usize, bool, u64)>); 5] = [
+    /// Which particle is poisoned, in its velocity (true) or its spin, after how many steps.
+    type Poison = Option<(usize, bool, u64)>;
+    let cases: [(&Scene, f64, Poison); 5] = [
         (&bed, 2e-3, None),
         (&bed, 5e-4, None),
         (&gas, 1e-5, Some((300, true, 20))),

@@ -144,13 +144,13 @@ fn clamped_normal_force_restitution() {
 fn chung_ooi_test4_oblique_impact() {
     let sphere = material(380e9, 0.23, 4000.0);
     let plate = material(70e9, 0.33, 2700.0);
-    let (r, v, mu, e) = (0.0025, 3.9, 0.092, 0.98);
+    let (r, v, mu, e): (f64, f64, f64, f64) = (0.0025, 3.9, 0.092, 0.98);
     let y_eff = y_star(&sphere, &plate);
     let tc = hertz::contact_time(mass(r, sphere.density), r, y_eff, v);
-    let threshold = (3.5 * mu * (1.0 + e) as f64).atan().to_degrees();
+    let threshold = (3.5 * mu * (1.0 + e)).atan().to_degrees();
     assert!((threshold - 32.5).abs() < 0.2);
     for deg in [5.0, 10.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 70.0, 80.0, 85.0] {
-        let th = (deg as f64).to_radians();
+        let th = f64::to_radians(deg);
         let (vt, vn) = (v * th.sin(), v * th.cos());
         let scene = on_floor(r, sphere.clone(), plate.clone(), e, mu, true, v3(vt, 0.0, -vn), Vec3::zeros(), 1e-7);
         let mut w = World::new(&scene, 1e-4).unwrap();

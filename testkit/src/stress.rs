@@ -324,7 +324,7 @@ pub fn run(scene: &Scene, skin: f64, dt: f64, duration: f64, reference: Option<&
         power_prev = power;
         max_overlap = max_overlap.max(world.stats.max_overlap);
         watch.record(&monitor, &world, dt, &settings, n);
-        if n >= tail_from && (n - tail_from) % tail_every == 0 {
+        if n >= tail_from && (n - tail_from).is_multiple_of(tail_every) {
             let e = world.energy().total();
             tail_sum += e - work;
             tail_sum_e += e;

@@ -53,6 +53,7 @@ pub fn head_on(radius: f64, mat: MaterialSpec, e: f64, speed_each: f64, gap: f64
 
 /// One sphere (material 0) moving towards a floor z = 0 (material 1) with velocity `v` (v.z < 0),
 /// its surface `gap` above the floor.
+#[allow(clippy::too_many_arguments, reason = "each argument is one physical quantity of the case")]
 pub fn on_floor(
     radius: f64,
     sphere: MaterialSpec,

@@ -184,7 +184,7 @@ fn bed_run(csv: &mut Csv, steps: u64) -> std::io::Result<BedResult> {
         w.step(dt, t).unwrap_or_else(|e| panic!("bed settling: {e}"));
         n += 1;
         t = n as f64 * dt;
-        if n % 1000 == 0 {
+        if n.is_multiple_of(1000) {
             b.set_position(n);
             let pe = w.energy().gravitational;
             if w.stats.kinetic_energy < 1e-9 * pe || n >= 2_000_000 {

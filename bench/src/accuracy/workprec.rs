@@ -22,6 +22,7 @@
 //!     mass), averaged over the samples in the last 10% of the run; error |H - H_ref| / H_ref;
 //!   - `coordination`: mean coordination number Z = 2 N_pp / N (N_pp particle-particle contacts),
 //!     averaged the same way; error |Z - Z_ref| / Z_ref.
+//!
 //!   These flows are chaotic: `TWINS` copies of the reference run from initial positions displaced
 //!   by 5e-5 radii give the `floor` of each metric (root mean square of their errors), the difference
 //!   between two equally valid runs; a single run's error below it means nothing. To see systematic

@@ -252,7 +252,7 @@ pub fn tiled_bed(tile: &Scene, n: usize) -> Scene {
     let tiles = (n as f64 / per as f64).round().max(1.0) as usize;
     // The most square nx x ny = tiles.
     let mut nx = (tiles as f64).sqrt().floor() as usize;
-    while tiles % nx != 0 {
+    while !tiles.is_multiple_of(nx) {
         nx -= 1;
     }
     let ny = tiles / nx;

@@ -413,6 +413,7 @@ mod tests {
     /// `resolve` lane by lane: the same force, torques, history and overlap bits, over sticking,
     /// sliding, zero-shear and pulling (clamped and not) contacts of several material pairs.
     #[test]
+    #[allow(clippy::needless_range_loop, reason = "q indexes the batch's components and the vector alike")]
     fn batch_evaluation_has_the_bits_of_resolve() {
         let a = MaterialSpec { youngs_modulus: 5e6, poisson_ratio: 0.45, density: 2500.0 };
         let b = MaterialSpec { youngs_modulus: 2e7, poisson_ratio: 0.3, density: 1500.0 };
