@@ -9,6 +9,7 @@
 
 pub mod dem;
 pub mod fmi2;
+pub mod fmu_state;
 pub mod math;
 pub mod model;
 pub mod monitor;

@@ -11,7 +11,7 @@ use crate::dem::world::World;
 use crate::monitor::{Check, Monitor, MonitorSettings};
 
 /// Parameter values (causality = parameter in modelDescription.xml).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Params {
     pub scene: String,
     pub dt: f64,
@@ -29,14 +29,14 @@ pub struct Params {
 }
 
 /// Input values (causality = input).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Inputs {
     pub wall_velocity: f64,
 }
 
 /// Output values (causality = output). They always hold finite numbers: a step that fails leaves
 /// them at the last good values.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Outputs {
     pub fraction_rayleigh: f64,
     pub fraction_hertz: f64,
@@ -101,7 +101,7 @@ impl std::fmt::Display for ModelError {
 }
 
 /// The running simulation: exists from the end of initialization on.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Simulation {
     pub world: World,
     pub monitor: Monitor,
@@ -111,9 +111,39 @@ pub struct Simulation {
     pub last_check: Check,
     /// A nonzero `wall_velocity` was given to a scene without a driven wall, and that was logged.
     pub told_no_driven_wall: bool,
+    /// The time of the DEM steps, kept by the FMU itself (None before the first step).
+    pub clock: Option<Clock>,
 }
 
-#[derive(Clone, Debug, Default)]
+/// The FMU's own time: DEM step k after `origin` starts at `origin + k dt`. The master's
+/// communication points (which each master rounds in its own way) set only the origin, at the first
+/// step and whenever the step size changes, so a run with one `dt` gives the same bits in every
+/// master, however it splits the run into communication steps.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Clock {
+    pub origin: f64,
+    pub dt: f64,
+    /// DEM steps since `origin`.
+    pub steps: u64,
+}
+
+impl Clock {
+    /// The clock for steps of size `dt`: the same clock if `dt` is its step, else one that starts
+    /// where this one is now.
+    pub fn with_step(self, dt: f64) -> Clock {
+        if dt == self.dt {
+            self
+        } else {
+            Clock { origin: self.now(), dt, steps: 0 }
+        }
+    }
+
+    pub fn now(&self) -> f64 {
+        self.origin + self.steps as f64 * self.dt
+    }
+}
+
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Model {
     pub params: Params,
     pub inputs: Inputs,
@@ -220,7 +250,7 @@ impl Model {
             ),
         });
         let flags = check.flags;
-        self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check, told_no_driven_wall: false });
+        self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check, told_no_driven_wall: false, clock: None });
         self.outputs.violation_count = if flags != 0 { 1 } else { 0 };
         self.refresh_outputs(flags, self.params.dt);
         if flags != 0 && self.params.warn {
@@ -273,10 +303,14 @@ impl Model {
         // The DEM steps run in one `World::step_many`; the closure does the monitor's part after
         // each step. Fused integrator passes (bit-identical results) unless the closure may stop
         // early (error = true), which needs the full-step particle state at the stop.
+        let clock = match sim.clock {
+            Some(c) => c.with_step(dt),
+            None => Clock { origin: t, dt, steps: 0 },
+        };
         let (world, monitor, steps, last_check) = (&mut sim.world, &sim.monitor, &mut sim.steps, &mut sim.last_check);
         let mut stop: Option<Vec<Message>> = None;
         let mut not_finite: Option<(String, f64)> = None;
-        let result = world.step_many(dt, t, n, !stop_on_error, |world, k| {
+        let result = world.step_many_from(dt, clock.origin, clock.steps, n, !stop_on_error, |world, k| {
             let t_k = t + k as f64 * dt;
             *steps += 1;
             if *steps % nevery == 0 {
@@ -306,6 +340,7 @@ impl Model {
             }
             std::ops::ControlFlow::Continue(())
         });
+        sim.clock = Some(Clock { steps: clock.steps + (*steps - steps_before), ..clock });
         if let Err(e) = result {
             let t_k = t + (*steps - steps_before) as f64 * dt;
             return Err(ModelError::new(format!("at t = {:.9e} s (DEM step {}): {}", t_k, *steps + 1, e)));

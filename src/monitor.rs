@@ -30,7 +30,7 @@ pub struct MonitorSettings {
 }
 
 /// Precomputed minima over the particle set.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Monitor {
     /// min over particles of t_r = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), G = Y / (2 (1 + nu)).
     pub rayleigh_time: f64,
@@ -42,7 +42,7 @@ pub struct Monitor {
 }
 
 /// One evaluation.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Check {
     pub fraction_rayleigh: f64,
     pub fraction_hertz: f64,

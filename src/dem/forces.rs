@@ -23,7 +23,7 @@ use crate::dem::walls::Wall;
 use crate::math::Vec3;
 
 /// What a scene uses; each `false` selects a cheaper kernel.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Features {
     /// Tangential history, torques and rotation.
     pub tangential: bool,
@@ -41,7 +41,7 @@ impl Features {
 }
 
 /// The worst overlap of a pass (for the explosion check).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Worst {
     /// Overlap / smaller radius.
     pub ratio: f64,
@@ -71,7 +71,7 @@ pub struct PassStats {
 
 /// Contiguous particle ranges of whole cell layers, balanced by particle count; a multiple of 3 of
 /// them (or one, for small systems).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Slabs {
     /// Slab s holds particles bounds[s]..bounds[s + 1].
     pub bounds: Vec<usize>,

@@ -7,7 +7,7 @@ use crate::dem::scene::MaterialSpec;
 pub const SQRT_5_6: f64 = 0.912_870_929_175_276_9;
 
 /// Constants for one material pair (a, b).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PairProps {
     /// Y*: 1/Y* = (1 - nu_a^2)/Y_a + (1 - nu_b^2)/Y_b.
     pub y_eff: f64,
@@ -47,7 +47,7 @@ impl PairProps {
 }
 
 /// All materials and the n x n pair table (row-major).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MaterialTable {
     pub materials: Vec<MaterialSpec>,
     pub pairs: Vec<PairProps>,

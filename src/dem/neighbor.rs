@@ -11,7 +11,7 @@ use crate::dem::walls::Wall;
 use crate::math::Vec3;
 
 /// The box the bins cover, and which axes are periodic.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Geometry {
     pub lo: Vec3,
     pub hi: Vec3,
@@ -58,7 +58,7 @@ impl Geometry {
     }
 }
 
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     pub skin: f64,
     /// Pairs of particle i: `partner[start[i]..start[i + 1]]`, every partner j > i, sorted.
@@ -96,6 +96,7 @@ pub struct NeighborList {
     pub cell_start: Vec<u32>,
     pub cell_size: Vec3,
     /// Work arrays kept from build to build, so that a build allocates nothing once warm.
+    #[serde(skip)]
     scratch: Scratch,
 }
 

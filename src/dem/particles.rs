@@ -5,7 +5,7 @@ use crate::math::Vec3;
 /// Moment of inertia factor of a solid sphere: I = 0.4 m r^2.
 pub const INERTIA: f64 = 0.4;
 
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     pub x: Vec<Vec3>,
     pub v: Vec<Vec3>,

@@ -4,7 +4,7 @@
 use crate::dem::scene::{Drive, WallSpec};
 use crate::math::Vec3;
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Wall {
     /// A point on the plane at the start.
     pub point0: Vec3,

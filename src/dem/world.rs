@@ -37,7 +37,7 @@ pub fn auto_threads(n: usize) -> usize {
 }
 
 /// Measurements of the latest step (or of the initial state).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepStats {
     pub max_speed_sq: f64,
     pub kinetic_energy: f64,
@@ -90,7 +90,7 @@ impl std::fmt::Display for StepError {
 /// The likely cause of a blown-up state during stepping, at the end of `check_state`'s messages.
 const STEP_HINT: &str = "(time step too large?)";
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct World {
     pub particles: Particles,
     pub materials: MaterialTable,
@@ -119,6 +119,7 @@ pub struct World {
     /// Slab decomposition of the particles (recomputed at each neighbour build).
     pub slabs: Slabs,
     /// Where the slabs run (results do not depend on it).
+    #[serde(skip)]
     pub exec: Exec,
     /// Rotational kinetic energy when rotation is not integrated (it is then constant).
     frozen_rotational_energy: f64,
@@ -362,12 +363,26 @@ impl World {
         t0: f64,
         n: u64,
         fuse: bool,
+        on_step: impl FnMut(&World, u64) -> ControlFlow<()>,
+    ) -> Result<u64, StepError> {
+        self.step_many_from(dt, t0, 0, n, fuse, on_step)
+    }
+
+    /// As `step_many`, with step k starting at `origin + (first + k) dt`: the time of a step then
+    /// follows from a step count alone, whatever the calls are that the steps are split into.
+    pub fn step_many_from(
+        &mut self,
+        dt: f64,
+        origin: f64,
+        first: u64,
+        n: u64,
+        fuse: bool,
         mut on_step: impl FnMut(&World, u64) -> ControlFlow<()>,
     ) -> Result<u64, StepError> {
         let fuse = fuse && !self.check_neighbors;
         let mut next: Option<f64> = None;
         for k in 0..n {
-            let t = t0 + k as f64 * dt;
+            let t = origin + (first + k) as f64 * dt;
             // 1. first half-kick and drift (done by the previous step's fused pass, if fused)
             let max_disp_sq = match next.take() {
                 Some(d) => d,

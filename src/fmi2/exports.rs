@@ -210,11 +210,11 @@ unsafe fn set_values<T: Copy>(
     )
 }
 
-// The FMU-state, derivative and asynchronous functions answer "not supported": the XML must not
-// claim them (flipping a flag without implementing the functions fails the build).
+// The FMU-state functions work (the XML must say so); the derivative and asynchronous functions
+// answer "not supported" (the XML must not claim them: flipping a flag fails the build).
 const _: () = {
-    assert!(!variables::CAN_GET_AND_SET_FMU_STATE);
-    assert!(!variables::CAN_SERIALIZE_FMU_STATE);
+    assert!(variables::CAN_GET_AND_SET_FMU_STATE);
+    assert!(variables::CAN_SERIALIZE_FMU_STATE);
     assert!(!variables::PROVIDES_DIRECTIONAL_DERIVATIVE);
     assert!(!variables::CAN_INTERPOLATE_INPUTS);
     assert!(!variables::CAN_RUN_ASYNCHRONUOUSLY);
@@ -471,71 +471,102 @@ pub unsafe extern "C" fn fmi2SetString(
 }
 
 // ---------------------------------------------------------------------------------------------
-// FMU state, directional derivatives: not supported (capability flags false in the XML)
+// FMU state (capability flags true in the XML); directional derivatives: not supported
 // ---------------------------------------------------------------------------------------------
-
-fn fmu_state_not_supported() -> CallResult {
-    not_supported(&format!(
-        "canGetAndSetFMUstate={}, canSerializeFMUstate={}",
-        variables::CAN_GET_AND_SET_FMU_STATE,
-        variables::CAN_SERIALIZE_FMU_STATE
-    ))
-}
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    if let Some(s) = FMUstate.as_mut() {
-        *s = std::ptr::null_mut();
-    }
-    call(c, Function::GetFMUstate, String::new, |_| fmu_state_not_supported())
+    call(
+        c,
+        Function::GetFMUstate,
+        || format!("FMUstate = {FMUstate:p}"),
+        |inst| {
+            let out = out_ptr(FMUstate, "FMUstate")?;
+            *out = inst.get_fmu_state(*out)?;
+            Ok(fmi2OK)
+        },
+    )
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, _FMUstate: fmi2FMUstate) -> fmi2Status {
-    call(c, Function::SetFMUstate, String::new, |_| fmu_state_not_supported())
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    call(c, Function::SetFMUstate, || format!("FMUstate = {FMUstate:p}"), |inst| inst.set_fmu_state(FMUstate))
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    call(c, Function::FreeFMUstate, String::new, |_| {
-        // Freeing "no state" is a no-op by the standard; this FMU never hands out a state.
-        if FMUstate.is_null() || (*FMUstate).is_null() {
+    call(
+        c,
+        Function::FreeFMUstate,
+        || format!("FMUstate = {FMUstate:p}"),
+        |inst| {
+            // Freeing "no state" (a NULL pointer, or a pointer to NULL) is a no-op by the standard.
+            if FMUstate.is_null() || (*FMUstate).is_null() {
+                return Ok(fmi2OK);
+            }
+            inst.free_fmu_state(*FMUstate)?;
+            *FMUstate = std::ptr::null_mut();
             Ok(fmi2OK)
-        } else {
-            fmu_state_not_supported()
-        }
-    })
+        },
+    )
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, _FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
-    if let Some(s) = size.as_mut() {
-        *s = 0;
-    }
-    call(c, Function::SerializedFMUstateSize, String::new, |_| fmu_state_not_supported())
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+    call(
+        c,
+        Function::SerializedFMUstateSize,
+        || format!("FMUstate = {FMUstate:p}"),
+        |inst| {
+            let out = out_ptr(size, "size")?;
+            *out = inst.serialized_fmu_state_size(FMUstate)?;
+            Ok(fmi2OK)
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: fmi2Component,
-    _FMUstate: fmi2FMUstate,
-    _serializedState: *mut fmi2Byte,
-    _size: usize,
+    FMUstate: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
 ) -> fmi2Status {
-    call(c, Function::SerializeFMUstate, String::new, |_| fmu_state_not_supported())
+    call(
+        c,
+        Function::SerializeFMUstate,
+        || format!("FMUstate = {FMUstate:p}, size = {size}"),
+        |inst| {
+            if size == 0 {
+                return Err(Failure::error("size = 0: a serialized state is never empty (see fmi2SerializedFMUstateSize)"));
+            }
+            let out = slice_mut(serializedState as *mut u8, size, "serializedState")?;
+            inst.serialize_fmu_state(FMUstate, out)
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: fmi2Component,
-    _serializedState: *const fmi2Byte,
-    _size: usize,
+    serializedState: *const fmi2Byte,
+    size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    if let Some(s) = FMUstate.as_mut() {
-        *s = std::ptr::null_mut();
-    }
-    call(c, Function::DeSerializeFMUstate, String::new, |_| fmu_state_not_supported())
+    call(
+        c,
+        Function::DeSerializeFMUstate,
+        || format!("serializedState = {serializedState:p}, size = {size}, FMUstate = {FMUstate:p}"),
+        |inst| {
+            let out = out_ptr(FMUstate, "FMUstate")?;
+            if size == 0 {
+                return Err(Failure::error("size = 0: the serialized state is empty"));
+            }
+            let bytes = slice(serializedState as *const u8, size, "serializedState")?;
+            *out = inst.deserialize_fmu_state(*out, bytes)?;
+            Ok(fmi2OK)
+        },
+    )
 }
 
 #[no_mangle]

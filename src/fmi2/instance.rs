@@ -3,6 +3,8 @@
 //! fmi2GetString. The methods are safe Rust; `exports.rs` turns C arguments into Rust values,
 //! checks the state, logs a `Failure` and converts results into `fmi2Status`.
 
+use std::cell::OnceCell;
+use std::collections::HashMap;
 use std::ffi::CString;
 use std::path::PathBuf;
 
@@ -10,6 +12,7 @@ use super::ffi::{self, fmi2CallbackFunctions, fmi2Status};
 use super::logger::Logger;
 use super::state::{check_settable, Function, State};
 use super::uri::file_uri_to_path;
+use crate::fmu_state::{self, Snapshot};
 use crate::model::{Model, Outcome};
 use crate::variables::{self, lookup, BaseType, Causality, Value, Var};
 
@@ -60,6 +63,17 @@ pub struct Instance {
     /// The call and message that put the instance into the Error or Fatal state (the calls it then
     /// refuses name it, so a master that logs only the last message still learns why).
     pub failure_cause: Option<String>,
+    /// The FMU states handed out by fmi2GetFMUstate and fmi2DeSerializeFMUstate and not yet
+    /// freed, by address (the `fmi2FMUstate` pointer): a pointer that is not one of them is
+    /// refused, and fmi2FreeInstance frees those the master did not.
+    fmu_states: HashMap<usize, Box<FmuState>>,
+}
+
+/// An FMU state: the snapshot and, once asked for, its serialized form (so that
+/// fmi2SerializedFMUstateSize and fmi2SerializeFMUstate agree on the bytes).
+pub struct FmuState {
+    snapshot: Snapshot,
+    serialized: OnceCell<Vec<u8>>,
 }
 
 impl Instance {
@@ -142,6 +156,7 @@ impl Instance {
             init_warnings: Vec::new(),
             strings: Vec::new(),
             failure_cause: None,
+            fmu_states: HashMap::new(),
         });
         inst.logger.event(&format!(
             "fmi2Instantiate: instance \"{}\" of {} {} created (resources: {})",
@@ -267,6 +282,138 @@ impl Instance {
         self.failure_cause = None;
         self.strings.clear();
         Ok(ffi::fmi2OK)
+    }
+
+    /// A copy of everything a state restores. The world's executor stays with the instance (a
+    /// copy of it would start a thread pool of its own).
+    fn snapshot(&mut self) -> Snapshot {
+        let exec = self.model.sim.as_mut().map(|s| std::mem::take(&mut s.world.exec));
+        let model = self.model.clone();
+        if let (Some(sim), Some(exec)) = (self.model.sim.as_mut(), exec) {
+            sim.world.exec = exec;
+        }
+        Snapshot {
+            model,
+            state: self.state,
+            time: self.time,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            dirty: self.dirty,
+            init_warnings: self.init_warnings.clone(),
+            failure_cause: self.failure_cause.clone(),
+        }
+    }
+
+    /// Make a snapshot the instance's state. The instance keeps its own executor (the thread
+    /// count is a fixed parameter, so it is the snapshot's too; a snapshot of an instance that
+    /// had no world yet gets one of the size its parameter asks for).
+    fn restore(&mut self, s: &Snapshot) {
+        let exec = self.model.sim.as_mut().map(|sim| std::mem::take(&mut sim.world.exec));
+        self.model = s.model.clone();
+        if let Some(sim) = self.model.sim.as_mut() {
+            if let Some(exec) = exec {
+                sim.world.exec = exec;
+            }
+            sim.world.set_threads(self.model.params.threads.max(0) as usize);
+        }
+        self.state = s.state;
+        self.time = s.time;
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        self.dirty = s.dirty;
+        self.init_warnings = s.init_warnings.clone();
+        self.failure_cause = s.failure_cause.clone();
+    }
+
+    fn fmu_state(&self, p: ffi::fmi2FMUstate) -> CallResult<&FmuState> {
+        if p.is_null() {
+            return Err(Failure::error("FMUstate is NULL"));
+        }
+        self.fmu_states.get(&(p as usize)).map(|b| &**b).ok_or_else(|| {
+            Failure::error(format!(
+                "FMUstate {p:p} is not a state of instance \"{}\" (states come from fmi2GetFMUstate or fmi2DeSerializeFMUstate of this instance and are valid until fmi2FreeFMUstate)",
+                self.name
+            ))
+        })
+    }
+
+    /// The number of FMU states the instance holds (handed out and not yet freed).
+    pub fn fmu_state_count(&self) -> usize {
+        self.fmu_states.len()
+    }
+
+    fn register(&mut self, snapshot: Snapshot) -> ffi::fmi2FMUstate {
+        let b = Box::new(FmuState { snapshot, serialized: OnceCell::new() });
+        let p = &*b as *const FmuState as ffi::fmi2FMUstate;
+        self.fmu_states.insert(p as usize, b);
+        p
+    }
+
+    /// fmi2GetFMUstate: a new state, or, when `existing` is a state of this instance, that state
+    /// overwritten (the standard's reuse of a state's memory).
+    pub fn get_fmu_state(&mut self, existing: ffi::fmi2FMUstate) -> CallResult<ffi::fmi2FMUstate> {
+        let snapshot = self.snapshot();
+        if let Some(b) = self.fmu_states.get_mut(&(existing as usize)) {
+            b.snapshot = snapshot;
+            b.serialized = OnceCell::new();
+            return Ok(existing);
+        }
+        Ok(self.register(snapshot))
+    }
+
+    pub fn set_fmu_state(&mut self, p: ffi::fmi2FMUstate) -> CallResult {
+        let b = self.fmu_states.remove(&(p as usize));
+        let Some(b) = b else {
+            return self.fmu_state(p).map(|_| ffi::fmi2OK);
+        };
+        self.restore(&b.snapshot);
+        self.fmu_states.insert(p as usize, b);
+        Ok(ffi::fmi2OK)
+    }
+
+    pub fn free_fmu_state(&mut self, p: ffi::fmi2FMUstate) -> CallResult {
+        self.fmu_state(p)?;
+        self.fmu_states.remove(&(p as usize));
+        Ok(ffi::fmi2OK)
+    }
+
+    fn serialized(&self, p: ffi::fmi2FMUstate) -> CallResult<&[u8]> {
+        let s = self.fmu_state(p)?;
+        if s.serialized.get().is_none() {
+            let bytes = fmu_state::encode(&s.snapshot).map_err(Failure::error)?;
+            let _ = s.serialized.set(bytes);
+        }
+        Ok(s.serialized.get().map(|v| v.as_slice()).unwrap_or_default())
+    }
+
+    pub fn serialized_fmu_state_size(&self, p: ffi::fmi2FMUstate) -> CallResult<usize> {
+        self.serialized(p).map(|b| b.len())
+    }
+
+    pub fn serialize_fmu_state(&self, p: ffi::fmi2FMUstate, out: &mut [u8]) -> CallResult {
+        let bytes = self.serialized(p)?;
+        if out.len() != bytes.len() {
+            return Err(Failure::error(format!(
+                "size = {} does not match the size of the serialized state, {} bytes (from fmi2SerializedFMUstateSize)",
+                out.len(),
+                bytes.len()
+            )));
+        }
+        out.copy_from_slice(bytes);
+        Ok(ffi::fmi2OK)
+    }
+
+    /// fmi2DeSerializeFMUstate: a state of this instance from bytes, new or, when `existing` is a
+    /// state of this instance, that state overwritten (the instance itself is not changed;
+    /// fmi2SetFMUstate makes the state current). Refused bytes leave `existing` as it was.
+    pub fn deserialize_fmu_state(&mut self, existing: ffi::fmi2FMUstate, bytes: &[u8]) -> CallResult<ffi::fmi2FMUstate> {
+        let snapshot = fmu_state::decode(bytes).map_err(|e| Failure::error(format!("the serialized state is refused: {e}")))?;
+        if let Some(b) = self.fmu_states.get_mut(&(existing as usize)) {
+            b.snapshot = snapshot;
+            b.serialized = OnceCell::new();
+            return Ok(existing);
+        }
+        Ok(self.register(snapshot))
     }
 
     /// Map value references to variables (all or nothing). A vr of another base type is named.
@@ -484,6 +631,29 @@ mod tests {
         assert!(i.setup_experiment(None, 1.0, Some(0.5)).is_err());
         i.setup_experiment(Some(1e-6), 0.5, Some(1.5)).unwrap();
         assert_eq!((i.time, i.stop_time), (0.5, Some(1.5)));
+    }
+
+    /// A state holds no thread pool, and a restore keeps the instance's own.
+    #[test]
+    fn states_leave_the_thread_pool_with_the_instance() {
+        let mut i = inst();
+        i.set_values(&[(Var::Scene, Value::String("impact")), (Var::Threads, Value::Integer(2))]).unwrap();
+        i.setup_experiment(None, 0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        let pool = |i: &Instance| i.model.sim.as_ref().unwrap().world.exec.threads();
+        assert_eq!(pool(&i), 2);
+        let s = i.get_fmu_state(std::ptr::null_mut()).unwrap();
+        let held = &i.fmu_states[&(s as usize)].snapshot;
+        assert_eq!(held.model.sim.as_ref().unwrap().world.exec.threads(), 1, "the state has no pool");
+        assert_eq!(pool(&i), 2, "the instance keeps its pool");
+        i.do_step(0.0, 1e-4).unwrap();
+        i.set_fmu_state(s).unwrap();
+        assert_eq!(pool(&i), 2, "the restored world runs on the instance's pool");
+        assert_eq!(i.time, 0.0);
+        assert_eq!(i.fmu_state_count(), 1);
+        i.free_fmu_state(s).unwrap();
+        assert_eq!(i.fmu_state_count(), 0);
     }
 
     /// The FMU adopts the master's communication point (t + h), not its own sum.

@@ -4,7 +4,7 @@
 
 use crate::variables::{Causality, Initial, VarInfo, Variability};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum State {
     Instantiated,
     InitializationMode,

@@ -275,27 +275,10 @@ fn unsupported_functions_say_so() {
     let f = small("unsupported");
     f.init(0.0);
     let b = lib();
-    let mut state: sys::fmi2FMUstate = 0x1 as _;
-    let mut size = 99usize;
     let vrs = [vr::FRACTION_RAYLEIGH];
     let mut r = [0.0];
     let order = [1];
     unsafe {
-        assert_eq!(b.fmi2GetFMUstate(f.c, &mut state), ERROR);
-        assert!(state.is_null());
-        f.expect_log(ERROR, &["fmi2GetFMUstate: not supported (canGetAndSetFMUstate=false"]);
-        assert_eq!(b.fmi2SetFMUstate(f.c, 0x8 as _), ERROR);
-        f.expect_log(ERROR, &["fmi2SetFMUstate: not supported"]);
-        let mut none: sys::fmi2FMUstate = null_mut();
-        assert_eq!(b.fmi2FreeFMUstate(f.c, &mut none), OK, "freeing no state is a no-op");
-        let mut some: sys::fmi2FMUstate = 0x8 as _;
-        assert_eq!(b.fmi2FreeFMUstate(f.c, &mut some), ERROR);
-        assert_eq!(b.fmi2SerializedFMUstateSize(f.c, 0x8 as _, &mut size), ERROR);
-        assert_eq!(size, 0);
-        f.expect_log(ERROR, &["fmi2SerializedFMUstateSize: not supported", "canSerializeFMUstate=false"]);
-        assert_eq!(b.fmi2SerializeFMUstate(f.c, 0x8 as _, null_mut(), 0), ERROR);
-        assert_eq!(b.fmi2DeSerializeFMUstate(f.c, null(), 0, &mut state), ERROR);
-        f.expect_log(ERROR, &["fmi2DeSerializeFMUstate: not supported"]);
         assert_eq!(
             b.fmi2GetDirectionalDerivative(f.c, vrs.as_ptr(), 1, [vr::WALL_VELOCITY].as_ptr(), 1, [1.0].as_ptr(), r.as_mut_ptr()),
             ERROR

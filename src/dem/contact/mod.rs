@@ -19,7 +19,7 @@ pub struct Normal {
 }
 
 /// Which normal law, resolved at initialization.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum NormalLaw {
     Hertz,
     Hooke { characteristic_velocity: f64 },

@@ -46,7 +46,7 @@ pub struct Domain {
     pub periodic: [bool; 3],
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MaterialSpec {
     pub youngs_modulus: f64,
     pub poisson_ratio: f64,
@@ -56,7 +56,7 @@ pub struct MaterialSpec {
 /// Prescribed sinusoidal motion of a driven wall along its normal, added to the FMU input
 /// `wall_velocity`: v(t) = amplitude * 2 pi frequency * cos(2 pi frequency t), i.e. the displacement is
 /// amplitude * sin(2 pi frequency t).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Drive {
     pub amplitude: f64,
     pub frequency: f64,
