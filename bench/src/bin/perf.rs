@@ -16,6 +16,8 @@ mod overheads;
 mod scaling;
 #[path = "../perf/scenes.rs"]
 mod scenes;
+#[path = "../perf/state.rs"]
+mod state;
 
 use clap::{Parser, Subcommand};
 
@@ -78,6 +80,12 @@ enum Cmd {
     /// The default experiment (0.2 s at dt = 1e-5 s: 20,000 DEM steps) of every built-in scene,
     /// through `Model::do_step` in communication steps of 1 ms, as the FMU runs it.
     Builtin,
+    /// FMU states on the settled bed and the gas: Get + Set and Serialize + DeSerialize against one
+    /// DEM step, and the serialized size per particle and per contact.
+    State {
+        #[arg(long, default_value_t = 21)]
+        runs: usize,
+    },
     /// One scaling run (started by `scaling`).
     #[command(hide = true)]
     ScalingChild {
@@ -134,6 +142,12 @@ fn main() {
             );
         }
         Cmd::Builtin => builtin(),
+        Cmd::State { runs } => {
+            let list = compare::scenes(&["bed".into(), "gas".into()], 1.0);
+            let rows: Vec<_> = list.iter().map(|(name, scene, _)| state::measure(name, scene, runs, 100)).collect();
+            println!("machine: {}", common::machine());
+            state::print(&rows);
+        }
         Cmd::Overheads { runs, bed_steps, calls } => {
             let o = overheads::overheads(runs, bed_steps, calls);
             print_overheads(&o);
