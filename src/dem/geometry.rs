@@ -3,7 +3,7 @@
 use crate::math::Vec3;
 
 /// The box the bins cover, and which axes are periodic.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Geometry {
     pub lo: Vec3,
     pub hi: Vec3,

@@ -11,7 +11,7 @@ use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
 use crate::math::Vec3;
 
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     pub skin: f64,
     /// Pairs of particle i: `partner[start[i]..start[i + 1]]`, every partner j > i, sorted.
@@ -49,6 +49,7 @@ pub struct NeighborList {
     pub cell_start: Vec<u32>,
     pub cell_size: Vec3,
     /// Work arrays kept from build to build, so that a build allocates nothing once warm.
+    #[serde(skip)]
     scratch: Scratch,
 }
 

@@ -239,11 +239,11 @@ unsafe fn set_values<T: Copy>(
     )
 }
 
-// The FMU-state, derivative and asynchronous functions answer "not supported": the XML must not
-// claim them (flipping a flag without implementing the functions fails the build).
+// The FMU-state functions work (the XML must say so); the derivative and asynchronous functions
+// answer "not supported" (the XML must not claim them: flipping a flag fails the build).
 const _: () = {
-    assert!(!variables::CAN_GET_AND_SET_FMU_STATE);
-    assert!(!variables::CAN_SERIALIZE_FMU_STATE);
+    assert!(variables::CAN_GET_AND_SET_FMU_STATE);
+    assert!(variables::CAN_SERIALIZE_FMU_STATE);
     assert!(!variables::PROVIDES_DIRECTIONAL_DERIVATIVE);
     assert!(!variables::CAN_INTERPOLATE_INPUTS);
     assert!(!variables::CAN_RUN_ASYNCHRONUOUSLY);
@@ -501,71 +501,102 @@ pub unsafe extern "C" fn fmi2SetString(
 }
 
 // ---------------------------------------------------------------------------------------------
-// FMU state, directional derivatives: not supported (capability flags false in the XML)
+// FMU state (capability flags true in the XML); directional derivatives: not supported
 // ---------------------------------------------------------------------------------------------
-
-fn fmu_state_not_supported() -> CallResult {
-    not_supported(&format!(
-        "canGetAndSetFMUstate={}, canSerializeFMUstate={}",
-        variables::CAN_GET_AND_SET_FMU_STATE,
-        variables::CAN_SERIALIZE_FMU_STATE
-    ))
-}
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    if let Some(s) = FMUstate.as_mut() {
-        *s = std::ptr::null_mut();
-    }
-    call(c, Function::GetFMUstate, String::new, |_| fmu_state_not_supported())
+    call(
+        c,
+        Function::GetFMUstate,
+        || format!("FMUstate = {FMUstate:p}"),
+        |inst| {
+            let out = out_ptr(FMUstate, "FMUstate")?;
+            *out = inst.get_fmu_state(*out)?;
+            Ok(fmi2OK)
+        },
+    )
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, _FMUstate: fmi2FMUstate) -> fmi2Status {
-    call(c, Function::SetFMUstate, String::new, |_| fmu_state_not_supported())
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    call(c, Function::SetFMUstate, || format!("FMUstate = {FMUstate:p}"), |inst| inst.set_fmu_state(FMUstate))
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    call(c, Function::FreeFMUstate, String::new, |_| {
-        // Freeing "no state" is a no-op by the standard; this FMU never hands out a state.
-        if FMUstate.is_null() || (*FMUstate).is_null() {
+    call(
+        c,
+        Function::FreeFMUstate,
+        || format!("FMUstate = {FMUstate:p}"),
+        |inst| {
+            // Freeing "no state" (a NULL pointer, or a pointer to NULL) is a no-op by the standard.
+            if FMUstate.is_null() || (*FMUstate).is_null() {
+                return Ok(fmi2OK);
+            }
+            inst.free_fmu_state(*FMUstate)?;
+            *FMUstate = std::ptr::null_mut();
             Ok(fmi2OK)
-        } else {
-            fmu_state_not_supported()
-        }
-    })
+        },
+    )
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, _FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
-    if let Some(s) = size.as_mut() {
-        *s = 0;
-    }
-    call(c, Function::SerializedFMUstateSize, String::new, |_| fmu_state_not_supported())
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+    call(
+        c,
+        Function::SerializedFMUstateSize,
+        || format!("FMUstate = {FMUstate:p}"),
+        |inst| {
+            let out = out_ptr(size, "size")?;
+            *out = inst.serialized_fmu_state_size(FMUstate)?;
+            Ok(fmi2OK)
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: fmi2Component,
-    _FMUstate: fmi2FMUstate,
-    _serializedState: *mut fmi2Byte,
-    _size: usize,
+    FMUstate: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
 ) -> fmi2Status {
-    call(c, Function::SerializeFMUstate, String::new, |_| fmu_state_not_supported())
+    call(
+        c,
+        Function::SerializeFMUstate,
+        || format!("FMUstate = {FMUstate:p}, size = {size}"),
+        |inst| {
+            if size == 0 {
+                return Err(Failure::error("size = 0: a serialized state is never empty (see fmi2SerializedFMUstateSize)"));
+            }
+            let out = slice_mut(serializedState as *mut u8, size, "serializedState")?;
+            inst.serialize_fmu_state(FMUstate, out)
+        },
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: fmi2Component,
-    _serializedState: *const fmi2Byte,
-    _size: usize,
+    serializedState: *const fmi2Byte,
+    size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    if let Some(s) = FMUstate.as_mut() {
-        *s = std::ptr::null_mut();
-    }
-    call(c, Function::DeSerializeFMUstate, String::new, |_| fmu_state_not_supported())
+    call(
+        c,
+        Function::DeSerializeFMUstate,
+        || format!("serializedState = {serializedState:p}, size = {size}, FMUstate = {FMUstate:p}"),
+        |inst| {
+            let out = out_ptr(FMUstate, "FMUstate")?;
+            if size == 0 {
+                return Err(Failure::error("size = 0: the serialized state is empty"));
+            }
+            let bytes = slice(serializedState as *const u8, size, "serializedState")?;
+            *out = inst.deserialize_fmu_state(*out, bytes)?;
+            Ok(fmi2OK)
+        },
+    )
 }
 
 #[no_mangle]
@@ -846,6 +877,7 @@ mod tests {
     fn instantiate(cap: &fmi_test_logger::Capture, name: &std::ffi::CStr) -> fmi2Component {
         let cb = callbacks(cap);
         let guid = CString::new(variables::GUID).unwrap();
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         let c = unsafe { fmi2Instantiate(name.as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
         assert!(!c.is_null());
         c
@@ -857,16 +889,21 @@ mod tests {
     fn a_panic_becomes_fatal_with_a_message_and_only_free_remains() {
         let cap = fmi_test_logger::Capture::new();
         let c = instantiate(&cap, c"p");
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         let s = unsafe { call(c, Function::SetupExperiment, String::new, |_| panic!("boom 100% %s")) };
         assert_eq!(s, fmi2Fatal);
         let fatal = cap.matching(fmi2Fatal, &["fmi2SetupExperiment: internal error (panic: boom 100% %s)"]);
         assert_eq!(fatal.len(), 1, "{}", cap.dump());
         assert_eq!(fatal[0].category, "logStatusFatal");
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         assert_eq!(unsafe { (*(c as *mut Instance)).state }, State::Fatal);
         // Everything but fmi2FreeInstance is refused now, with a reason.
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         assert_eq!(unsafe { fmi2Reset(c) }, fmi2Error);
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         assert_eq!(unsafe { fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) }, fmi2Error);
         assert!(!cap.matching(fmi2Error, &["fmi2Reset: illegal call sequence: not allowed in state Fatal"]).is_empty());
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         unsafe { fmi2FreeInstance(c) };
     }
 
@@ -876,6 +913,7 @@ mod tests {
     fn refusals_name_the_latest_error_or_the_panic_after_it() {
         let cap = fmi_test_logger::Capture::new();
         let c = instantiate(&cap, c"q");
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         let s = unsafe {
             call(c, Function::SetupExperiment, String::new, |inst| {
                 inst.state = State::Error;
@@ -883,6 +921,7 @@ mod tests {
             })
         };
         assert_eq!(s, fmi2Error);
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         assert_eq!(unsafe { fmi2EnterInitializationMode(c) }, fmi2Error);
         assert!(
             !cap.matching(
@@ -893,8 +932,10 @@ mod tests {
             "{}",
             cap.dump()
         );
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         let s = unsafe { call(c, Function::GetReal, String::new, |_| panic!("boom in getreal")) };
         assert_eq!(s, fmi2Fatal);
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         assert_eq!(unsafe { fmi2Reset(c) }, fmi2Error);
         let refused = cap.matching(fmi2Error, &["fmi2Reset: illegal call sequence: not allowed in state Fatal"]);
         assert_eq!(refused.len(), 1, "{}", cap.dump());
@@ -903,6 +944,7 @@ mod tests {
             "{}",
             refused[0].message
         );
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         unsafe { fmi2FreeInstance(c) };
     }
 
@@ -910,6 +952,7 @@ mod tests {
     fn a_null_or_foreign_component_is_refused() {
         let mut not_an_instance = [0u64; 64];
         let p = not_an_instance.as_mut_ptr() as fmi2Component;
+        // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         unsafe {
             assert_eq!(fmi2Reset(std::ptr::null_mut()), fmi2Error);
             assert_eq!(fmi2Reset(p), fmi2Error);

@@ -2,7 +2,7 @@
 //! side by side with LIGGGHTS 3.8 (serial). See docs/performance.md.
 
 use clap::{Parser, Subcommand};
-use dem_bench::perf::{common, compare, overheads, scaling, scenes};
+use dem_bench::perf::{common, compare, overheads, scaling, scenes, state};
 
 #[derive(Parser)]
 #[command(about = "Performance benchmarks of DemStepMonitor (docs/performance.md)")]
@@ -63,6 +63,12 @@ enum Cmd {
     /// The default experiment (0.2 s at dt = 1e-5 s: 20,000 DEM steps) of every built-in scene,
     /// through `Model::do_step` in communication steps of 1 ms, as the FMU runs it.
     Builtin,
+    /// FMU states on the settled bed and the gas: Get + Set and Serialize + DeSerialize against one
+    /// DEM step, and the serialized size per particle and per contact.
+    State {
+        #[arg(long, default_value_t = 21)]
+        runs: usize,
+    },
     /// One scaling run (started by `scaling`).
     #[command(hide = true)]
     ScalingChild {
@@ -120,6 +126,12 @@ fn main() {
             );
         }
         Cmd::Builtin => builtin(),
+        Cmd::State { runs } => {
+            let list = compare::scenes(&["bed".into(), "gas".into()], 1.0);
+            let rows: Vec<_> = list.iter().map(|(name, scene, _)| state::measure(name, scene, runs, 100)).collect();
+            println!("machine: {}", common::machine());
+            state::print(&rows);
+        }
         Cmd::Overheads { runs, bed_steps, calls } => {
             let o = overheads::overheads(runs, bed_steps, calls);
             print_overheads(&o);

@@ -9,3 +9,4 @@ pub mod compare;
 pub mod overheads;
 pub mod scaling;
 pub mod scenes;
+pub mod state;

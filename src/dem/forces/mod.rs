@@ -44,7 +44,7 @@ use crate::dem::walls::Wall;
 use crate::math::Vec3;
 
 /// What a scene uses; each `false` selects a cheaper kernel.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Features {
     /// Tangential history, torques and rotation.
     pub tangential: bool,
@@ -62,7 +62,7 @@ impl Features {
 }
 
 /// The other side of a contact.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Partner {
     /// A particle, by its index.
     Particle(u32),
@@ -77,7 +77,7 @@ impl Default for Partner {
 }
 
 /// The worst overlap of a pass (for the explosion check).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Worst {
     /// Overlap / smaller radius.
     pub ratio: f64,

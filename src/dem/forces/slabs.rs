@@ -4,7 +4,7 @@ use crate::dem::neighbor::NeighborList;
 
 /// Contiguous particle ranges of whole cell layers, balanced by particle count; a multiple of 3 of
 /// them (or one, for small systems).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Slabs {
     /// Slab s holds particles bounds[s]..bounds[s + 1].
     pub bounds: Vec<usize>,

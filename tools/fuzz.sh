@@ -4,14 +4,14 @@
 # target crashes, hangs (a single input running longer than TIMEOUT seconds), leaks or runs out of
 # memory; the reproducer is then in fuzz/artifacts/<target>/.
 #
-#   tools/fuzz_hostile.sh SECONDS [TARGET...]
+#   tools/fuzz.sh SECONDS [TARGET...]
 #
 # New inputs that reach new code go to target/fuzz-corpus/<target>/ (not into the repository);
 # copy interesting ones into fuzz/corpus/<target>/ by hand. Needs a nightly toolchain and
 # cargo-fuzz (`cargo install cargo-fuzz`).
 set -u -o pipefail
 
-seconds=${1:?usage: tools/fuzz_hostile.sh SECONDS [TARGET...]}
+seconds=${1:?usage: tools/fuzz.sh SECONDS [TARGET...]}
 shift
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root/fuzz"
