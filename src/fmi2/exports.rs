@@ -7,11 +7,13 @@
 //!
 //! # Safety
 //! All functions are `unsafe extern "C"`: the caller (the master) must pass pointers as the FMI 2.0
-//! standard says: a component from fmi2Instantiate (or NULL, which is refused), and arrays of at
-//! least the given lengths.
+//! standard says: a component from fmi2Instantiate that is not yet freed (or NULL, which is
+//! refused), used by one thread at a time; arrays of at least the given lengths (or NULL, refused
+//! when the length is not 0), not written by anyone else during the call; strings NUL-terminated
+//! (or NULL); out-pointers to writable memory (or NULL, refused). The `// SAFETY:` comments below
+//! call this "the pointer contract".
 #![allow(non_snake_case, non_upper_case_globals)]
 #![allow(clippy::missing_safety_doc)]
-#![allow(unsafe_op_in_unsafe_fn, reason = "every function here relies throughout on the master's pointer contract (`# Safety` above)")]
 
 use std::any::Any;
 use std::ffi::{c_char, CStr};
@@ -28,16 +30,33 @@ use crate::variables::{self, BaseType, Value, Var};
 // ---------------------------------------------------------------------------------------------
 
 /// The instance behind a component pointer, if it looks like one of ours.
+///
+/// # Safety
+/// `c` is NULL or a component from fmi2Instantiate (the pointer contract). The magic number makes
+/// a freed or foreign pointer likely to be refused, but cannot make reading one defined.
 unsafe fn instance_ptr(c: fmi2Component) -> Option<*mut Instance> {
     if c.is_null() || !(c as usize).is_multiple_of(std::mem::align_of::<Instance>()) {
         return None;
     }
     let p = c as *mut Instance;
-    if (*p).magic_ok() {
+    // SAFETY: p is non-NULL and aligned (checked above) and, by the caller's contract, points to
+    // an Instance that fmi2Instantiate boxed.
+    if unsafe { (*p).magic_ok() } {
         Some(p)
     } else {
         None
     }
+}
+
+/// The instance behind a component pointer, borrowed for one FMI call; None if it is not ours.
+///
+/// # Safety
+/// As for `instance_ptr`; besides, no other reference to the instance exists while the returned
+/// one lives (the master calls an instance from one thread at a time, FMI 2.0 section 2.1.5).
+unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
+    // SAFETY: instance_ptr's contract is ours; a pointer it returns is a live, aligned Instance,
+    // and the caller guarantees the borrow is unique.
+    unsafe { instance_ptr(c).map(|p| &mut *p) }
 }
 
 pub(crate) fn panic_text(payload: &(dyn Any + Send)) -> String {
@@ -50,30 +69,26 @@ pub(crate) fn panic_text(payload: &(dyn Any + Send)) -> String {
     }
 }
 
-/// Run `body` on the instance behind `c` for FMI function `f`: the common frame of every shim.
-/// `args` renders the arguments for logFmiCalls (only evaluated when that category is on).
-pub(crate) unsafe fn call(
-    c: fmi2Component,
+/// Run `body` on the instance `inst` (from `instance`) for FMI function `f`: the common frame of
+/// every shim. `args` renders the arguments for logFmiCalls (only evaluated when that category is
+/// on).
+pub(crate) fn call(
+    inst: Option<&mut Instance>,
     f: Function,
     args: impl FnOnce() -> String,
     body: impl FnOnce(&mut Instance) -> CallResult,
 ) -> fmi2Status {
-    let Some(p) = instance_ptr(c) else {
+    let Some(inst) = inst else {
         // No instance, so no logger to tell: the status is all the master gets.
         return fmi2Error;
     };
     let result = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: p is one of our instances (checked above); the master calls an instance from
-        // one thread at a time (FMI 2.0 section 2.1.5).
-        let inst = unsafe { &mut *p };
         f.check(inst.state).map_err(|e| match (&inst.failure_cause, inst.state) {
             (Some(cause), State::Error | State::Fatal) => Failure::error(format!("{e} (the earlier failure: {cause})")),
             _ => Failure::error(e),
         })?;
-        body(inst)
+        body(&mut *inst)
     }));
-    // SAFETY: as above; the borrow inside the closure has ended.
-    let inst = &mut *p;
     let failed_before = matches!(inst.state, State::Error | State::Fatal) && inst.failure_cause.is_some();
     let status = match result {
         Ok(Ok(status)) => status,
@@ -106,6 +121,12 @@ fn impossible_length<T>(n: usize, what: &str) -> Result<(), Failure> {
     Ok(())
 }
 
+/// An array argument `p` of `n` elements as a slice; a NULL `p` with `n` > 0 and an impossible
+/// `n` are refused, naming the argument `what`.
+///
+/// # Safety
+/// `p` is NULL or points to at least `n` initialised elements that nobody writes while the slice
+/// lives (the pointer contract).
 unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Failure> {
     if n == 0 {
         Ok(&[])
@@ -113,10 +134,17 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Fai
         Err(Failure::error(format!("{what} is NULL, but its length is {n}")))
     } else {
         impossible_length::<T>(n, what)?;
-        Ok(std::slice::from_raw_parts(p, n))
+        // SAFETY: p is non-NULL and n is a possible length (both checked above); the caller
+        // guarantees n readable elements at p, unchanged while the slice lives.
+        Ok(unsafe { std::slice::from_raw_parts(p, n) })
     }
 }
 
+/// As `slice`, for an array the FMU writes.
+///
+/// # Safety
+/// `p` is NULL or points to at least `n` writable elements that nobody else reads or writes while
+/// the slice lives (the pointer contract).
 unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], Failure> {
     if n == 0 {
         Ok(&mut [])
@@ -124,21 +152,46 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T
         Err(Failure::error(format!("{what} is NULL, but its length is {n}")))
     } else {
         impossible_length::<T>(n, what)?;
-        Ok(std::slice::from_raw_parts_mut(p, n))
+        // SAFETY: as in `slice`; the caller guarantees the n elements are writable and not
+        // accessed by anyone else while the slice lives.
+        Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
     }
 }
 
+/// An out-pointer argument as a reference; NULL is refused, naming the argument `what`.
+///
+/// # Safety
+/// `p` is NULL or points to one writable, initialised element that nobody else accesses while the
+/// reference lives (the pointer contract).
 unsafe fn out_ptr<'a, T>(p: *mut T, what: &str) -> Result<&'a mut T, Failure> {
-    p.as_mut().ok_or_else(|| Failure::error(format!("{what} is NULL")))
+    // SAFETY: as_mut handles NULL; otherwise the caller guarantees a valid, unaliased element.
+    unsafe { p.as_mut() }.ok_or_else(|| Failure::error(format!("{what} is NULL")))
 }
 
 /// A C string argument: None for NULL; invalid UTF-8 is replaced (only used for names/URIs).
+///
+/// # Safety
+/// `s` is NULL or a NUL-terminated string that stays unchanged while the result lives (the
+/// pointer contract).
 unsafe fn opt_str<'a>(s: *const c_char) -> Option<std::borrow::Cow<'a, str>> {
     if s.is_null() {
         None
     } else {
-        Some(CStr::from_ptr(s).to_string_lossy())
+        // SAFETY: s is non-NULL (checked above) and NUL-terminated by the caller's contract.
+        Some(unsafe { CStr::from_ptr(s) }.to_string_lossy())
     }
+}
+
+/// A C string argument that must be present and valid UTF-8; `what` names it in the refusal.
+///
+/// # Safety
+/// As for `opt_str`.
+unsafe fn req_str<'a>(s: *const c_char, what: impl std::fmt::Display) -> Result<&'a str, Failure> {
+    if s.is_null() {
+        return Err(Failure::error(format!("{what} is NULL")));
+    }
+    // SAFETY: s is non-NULL (checked above) and NUL-terminated by the caller's contract.
+    unsafe { CStr::from_ptr(s) }.to_str().map_err(|_| Failure::error(format!("{what} is not valid UTF-8")))
 }
 
 /// Most elements of an array argument that a logFmiCalls line shows (and reads): a huge or bogus
@@ -154,8 +207,13 @@ fn shown<T>(items: &[T], n: usize, show: impl Fn(&T) -> String) -> String {
     parts.join(", ")
 }
 
+/// The value references of a call for its logFmiCalls line (at most SHOWN of them are read).
+///
+/// # Safety
+/// `vr` is NULL or an array of at least `nvr` elements (the pointer contract).
 unsafe fn vrs_text(vr: *const fmi2ValueReference, nvr: usize) -> String {
-    match slice(vr, nvr.min(SHOWN), "vr") {
+    // SAFETY: at most nvr of the caller's nvr elements are read.
+    match unsafe { slice(vr, nvr.min(SHOWN), "vr") } {
         Ok(v) => format!("vr = [{}], nvr = {nvr}", shown(v, nvr, |x| x.to_string())),
         Err(_) => format!("vr = NULL, nvr = {nvr}"),
     }
@@ -174,6 +232,9 @@ fn c_bool(b: bool) -> fmi2Boolean {
 }
 
 /// The common part of fmi2GetReal/Integer/Boolean: resolve, compute if needed, convert.
+///
+/// # Safety
+/// `c`, `vr` and `value` (`nvr` elements each) as the pointer contract says.
 unsafe fn get_values<T>(
     c: fmi2Component,
     f: Function,
@@ -184,12 +245,15 @@ unsafe fn get_values<T>(
     convert: impl Fn(Value<'_>) -> Option<T>,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract, passed on by our caller).
+        unsafe { instance(c) },
         f,
-        || vrs_text(vr, nvr),
+        // SAFETY: vr has nvr elements (the pointer contract).
+        || unsafe { vrs_text(vr, nvr) },
         |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let out = slice_mut(value, nvr, "value[]")?;
+            // SAFETY: vr and value have nvr elements each and value[] is only ours to write
+            // during the call (the pointer contract).
+            let (vrs, out) = unsafe { (slice(vr, nvr, "vr[]")?, slice_mut(value, nvr, "value[]")?) };
             let (vars, status) = inst.get_values(f, base_type, vrs)?;
             for (o, var) in out.iter_mut().zip(&vars) {
                 *o = convert(variables::get(&inst.model, *var)).ok_or_else(|| Failure::error(format!("{var}: internal type mismatch")))?;
@@ -200,6 +264,10 @@ unsafe fn get_values<T>(
 }
 
 /// The common part of fmi2SetReal/Integer/Boolean/String.
+///
+/// # Safety
+/// `c`, `vr` and `value` (`nvr` elements each) as the pointer contract says; `convert` and `show`
+/// get elements of value[] only.
 #[allow(clippy::too_many_arguments)]
 unsafe fn set_values<T: Copy>(
     c: fmi2Component,
@@ -212,23 +280,26 @@ unsafe fn set_values<T: Copy>(
     show: impl Fn(&T) -> String,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract, passed on by our caller).
+        unsafe { instance(c) },
         f,
         || {
             // Without vr[] the call is refused before value[] is read: so is it here.
             let values = if !value.is_null() && vr.is_null() && nvr > 0 {
                 "(not read)".into()
             } else {
-                match slice(value, nvr.min(SHOWN), "value") {
+                // SAFETY: at most nvr of value's nvr elements are read (the pointer contract).
+                match unsafe { slice(value, nvr.min(SHOWN), "value") } {
                     Ok(v) => shown(v, nvr, &show),
                     Err(_) => "NULL".into(),
                 }
             };
-            format!("{}, value = [{values}]", vrs_text(vr, nvr))
+            // SAFETY: vr has nvr elements (the pointer contract).
+            format!("{}, value = [{values}]", unsafe { vrs_text(vr, nvr) })
         },
         |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let values = slice(value, nvr, "value[]")?;
+            // SAFETY: vr and value have nvr elements each (the pointer contract).
+            let (vrs, values) = unsafe { (slice(vr, nvr, "vr[]")?, slice(value, nvr, "value[]")?) };
             let vars = inst.resolve(base_type, vrs)?;
             let mut items: Vec<(Var, Value<'_>)> = Vec::with_capacity(nvr);
             for (k, (var, v)) in vars.iter().zip(values).enumerate() {
@@ -278,18 +349,17 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     categories: *const fmi2String,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::SetDebugLogging,
         || format!("loggingOn = {loggingOn}, nCategories = {nCategories}"),
         |inst| {
-            let cats = slice(categories, nCategories, "categories[]")?;
+            // SAFETY: categories has nCategories elements (the pointer contract).
+            let cats = unsafe { slice(categories, nCategories, "categories[]") }?;
             let mut names = Vec::with_capacity(cats.len());
             for (k, &p) in cats.iter().enumerate() {
-                if p.is_null() {
-                    return Err(Failure::error(format!("categories[{k}] is NULL")));
-                }
-                let name = CStr::from_ptr(p).to_str().map_err(|_| Failure::error(format!("categories[{k}] is not valid UTF-8")))?;
-                names.push(name);
+                // SAFETY: each category name is NULL or NUL-terminated (the pointer contract).
+                names.push(unsafe { req_str(p, format_args!("categories[{k}]")) }?);
             }
             inst.set_debug_logging(bool_arg(loggingOn), &names)
         },
@@ -310,18 +380,19 @@ pub unsafe extern "C" fn fmi2Instantiate(
     _visible: fmi2Boolean,
     loggingOn: fmi2Boolean,
 ) -> fmi2Component {
-    let callbacks = functions.as_ref();
+    // SAFETY: functions is NULL or points to the master's callback struct (the pointer contract).
+    let callbacks = unsafe { functions.as_ref() };
     let result = catch_unwind(AssertUnwindSafe(|| {
-        let name = opt_str(instanceName);
-        let guid = opt_str(fmuGUID);
-        let resources = opt_str(fmuResourceLocation);
+        // SAFETY: the three strings are NULL or NUL-terminated (the pointer contract).
+        let (name, guid, resources) = unsafe { (opt_str(instanceName), opt_str(fmuGUID), opt_str(fmuResourceLocation)) };
         Instance::new(name.as_deref(), fmuType, guid.as_deref(), resources.as_deref(), callbacks, bool_arg(loggingOn))
     }));
     match result {
         Ok(Some(inst)) => Box::into_raw(inst) as fmi2Component,
         Ok(None) => std::ptr::null_mut(),
         Err(payload) => {
-            let name = opt_str(instanceName).map(|s| s.into_owned()).unwrap_or_else(|| "?".into());
+            // SAFETY: as above.
+            let name = unsafe { opt_str(instanceName) }.map(|s| s.into_owned()).unwrap_or_else(|| "?".into());
             Logger::new(callbacks, &name, false)
                 .fatal(&format!("fmi2Instantiate: internal error (panic: {})", panic_text(payload.as_ref())));
             std::ptr::null_mut()
@@ -331,9 +402,12 @@ pub unsafe extern "C" fn fmi2Instantiate(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-    let Some(p) = instance_ptr(c) else { return };
+    // SAFETY: c is the master's component (the pointer contract).
+    let Some(p) = (unsafe { instance_ptr(c) }) else { return };
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        let mut inst = Box::from_raw(p);
+        // SAFETY: p came from Box::into_raw in fmi2Instantiate, and the master frees an instance
+        // once and calls nothing on it afterwards (the pointer contract).
+        let mut inst = unsafe { Box::from_raw(p) };
         inst.logger.call(|| "fmi2FreeInstance()".to_string());
         inst.clear_magic();
         drop(inst);
@@ -354,7 +428,8 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stopTime: fmi2Real,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::SetupExperiment,
         || {
             format!(
@@ -371,22 +446,26 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    call(c, Function::EnterInitializationMode, String::new, |inst| inst.enter_initialization_mode())
+    // SAFETY: c is the master's component (the pointer contract).
+    call(unsafe { instance(c) }, Function::EnterInitializationMode, String::new, |inst| inst.enter_initialization_mode())
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    call(c, Function::ExitInitializationMode, String::new, |inst| inst.exit_initialization_mode())
+    // SAFETY: c is the master's component (the pointer contract).
+    call(unsafe { instance(c) }, Function::ExitInitializationMode, String::new, |inst| inst.exit_initialization_mode())
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    call(c, Function::Terminate, String::new, |inst| inst.terminate())
+    // SAFETY: c is the master's component (the pointer contract).
+    call(unsafe { instance(c) }, Function::Terminate, String::new, |inst| inst.terminate())
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-    call(c, Function::Reset, String::new, |inst| inst.reset())
+    // SAFETY: c is the master's component (the pointer contract).
+    call(unsafe { instance(c) }, Function::Reset, String::new, |inst| inst.reset())
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -395,10 +474,13 @@ pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Real) -> fmi2Status {
-    get_values(c, Function::GetReal, BaseType::Real, vr, nvr, value, |v| match v {
-        Value::Real(x) => Some(x),
-        _ => None,
-    })
+    // SAFETY: c, vr and value (nvr elements each) as the pointer contract says.
+    unsafe {
+        get_values(c, Function::GetReal, BaseType::Real, vr, nvr, value, |v| match v {
+            Value::Real(x) => Some(x),
+            _ => None,
+        })
+    }
 }
 
 #[no_mangle]
@@ -408,10 +490,13 @@ pub unsafe extern "C" fn fmi2GetInteger(
     nvr: usize,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    get_values(c, Function::GetInteger, BaseType::Integer, vr, nvr, value, |v| match v {
-        Value::Integer(x) => Some(x),
-        _ => None,
-    })
+    // SAFETY: c, vr and value (nvr elements each) as the pointer contract says.
+    unsafe {
+        get_values(c, Function::GetInteger, BaseType::Integer, vr, nvr, value, |v| match v {
+            Value::Integer(x) => Some(x),
+            _ => None,
+        })
+    }
 }
 
 #[no_mangle]
@@ -421,21 +506,27 @@ pub unsafe extern "C" fn fmi2GetBoolean(
     nvr: usize,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    get_values(c, Function::GetBoolean, BaseType::Boolean, vr, nvr, value, |v| match v {
-        Value::Boolean(x) => Some(c_bool(x)),
-        _ => None,
-    })
+    // SAFETY: c, vr and value (nvr elements each) as the pointer contract says.
+    unsafe {
+        get_values(c, Function::GetBoolean, BaseType::Boolean, vr, nvr, value, |v| match v {
+            Value::Boolean(x) => Some(c_bool(x)),
+            _ => None,
+        })
+    }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2String) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetString,
-        || vrs_text(vr, nvr),
+        // SAFETY: vr has nvr elements (the pointer contract).
+        || unsafe { vrs_text(vr, nvr) },
         |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let out = slice_mut(value, nvr, "value[]")?;
+            // SAFETY: vr and value have nvr elements each and value[] is only ours to write
+            // during the call (the pointer contract).
+            let (vrs, out) = unsafe { (slice(vr, nvr, "vr[]")?, slice_mut(value, nvr, "value[]")?) };
             let (vars, status) = inst.get_values(Function::GetString, BaseType::String, vrs)?;
             for (o, s) in out.iter_mut().zip(inst.get_strings(&vars)) {
                 *o = s.as_ptr();
@@ -447,7 +538,8 @@ pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueRef
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Real) -> fmi2Status {
-    set_values(c, Function::SetReal, BaseType::Real, vr, nvr, value, |v, _| Ok(Value::Real(*v)), |v| format!("{v:e}"))
+    // SAFETY: c, vr and value (nvr elements each) as the pointer contract says.
+    unsafe { set_values(c, Function::SetReal, BaseType::Real, vr, nvr, value, |v, _| Ok(Value::Real(*v)), |v| format!("{v:e}")) }
 }
 
 #[no_mangle]
@@ -457,7 +549,8 @@ pub unsafe extern "C" fn fmi2SetInteger(
     nvr: usize,
     value: *const fmi2Integer,
 ) -> fmi2Status {
-    set_values(c, Function::SetInteger, BaseType::Integer, vr, nvr, value, |v, _| Ok(Value::Integer(*v)), |v| v.to_string())
+    // SAFETY: c, vr and value (nvr elements each) as the pointer contract says.
+    unsafe { set_values(c, Function::SetInteger, BaseType::Integer, vr, nvr, value, |v, _| Ok(Value::Integer(*v)), |v| v.to_string()) }
 }
 
 #[no_mangle]
@@ -467,7 +560,10 @@ pub unsafe extern "C" fn fmi2SetBoolean(
     nvr: usize,
     value: *const fmi2Boolean,
 ) -> fmi2Status {
-    set_values(c, Function::SetBoolean, BaseType::Boolean, vr, nvr, value, |v, _| Ok(Value::Boolean(bool_arg(*v))), |v| v.to_string())
+    // SAFETY: c, vr and value (nvr elements each) as the pointer contract says.
+    unsafe {
+        set_values(c, Function::SetBoolean, BaseType::Boolean, vr, nvr, value, |v, _| Ok(Value::Boolean(bool_arg(*v))), |v| v.to_string())
+    }
 }
 
 #[no_mangle]
@@ -477,27 +573,23 @@ pub unsafe extern "C" fn fmi2SetString(
     nvr: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
-    set_values(
-        c,
-        Function::SetString,
-        BaseType::String,
-        vr,
-        nvr,
-        value,
-        |p, k| {
-            if p.is_null() {
-                return Err(Failure::error(format!("value[{k}] is NULL")));
-            }
-            // SAFETY: the master passes NUL-terminated strings.
-            let s = unsafe { CStr::from_ptr(*p) }.to_str().map_err(|_| Failure::error(format!("value[{k}] is not valid UTF-8")))?;
-            Ok(Value::String(s))
-        },
-        // SAFETY: p points into the master's array of strings, each NUL-terminated or NULL.
-        |p| match unsafe { opt_str(*p) } {
-            Some(s) => format!("{s:?}"),
-            None => "NULL".into(),
-        },
-    )
+    // SAFETY: c, vr and value (nvr elements each) as the pointer contract says; the closures get
+    // elements of value[], each NULL or a NUL-terminated string by the same contract.
+    unsafe {
+        set_values(
+            c,
+            Function::SetString,
+            BaseType::String,
+            vr,
+            nvr,
+            value,
+            |p, k| Ok(Value::String(req_str(*p, format_args!("value[{k}]"))?)),
+            |p| match opt_str(*p) {
+                Some(s) => format!("{s:?}"),
+                None => "NULL".into(),
+            },
+        )
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -507,11 +599,13 @@ pub unsafe extern "C" fn fmi2SetString(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetFMUstate,
         || format!("FMUstate = {FMUstate:p}"),
         |inst| {
-            let out = out_ptr(FMUstate, "FMUstate")?;
+            // SAFETY: FMUstate is NULL or points to the master's writable FMUstate (the pointer contract).
+            let out = unsafe { out_ptr(FMUstate, "FMUstate") }?;
             *out = inst.get_fmu_state(*out)?;
             Ok(fmi2OK)
         },
@@ -520,22 +614,30 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FM
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
-    call(c, Function::SetFMUstate, || format!("FMUstate = {FMUstate:p}"), |inst| inst.set_fmu_state(FMUstate))
+    // SAFETY: c is the master's component (the pointer contract).
+    call(unsafe { instance(c) }, Function::SetFMUstate, || format!("FMUstate = {FMUstate:p}"), |inst| inst.set_fmu_state(FMUstate))
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::FreeFMUstate,
         || format!("FMUstate = {FMUstate:p}"),
         |inst| {
             // Freeing "no state" (a NULL pointer, or a pointer to NULL) is a no-op by the standard.
-            if FMUstate.is_null() || (*FMUstate).is_null() {
+            if FMUstate.is_null() {
                 return Ok(fmi2OK);
             }
-            inst.free_fmu_state(*FMUstate)?;
-            *FMUstate = std::ptr::null_mut();
+            // SAFETY: FMUstate is non-NULL (checked above) and points to the master's state
+            // variable, ours to read and write during the call (the pointer contract).
+            let state = unsafe { &mut *FMUstate };
+            if state.is_null() {
+                return Ok(fmi2OK);
+            }
+            inst.free_fmu_state(*state)?;
+            *state = std::ptr::null_mut();
             Ok(fmi2OK)
         },
     )
@@ -544,11 +646,13 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::SerializedFMUstateSize,
         || format!("FMUstate = {FMUstate:p}"),
         |inst| {
-            let out = out_ptr(size, "size")?;
+            // SAFETY: size is NULL or points to the master's writable size (the pointer contract).
+            let out = unsafe { out_ptr(size, "size") }?;
             *out = inst.serialized_fmu_state_size(FMUstate)?;
             Ok(fmi2OK)
         },
@@ -563,14 +667,17 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     size: usize,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::SerializeFMUstate,
         || format!("FMUstate = {FMUstate:p}, size = {size}"),
         |inst| {
             if size == 0 {
                 return Err(Failure::error("size = 0: a serialized state is never empty (see fmi2SerializedFMUstateSize)"));
             }
-            let out = slice_mut(serializedState as *mut u8, size, "serializedState")?;
+            // SAFETY: serializedState has size bytes, ours to write during the call (the pointer
+            // contract).
+            let out = unsafe { slice_mut(serializedState as *mut u8, size, "serializedState") }?;
             inst.serialize_fmu_state(FMUstate, out)
         },
     )
@@ -584,15 +691,18 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::DeSerializeFMUstate,
         || format!("serializedState = {serializedState:p}, size = {size}, FMUstate = {FMUstate:p}"),
         |inst| {
-            let out = out_ptr(FMUstate, "FMUstate")?;
+            // SAFETY: FMUstate is NULL or points to the master's writable FMUstate (the pointer contract).
+            let out = unsafe { out_ptr(FMUstate, "FMUstate") }?;
             if size == 0 {
                 return Err(Failure::error("size = 0: the serialized state is empty"));
             }
-            let bytes = slice(serializedState as *const u8, size, "serializedState")?;
+            // SAFETY: serializedState has size bytes (the pointer contract).
+            let bytes = unsafe { slice(serializedState as *const u8, size, "serializedState") }?;
             *out = inst.deserialize_fmu_state(*out, bytes)?;
             Ok(fmi2OK)
         },
@@ -609,7 +719,8 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dvKnown: *const fmi2Real,
     _dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
-    call(c, Function::GetDirectionalDerivative, String::new, |_| {
+    // SAFETY: c is the master's component (the pointer contract).
+    call(unsafe { instance(c) }, Function::GetDirectionalDerivative, String::new, |_| {
         not_supported(&format!("providesDirectionalDerivative={}", variables::PROVIDES_DIRECTIONAL_DERIVATIVE))
     })
 }
@@ -627,9 +738,11 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     _value: *const fmi2Real,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::SetRealInputDerivatives,
-        || vrs_text(vr, nvr),
+        // SAFETY: vr has nvr elements (the pointer contract).
+        || unsafe { vrs_text(vr, nvr) },
         |_| not_supported(&format!("canInterpolateInputs={}", variables::CAN_INTERPOLATE_INPUTS)),
     )
 }
@@ -643,9 +756,11 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     _value: *mut fmi2Real,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetRealOutputDerivatives,
-        || vrs_text(vr, nvr),
+        // SAFETY: vr has nvr elements (the pointer contract).
+        || unsafe { vrs_text(vr, nvr) },
         |_| not_supported(&format!("maxOutputDerivativeOrder={}", variables::MAX_OUTPUT_DERIVATIVE_ORDER)),
     )
 }
@@ -658,7 +773,8 @@ pub unsafe extern "C" fn fmi2DoStep(
     noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::DoStep,
         || {
             format!(
@@ -672,7 +788,8 @@ pub unsafe extern "C" fn fmi2DoStep(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
     // Allowed only in StepInProgress, which never happens: the state check refuses it.
-    call(c, Function::CancelStep, String::new, |_| Err(Failure::error("there is no step in progress")))
+    // SAFETY: c is the master's component (the pointer contract).
+    call(unsafe { instance(c) }, Function::CancelStep, String::new, |_| Err(Failure::error("there is no step in progress")))
 }
 
 fn kind_name(s: fmi2StatusKind) -> String {
@@ -700,11 +817,13 @@ const NO_ASYNC: &str = "fmi2DoStep never returns fmi2Pending (canRunAsynchronuou
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetStatus,
         || format!("s = {}", kind_name(s)),
         |_| {
-            out_ptr(value, "value")?;
+            // SAFETY: value is NULL or points to the master's writable value (the pointer contract).
+            unsafe { out_ptr(value, "value") }?;
             status_unavailable(s, NO_ASYNC)
         },
     )
@@ -713,11 +832,13 @@ pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, valu
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetRealStatus,
         || format!("s = {}", kind_name(s)),
         |inst| {
-            let out = out_ptr(value, "value")?;
+            // SAFETY: value is NULL or points to the master's writable value (the pointer contract).
+            let out = unsafe { out_ptr(value, "value") }?;
             if s == fmi2LastSuccessfulTime {
                 *out = inst.time;
                 Ok(fmi2OK)
@@ -731,11 +852,13 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetIntegerStatus,
         || format!("s = {}", kind_name(s)),
         |_| {
-            out_ptr(value, "value")?;
+            // SAFETY: value is NULL or points to the master's writable value (the pointer contract).
+            unsafe { out_ptr(value, "value") }?;
             status_unavailable(s, "FMI 2.0 defines no Integer status")
         },
     )
@@ -744,11 +867,13 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKin
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetBooleanStatus,
         || format!("s = {}", kind_name(s)),
         |_| {
-            let out = out_ptr(value, "value")?;
+            // SAFETY: value is NULL or points to the master's writable value (the pointer contract).
+            let out = unsafe { out_ptr(value, "value") }?;
             if s == fmi2Terminated {
                 // This FMU never asks to end the simulation.
                 *out = fmi2False;
@@ -763,11 +888,13 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKin
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
     call(
-        c,
+        // SAFETY: c is the master's component (the pointer contract).
+        unsafe { instance(c) },
         Function::GetStringStatus,
         || format!("s = {}", kind_name(s)),
         |_| {
-            out_ptr(value, "value")?;
+            // SAFETY: value is NULL or points to the master's writable value (the pointer contract).
+            unsafe { out_ptr(value, "value") }?;
             status_unavailable(s, NO_ASYNC)
         },
     )
@@ -789,7 +916,8 @@ macro_rules! model_exchange_stub {
         #[no_mangle]
         pub unsafe extern "C" fn $name(c: fmi2Component $(, $arg: $ty)*) -> fmi2Status {
             $( let _ = $arg; )*
-            call(c, Function::ModelExchange(stringify!($name)), String::new, |_| me_only())
+            // SAFETY: c is the master's component (the pointer contract).
+            call(unsafe { instance(c) }, Function::ModelExchange(stringify!($name)), String::new, |_| me_only())
         }
     };
 }
@@ -890,7 +1018,7 @@ mod tests {
         let cap = fmi_test_logger::Capture::new();
         let c = instantiate(&cap, c"p");
         // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
-        let s = unsafe { call(c, Function::SetupExperiment, String::new, |_| panic!("boom 100% %s")) };
+        let s = call(unsafe { instance(c) }, Function::SetupExperiment, String::new, |_| panic!("boom 100% %s"));
         assert_eq!(s, fmi2Fatal);
         let fatal = cap.matching(fmi2Fatal, &["fmi2SetupExperiment: internal error (panic: boom 100% %s)"]);
         assert_eq!(fatal.len(), 1, "{}", cap.dump());
@@ -914,12 +1042,10 @@ mod tests {
         let cap = fmi_test_logger::Capture::new();
         let c = instantiate(&cap, c"q");
         // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
-        let s = unsafe {
-            call(c, Function::SetupExperiment, String::new, |inst| {
-                inst.state = State::Error;
-                Err(Failure::error("scene broke"))
-            })
-        };
+        let s = call(unsafe { instance(c) }, Function::SetupExperiment, String::new, |inst| {
+            inst.state = State::Error;
+            Err(Failure::error("scene broke"))
+        });
         assert_eq!(s, fmi2Error);
         // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         assert_eq!(unsafe { fmi2EnterInitializationMode(c) }, fmi2Error);
@@ -933,7 +1059,7 @@ mod tests {
             cap.dump()
         );
         // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
-        let s = unsafe { call(c, Function::GetReal, String::new, |_| panic!("boom in getreal")) };
+        let s = call(unsafe { instance(c) }, Function::GetReal, String::new, |_| panic!("boom in getreal"));
         assert_eq!(s, fmi2Fatal);
         // SAFETY: the shims are called as a master would, on an instance this test created and has not freed (or on the null or foreign pointers the shims must refuse).
         assert_eq!(unsafe { fmi2Reset(c) }, fmi2Error);
