@@ -1015,13 +1015,25 @@ fn every_bad_input_of_the_table_is_refused_with_its_message() {
     assert!(failures.is_empty(), "{} of {} rows failed:\n\n{}", failures.len(), rows.len(), failures.join("\n\n"));
 }
 
-/// The table as markdown (`cargo test ... print_the_bad_input_table -- --ignored --nocapture`).
+/// The table renders as markdown, one line per row (`cargo test ... the_bad_input_table_renders
+/// -- --nocapture` prints it for the documentation).
 #[test]
-#[ignore]
-fn print_the_bad_input_table() {
-    println!("| # | call | arguments | state | status | message contains |\n|---|---|---|---|---|---|");
-    for (k, r) in rows().iter().enumerate() {
+fn the_bad_input_table_renders_as_markdown_with_a_line_per_row() {
+    let rows = rows();
+    let mut md = String::from("| # | call | arguments | state | status | message contains |\n|---|---|---|---|---|---|\n");
+    for (k, r) in rows.iter().enumerate() {
         let status = ["fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal"][r.status as usize];
-        println!("| {} | `{}` | {} | {:?} | {status} | {} |", k + 1, r.function, r.args, r.setup, r.message.replace('|', "\\|"));
+        md.push_str(&format!(
+            "| {} | `{}` | {} | {:?} | {status} | {} |\n",
+            k + 1,
+            r.function,
+            r.args,
+            r.setup,
+            r.message.replace('|', "\\|")
+        ));
     }
+    println!("{md}");
+    assert_eq!(md.lines().count(), rows.len() + 2);
+    assert!(rows.len() >= 60, "the table has {} rows", rows.len());
+    assert!(md.lines().skip(2).all(|l| l.starts_with("| ") && l.ends_with(" |")), "a row's text breaks the table");
 }

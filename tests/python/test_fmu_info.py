@@ -17,6 +17,7 @@ DIMENSIONLESS = {
     "fraction_hertz",     # dt / Hertz time
     "skin_ratio",         # skin / (v_rel dt)
     "max_overlap",        # overlap / smaller radius
+    "max_particle_steps", # a count: particles x DEM steps per call
 }
 
 ALL_CAUSALITIES = ["parameter", "calculatedParameter", "input", "output", "local", "independent"]
