@@ -103,7 +103,7 @@ impl std::fmt::Display for ModelError {
 }
 
 /// The running simulation: exists from the end of initialization on.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub struct Simulation {
     pub world: World,
     pub monitor: Monitor,
@@ -118,6 +118,8 @@ pub struct Simulation {
     /// The time of the DEM steps, kept by the FMU itself (None before the first step).
     pub clock: Option<Clock>,
 }
+
+field_wise_clone!(Simulation { world, monitor, steps, last_check, told_no_driven_wall, extremes, clock });
 
 /// The largest `fraction_rayleigh` and `fraction_hertz` and the smallest `skin_ratio` (the
 /// critical direction of each ratio) over a run's checks, for the summary at fmi2Terminate.
@@ -168,13 +170,15 @@ impl Clock {
     }
 }
 
-#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Model {
     pub params: Params,
     pub inputs: Inputs,
     pub outputs: Outputs,
     pub sim: Option<Simulation>,
 }
+
+field_wise_clone!(Model { params, inputs, outputs, sim });
 
 /// Relative tolerance of the step rule: masters compute communication points as start + k h, so h
 /// arrives with rounding noise (fmpy: 1e-3 + 1 ulp; libcosim: 1.0000000000000026e-4 for 1e-4); without

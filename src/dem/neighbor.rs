@@ -11,7 +11,7 @@ use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
 use crate::math::Vec3;
 
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     pub skin: f64,
     /// Pairs of particle i: `partner[start[i]..start[i + 1]]`, every partner j > i, sorted.
@@ -53,8 +53,32 @@ pub struct NeighborList {
     scratch: Scratch,
 }
 
-/// Work arrays of a build (not state: two lists compare equal whatever they hold).
-#[derive(Clone, Debug, Default)]
+field_wise_clone!(NeighborList {
+    skin,
+    start,
+    partner,
+    owner,
+    shear,
+    wall_pairs,
+    wall_shear,
+    x_build,
+    wrap,
+    wall_offset_build,
+    builds,
+    uniform,
+    no_history,
+    scalar_only,
+    ncell,
+    cell_start,
+    cell_size,
+    scratch,
+});
+
+/// Work arrays of a build (not state: two lists compare equal whatever they hold, and a build
+/// writes each before it reads it). A clone of them is empty, and cloning into them leaves them
+/// as they are: a copy of a list (an FMU state) carries no work arrays, and a list restored from
+/// one keeps its own.
+#[derive(Debug, Default)]
 struct Scratch {
     cell_of: Vec<u32>,
     fill: Vec<u32>,
@@ -71,6 +95,14 @@ struct Scratch {
     neighbor_cells: Vec<usize>,
     stencil: Stencil,
     columns: Columns,
+}
+
+impl Clone for Scratch {
+    fn clone(&self) -> Scratch {
+        Scratch::default()
+    }
+
+    fn clone_from(&mut self, _: &Scratch) {}
 }
 
 impl PartialEq for Scratch {
@@ -1090,6 +1122,29 @@ impl NeighborList {
 #[cfg(test)]
 mod tests {
     use super::fill_owner;
+
+    fn built_list(scene: &str) -> super::NeighborList {
+        let mut model = crate::variables::new_model();
+        model.params.scene = scene.into();
+        model.initialize(None).unwrap();
+        model.sim.unwrap().world.neighbor
+    }
+
+    /// A copy of a list is equal to it and holds no work arrays; a list copied into keeps its own.
+    #[test]
+    fn a_copy_carries_no_work_arrays_and_a_list_copied_into_keeps_its_own() {
+        let gas = built_list("gas");
+        assert!(gas.scratch.cell_of.capacity() > 0, "a built list has work arrays");
+        let copy = gas.clone();
+        assert!(copy == gas);
+        assert_eq!((copy.scratch.cell_of.capacity(), copy.scratch.order.capacity(), copy.scratch.old_partner.capacity()), (0, 0, 0));
+        let mut target = built_list("impact");
+        let own = target.scratch.cell_of.as_ptr();
+        target.clone_from(&copy);
+        assert!(target == gas);
+        assert_eq!((target.partner.len(), target.start.len()), (gas.partner.len(), gas.start.len()));
+        assert_eq!(target.scratch.cell_of.as_ptr(), own);
+    }
 
     /// `fill_owner` gives the owner of every pair, for particles without pairs anywhere (first,
     /// last, in runs) and for lists without particles or pairs.

@@ -5,7 +5,7 @@ use crate::math::Vec3;
 /// Moment of inertia factor of a solid sphere: I = 0.4 m r^2.
 pub const INERTIA: f64 = 0.4;
 
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     pub x: Vec<Vec3>,
     pub v: Vec<Vec3>,
@@ -22,6 +22,8 @@ pub struct Particles {
     /// Stable identity: the particle's index in the scene (0-based), unchanged by sorting.
     pub id: Vec<u32>,
 }
+
+field_wise_clone!(Particles { x, v, omega, f, torque, radius, mass, inv_mass, inv_inertia, material, id });
 
 impl Particles {
     pub fn len(&self) -> usize {

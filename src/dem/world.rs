@@ -92,7 +92,7 @@ impl std::fmt::Display for StepError {
 /// The likely cause of a blown-up state during stepping, at the end of `check_state`'s messages.
 const STEP_HINT: &str = "(time step too large?)";
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct World {
     pub particles: Particles,
     pub materials: MaterialTable,
@@ -129,6 +129,30 @@ pub struct World {
     frozen_rotational_energy: f64,
     worst: Worst,
 }
+
+field_wise_clone!(World {
+    particles,
+    materials,
+    walls,
+    driven_wall,
+    geometry,
+    gravity,
+    law,
+    tangential,
+    limit_force,
+    neighbor,
+    wall_input,
+    time,
+    check_neighbors,
+    forces_reset,
+    stats,
+    features,
+    slabs,
+    exec,
+    kernel,
+    frozen_rotational_energy,
+    worst,
+});
 
 fn validate_skin(skin: f64) -> Result<(), String> {
     if !skin.is_finite() || skin < 0.0 {

@@ -72,6 +72,9 @@ pub struct Instance {
     /// freed, by address (the `fmi2FMUstate` pointer): a pointer that is not one of them is
     /// refused, and fmi2FreeInstance frees those the master did not.
     fmu_states: HashMap<usize, Box<FmuState>>,
+    /// A freed FMU state kept for the next fmi2GetFMUstate that asks for a new one: the snapshot
+    /// is copied into its arrays instead of into fresh allocations.
+    spare_fmu_state: Option<Box<FmuState>>,
 }
 
 /// An FMU state: the snapshot and, once asked for, its serialized form (so that
@@ -164,6 +167,7 @@ impl Instance {
             step_time: std::time::Duration::ZERO,
             retries: 0,
             fmu_states: HashMap::new(),
+            spare_fmu_state: None,
         });
         inst.logger.event(&format!(
             "fmi2Instantiate: instance \"{}\" of {} {} created (resources: {})",
@@ -332,25 +336,44 @@ impl Instance {
         }
     }
 
-    /// Make a snapshot the instance's state. The instance keeps its own executor (the thread
-    /// count is a fixed parameter, so it is the snapshot's too; a snapshot of an instance that
-    /// had no world yet gets one of the size its parameter asks for).
+    /// `snapshot` written into an existing snapshot, into the memory its arrays have.
+    fn snapshot_into(&mut self, dst: &mut Snapshot) {
+        let Snapshot { model, state, time, start_time, stop_time, dirty, init_warnings, failure_cause } = dst;
+        let exec = self.model.sim.as_mut().map(|s| std::mem::take(&mut s.world.exec));
+        model.clone_from(&self.model);
+        if let (Some(sim), Some(exec)) = (self.model.sim.as_mut(), exec) {
+            sim.world.exec = exec;
+        }
+        *state = self.state;
+        *time = self.time;
+        *start_time = self.start_time;
+        *stop_time = self.stop_time;
+        *dirty = self.dirty;
+        init_warnings.clone_from(&self.init_warnings);
+        failure_cause.clone_from(&self.failure_cause);
+    }
+
+    /// Make a snapshot the instance's state, copied into the arrays the instance has. The
+    /// instance keeps its own executor (the thread count is a fixed parameter, so it is the
+    /// snapshot's too; a snapshot of an instance that had no world yet gets one of the size its
+    /// parameter asks for) and its neighbour list's work arrays.
     fn restore(&mut self, s: &Snapshot) {
+        let Snapshot { model, state, time, start_time, stop_time, dirty, init_warnings, failure_cause } = s;
         let exec = self.model.sim.as_mut().map(|sim| std::mem::take(&mut sim.world.exec));
-        self.model = s.model.clone();
+        self.model.clone_from(model);
         if let Some(sim) = self.model.sim.as_mut() {
             if let Some(exec) = exec {
                 sim.world.exec = exec;
             }
             sim.world.set_threads(self.model.params.threads.max(0) as usize);
         }
-        self.state = s.state;
-        self.time = s.time;
-        self.start_time = s.start_time;
-        self.stop_time = s.stop_time;
-        self.dirty = s.dirty;
-        self.init_warnings = s.init_warnings.clone();
-        self.failure_cause = s.failure_cause.clone();
+        self.state = *state;
+        self.time = *time;
+        self.start_time = *start_time;
+        self.stop_time = *stop_time;
+        self.dirty = *dirty;
+        self.init_warnings.clone_from(init_warnings);
+        self.failure_cause.clone_from(failure_cause);
     }
 
     fn fmu_state(&self, p: ffi::fmi2FMUstate) -> CallResult<&FmuState> {
@@ -371,21 +394,32 @@ impl Instance {
     }
 
     fn register(&mut self, snapshot: Snapshot) -> ffi::fmi2FMUstate {
-        let b = Box::new(FmuState { snapshot, serialized: OnceCell::new() });
+        self.register_box(Box::new(FmuState { snapshot, serialized: OnceCell::new() }))
+    }
+
+    fn register_box(&mut self, b: Box<FmuState>) -> ffi::fmi2FMUstate {
         let p = &*b as *const FmuState as ffi::fmi2FMUstate;
         self.fmu_states.insert(p as usize, b);
         p
     }
 
     /// fmi2GetFMUstate: a new state, or, when `existing` is a state of this instance, that state
-    /// overwritten (the standard's reuse of a state's memory).
+    /// overwritten in the memory it has (the standard's reuse of a state's memory). A new state
+    /// reuses the memory of a freed one when the instance kept one.
     pub fn get_fmu_state(&mut self, existing: ffi::fmi2FMUstate) -> CallResult<ffi::fmi2FMUstate> {
-        let snapshot = self.snapshot();
-        if let Some(b) = self.fmu_states.get_mut(&(existing as usize)) {
-            b.snapshot = snapshot;
+        let reused = self.fmu_states.remove(&(existing as usize)).map(|b| (existing, b));
+        if let Some((p, mut b)) = reused {
+            self.snapshot_into(&mut b.snapshot);
             b.serialized = OnceCell::new();
-            return Ok(existing);
+            self.fmu_states.insert(p as usize, b);
+            return Ok(p);
         }
+        if let Some(mut b) = self.spare_fmu_state.take() {
+            self.snapshot_into(&mut b.snapshot);
+            b.serialized = OnceCell::new();
+            return Ok(self.register_box(b));
+        }
+        let snapshot = self.snapshot();
         Ok(self.register(snapshot))
     }
 
@@ -401,9 +435,15 @@ impl Instance {
         Ok(ffi::fmi2OK)
     }
 
+    /// fmi2FreeFMUstate. The instance keeps one freed state's memory for the next new state.
     pub fn free_fmu_state(&mut self, p: ffi::fmi2FMUstate) -> CallResult {
         self.fmu_state(p)?;
-        self.fmu_states.remove(&(p as usize));
+        if let Some(mut b) = self.fmu_states.remove(&(p as usize)) {
+            if self.spare_fmu_state.is_none() {
+                b.serialized = OnceCell::new();
+                self.spare_fmu_state = Some(b);
+            }
+        }
         Ok(ffi::fmi2OK)
     }
 
@@ -714,6 +754,77 @@ mod tests {
         assert!(i.summary().ends_with(", 1 retries"), "{}", i.summary());
         i.free_fmu_state(s).unwrap();
         assert_eq!(i.fmu_state_count(), 0);
+    }
+
+    /// A restored state is the world it was taken of (equal, and serialized to the same bytes) and
+    /// goes on as the uninterrupted run does, whether the state is new, reused by fmi2GetFMUstate
+    /// or made in a freed state's memory, and whatever the arrays it is copied into held before.
+    #[test]
+    fn states_restore_the_world_exactly_into_the_instances_arrays() {
+        let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/bench/scenes/bed_small.toml");
+        let start = || {
+            let mut i = inst();
+            i.set_values(&[(Var::Scene, Value::String(scene))]).unwrap();
+            i.setup_experiment(None, 0.0, None).unwrap();
+            i.enter_initialization_mode().unwrap();
+            i.exit_initialization_mode().unwrap();
+            i
+        };
+        let steps = |i: &mut Instance, n: usize| {
+            for _ in 0..n {
+                let t = i.time;
+                i.do_step(t, 2e-3).unwrap();
+            }
+        };
+        let bytes = |i: &mut Instance| fmu_state::encode(&i.snapshot()).unwrap();
+        let world = |i: &Instance| i.model.sim.as_ref().unwrap().world.clone();
+        // The uninterrupted run (the spheres land at about step 70 and settle in contact).
+        let mut r = start();
+        steps(&mut r, 72);
+        let (w72, at72) = (world(&r), bytes(&mut r));
+        steps(&mut r, 6);
+        let at78 = bytes(&mut r);
+        steps(&mut r, 10);
+        let at88 = bytes(&mut r);
+        assert_ne!(w72.neighbor.partner.len(), r.model.sim.as_ref().unwrap().world.neighbor.partner.len(), "the pairs changed");
+
+        let mut i = start();
+        steps(&mut i, 72);
+        let s = i.get_fmu_state(std::ptr::null_mut()).unwrap();
+        steps(&mut i, 16);
+        assert_eq!(bytes(&mut i), at88);
+        i.set_fmu_state(s).unwrap();
+        assert!(world(&i) == w72, "the restored world equals the one the state was taken of");
+        assert_eq!(bytes(&mut i), at72);
+        steps(&mut i, 6);
+        assert_eq!(bytes(&mut i), at78);
+        // Reused: the state now holds step 78.
+        assert_eq!(i.get_fmu_state(s).unwrap(), s);
+        steps(&mut i, 10);
+        assert_eq!(bytes(&mut i), at88);
+        i.set_fmu_state(s).unwrap();
+        assert_eq!(bytes(&mut i), at78);
+        steps(&mut i, 10);
+        assert_eq!(bytes(&mut i), at88);
+        // A new state in the freed one's memory (which held step 78) holds step 88.
+        i.free_fmu_state(s).unwrap();
+        assert_eq!(i.fmu_state_count(), 0);
+        let t = i.get_fmu_state(std::ptr::null_mut()).unwrap();
+        assert_eq!(fmu_state::encode(&i.fmu_states[&(t as usize)].snapshot).unwrap(), at88);
+        // Restored into an instance that has not stepped yet, through the serialized form.
+        let state_bytes = {
+            let n = i.serialized_fmu_state_size(t).unwrap();
+            let mut out = vec![0u8; n];
+            i.serialize_fmu_state(t, &mut out).unwrap();
+            out
+        };
+        let mut j = start();
+        let d = j.deserialize_fmu_state(std::ptr::null_mut(), &state_bytes).unwrap();
+        j.set_fmu_state(d).unwrap();
+        assert_eq!(bytes(&mut j), at88);
+        steps(&mut i, 3);
+        steps(&mut j, 3);
+        assert_eq!(bytes(&mut j), bytes(&mut i));
     }
 
     /// The FMU adopts the master's communication point (t + h), not its own sum.
