@@ -97,3 +97,52 @@ fn the_packaged_fmu_has_the_right_binary_and_documentation() {
         assert_eq!(std::fs::read(&p).unwrap(), std::fs::read(inside).unwrap());
     }
 }
+
+/// FMU states through the `fmi` crate's importer: a state taken mid-run, restored after more
+/// steps, repeats the outputs bit for bit; so does a serialized state deserialized into a second
+/// instance of the same import.
+#[test]
+fn the_fmi_crate_takes_restores_and_serializes_states() {
+    use fmi::traits::FmiStatus;
+    let (_dir, fmu) = package();
+    let import: Fmi2Import = fmi::import::from_path(&fmu).unwrap();
+    let start = |name: &str| {
+        let mut inst = import.instantiate_cs(name, false, true).unwrap();
+        inst.set_string(&[vr::SCENE], &[CString::new("gas").unwrap()]).unwrap();
+        inst.set_real(&[vr::DT], &[5e-6]).unwrap();
+        Common::setup_experiment(&mut inst, None, 0.0, None).unwrap();
+        Common::enter_initialization_mode(&mut inst).unwrap();
+        Common::exit_initialization_mode(&mut inst).unwrap();
+        inst
+    };
+    let h = 5e-4;
+    let outputs = [vr::KINETIC_ENERGY, vr::FRACTION_HERTZ, vr::V_REL_MAX, vr::MAX_OVERLAP];
+    let run = |inst: &mut fmi::fmi2::instance::InstanceCS, from: usize, to: usize| -> Vec<u64> {
+        let mut bits = Vec::new();
+        for k in from..to {
+            let t = k as f64 * h;
+            assert!(inst.do_step(t, (k + 1) as f64 * h - t, true).is_ok(), "step {k}");
+            let mut out = [0.0; 4];
+            inst.get_real(&outputs, &mut out).unwrap();
+            bits.extend(out.iter().map(|v| v.to_bits()));
+        }
+        bits
+    };
+    let mut a = start("states-a");
+    run(&mut a, 0, 4);
+    let state = a.get_fmu_state().unwrap();
+    let blob = a.serialize_fmu_state(&state).unwrap();
+    let first = run(&mut a, 4, 10);
+    a.set_fmu_state(&state).ok().unwrap();
+    assert_eq!(run(&mut a, 4, 10), first, "a restored state repeats the outputs bit for bit");
+
+    let mut b = start("states-b");
+    let restored = b.deserialize_fmu_state(&blob).unwrap();
+    b.set_fmu_state(&restored).ok().unwrap();
+    assert_eq!(run(&mut b, 4, 10), first, "a deserialized state repeats them in another instance");
+    // A damaged blob is refused through the importer as well.
+    let mut bad = blob.clone();
+    let mid = bad.len() / 2;
+    bad[mid] ^= 1;
+    assert!(b.deserialize_fmu_state(&bad).is_err());
+}
