@@ -97,6 +97,10 @@ pub fn build_library_for(root: &Path, target: &Target, release: bool) -> Result<
     };
     let mut cmd = Command::new(&cargo);
     cmd.current_dir(root);
+    // A target directory of its own: cargo locks a target directory for the whole of a command, so
+    // the library then builds beside the workspace's other cargo commands (tests, lints) instead of
+    // waiting for them.
+    target_dir = target_dir.join(if triple.is_some() { "fmu-lib" } else { "native" });
     match &triple {
         Some(t) if uses_zig(t) => {
             let probe = Command::new("cargo-zigbuild").arg("--version").output();
@@ -112,11 +116,10 @@ pub fn build_library_for(root: &Path, target: &Target, release: bool) -> Result<
             cmd.args(["build", "--target", t]);
         }
         None => {
-            target_dir = target_dir.join("native");
-            cmd.arg("build").arg("--target-dir").arg(&target_dir);
+            cmd.arg("build");
         }
     }
-    cmd.args(["-p", "dem_step_monitor", "--lib"]);
+    cmd.arg("--target-dir").arg(&target_dir).args(["-p", "dem_step_monitor", "--lib"]);
     if release {
         cmd.arg("--release");
     }
