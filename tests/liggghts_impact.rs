@@ -30,6 +30,7 @@ fn scene(source: &str, materials: Vec<MaterialSpec>, restitution: Vec<Vec<f64>>,
         restitution,
         friction,
         walls: vec![],
+        meshes: vec![],
         particles: vec![],
     }
 }

@@ -57,6 +57,7 @@ fn frame(source: &str) -> Scene {
         restitution: vec![vec![0.8, 0.6], vec![0.6, 0.5]],
         friction: vec![vec![0.4, 0.3], vec![0.3, 0.2]],
         walls: vec![],
+        meshes: vec![],
         particles: vec![],
     }
 }

@@ -37,6 +37,7 @@ fn scene(periodic: [bool; 3], poly: bool, len: f64) -> Scene {
         restitution: vec![vec![0.8]],
         friction: vec![vec![0.5]],
         walls: vec![],
+        meshes: vec![],
         particles,
     }
 }

@@ -1,5 +1,5 @@
 //! The DEM integrator: spheres, Hertz/Hooke normal contact, Mindlin tangential history, planar walls,
-//! periodic axes, gravity; velocity Verlet as LIGGGHTS `fix nve/sphere`.
+//! triangle-mesh walls, periodic axes, gravity; velocity Verlet as LIGGGHTS `fix nve/sphere`.
 //!
 //! `world` spells out the order of a time step; the force laws in `contact` are small functions over
 //! plain data; all simulation state is plain data (`Clone`), so it can be copied and serialized.
@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod integrator;
 pub mod material;
 pub mod memory;
+pub mod mesh;
 pub mod neighbor;
 pub mod particles;
 pub mod scene;

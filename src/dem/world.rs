@@ -15,6 +15,7 @@ use crate::dem::forces::{self, Evaluation, Exec, Features, KernelOptions, Partne
 use crate::dem::geometry::Geometry;
 use crate::dem::integrator;
 use crate::dem::material::MaterialTable;
+use crate::dem::mesh::Meshes;
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
 use crate::dem::scene::{NormalModel, Scene, TangentialModel};
@@ -59,6 +60,9 @@ pub struct Diagnostics {
     pub max_overlap: f64,
     pub wall_force: f64,
     pub wall_position: f64,
+    /// The driven mesh's torque about its axis (N m) and its angle (rad).
+    pub wall_torque: f64,
+    pub wall_angle: f64,
 }
 
 /// Energy bookkeeping (J). `gravitational` is -sum m g.x (zero level at the origin).
@@ -98,6 +102,8 @@ pub struct World {
     pub materials: MaterialTable,
     pub walls: Vec<Wall>,
     pub driven_wall: Option<usize>,
+    /// Triangle-mesh walls (empty: the mesh pass does not run).
+    pub meshes: Meshes,
     pub geometry: Geometry,
     pub gravity: Vec3,
     pub law: NormalLaw,
@@ -107,6 +113,8 @@ pub struct World {
     pub neighbor: NeighborList,
     /// FMU input `wall_velocity`.
     pub wall_input: f64,
+    /// FMU input `wall_angular_velocity` (driven mesh).
+    pub wall_angular_input: f64,
     /// Time at the end of the latest step.
     pub time: f64,
     /// Debug: compare the contacts with an all-pairs search after every step.
@@ -135,6 +143,7 @@ field_wise_clone!(World {
     materials,
     walls,
     driven_wall,
+    meshes,
     geometry,
     gravity,
     law,
@@ -142,6 +151,7 @@ field_wise_clone!(World {
     limit_force,
     neighbor,
     wall_input,
+    wall_angular_input,
     time,
     check_neighbors,
     forces_reset,
@@ -205,11 +215,20 @@ impl World {
             NormalModel::Hertz => NormalLaw::Hertz,
             NormalModel::Hooke { characteristic_velocity } => NormalLaw::Hooke { characteristic_velocity },
         };
+        for (k, m) in scene.meshes.iter().enumerate() {
+            if m.material >= materials.len() {
+                return Err(format!("mesh {}: material {} does not exist", k + 1, m.material + 1));
+            }
+        }
+        if scene.meshes.iter().filter(|m| m.driven).count() + driven.len() > 1 {
+            return Err("more than one wall or mesh is driven; at most one may be".into());
+        }
         let mut world = World {
             particles,
             materials,
             walls,
             driven_wall: driven.first().copied(),
+            meshes: Meshes::new(&scene.meshes),
             geometry,
             gravity: scene.gravity,
             law,
@@ -217,6 +236,7 @@ impl World {
             limit_force: scene.contact.limit_force,
             neighbor: NeighborList::new(skin),
             wall_input: 0.0,
+            wall_angular_input: 0.0,
             time: 0.0,
             check_neighbors: false,
             forces_reset: false,
@@ -258,6 +278,9 @@ impl World {
             let w = &mut self.walls[k];
             w.velocity = v + w.drive_velocity(t);
         }
+        if !self.meshes.is_empty() {
+            self.meshes.set_inputs(self.time, v, self.wall_angular_input);
+        }
     }
 
     /// Largest particle speed after the latest step.
@@ -265,19 +288,38 @@ impl World {
         self.stats.max_speed_sq.sqrt()
     }
 
-    /// Largest speed of a moving wall (only the driven wall moves).
+    /// Set the FMU input `wall_angular_velocity` (the driven mesh's rotation, from the next step on;
+    /// its current velocity also reflects it at once, for the monitor).
+    pub fn set_wall_angular_velocity(&mut self, w: f64) {
+        self.wall_angular_input = w;
+        self.meshes.set_inputs(self.time, self.wall_input, w);
+    }
+
+    /// Largest speed of a moving wall: the driven plane's, or any mesh vertex's (as `fix
+    /// check/timestep/gran` takes the meshes' node velocities).
     pub fn max_wall_speed(&self) -> f64 {
-        self.driven_wall.map(|k| self.walls[k].velocity.abs()).unwrap_or(0.0)
+        let plane = self.driven_wall.map(|k| self.walls[k].velocity.abs()).unwrap_or(0.0);
+        if self.meshes.is_empty() {
+            plane
+        } else {
+            plane.max(self.meshes.max_vertex_speed())
+        }
     }
 
     pub fn diagnostics(&self) -> Diagnostics {
-        Diagnostics {
+        let mut d = Diagnostics {
             kinetic_energy: self.stats.kinetic_energy,
             n_contacts: self.stats.n_contacts,
             max_overlap: self.stats.max_overlap,
             wall_force: self.stats.wall_force,
             wall_position: self.driven_wall.map(|k| self.walls[k].offset).unwrap_or(0.0),
+            wall_torque: 0.0,
+            wall_angle: 0.0,
+        };
+        if let Some((force, torque, position, angle)) = self.meshes.driven_outputs() {
+            (d.wall_force, d.wall_torque, d.wall_position, d.wall_angle) = (force, torque, position, angle);
         }
+        d
     }
 
     /// Contacts of the current state with positive overlap: (particle-particle, particle-wall) pairs
@@ -440,7 +482,11 @@ impl World {
         if let Some(k) = self.driven_wall {
             self.walls[k].advance(self.wall_input, t, dt);
         }
-        if self.neighbor.needs_rebuild(max_disp_sq, &self.walls) || max_disp_sq.is_nan() {
+        let mesh_moved = !self.meshes.is_empty() && {
+            self.meshes.advance(t, dt, self.wall_input, self.wall_angular_input);
+            self.meshes.needs_rebuild(self.neighbor.skin)
+        };
+        if self.neighbor.needs_rebuild(max_disp_sq, &self.walls) || mesh_moved || max_disp_sq.is_nan() {
             // Re-orders the particles but not their forces: the force pass resets them itself.
             self.forces_reset = false;
             self.rebuild();
@@ -499,6 +545,18 @@ impl World {
                 }
             }
             return Err(format!("the kinetic energy is not finite ({:e})", self.stats.kinetic_energy));
+        }
+        let mw = self.meshes.worst;
+        if mw.ratio > 1.0 && mw.ratio >= self.worst.ratio {
+            let i = mw.i as usize;
+            return Err(format!(
+                "particle {} has crossed mesh {} (triangle {}): overlap {:e} m exceeds its radius {:e} m {STEP_HINT}",
+                p.id[i] + 1,
+                mw.mesh + 1,
+                mw.tri + 1,
+                mw.deltan,
+                p.radius[i]
+            ));
         }
         let w = self.worst;
         if w.ratio > 1.0 {
@@ -619,6 +677,7 @@ impl World {
     fn rebuild(&mut self) {
         self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
         self.slabs = Slabs::new(&self.neighbor, self.particles.len());
+        self.meshes.build(&self.particles, self.neighbor.skin);
     }
 
     fn compute_forces(&mut self, dt: f64) {
@@ -644,5 +703,10 @@ impl World {
         self.stats.max_overlap = st.worst.ratio;
         self.stats.wall_force = st.wall_force;
         self.stats.evaluation = st.evaluation;
+        if !self.meshes.is_empty() {
+            self.meshes.contacts(&mut self.particles, &self.materials, self.law, self.limit_force, self.features.tangential, dt);
+            self.stats.n_contacts += self.meshes.n_contacts;
+            self.stats.max_overlap = self.stats.max_overlap.max(self.meshes.worst.ratio);
+        }
     }
 }

@@ -38,6 +38,7 @@ pub fn empty_scene(materials: Vec<MaterialSpec>, e: f64, mu: f64, contact: Conta
         restitution: vec![vec![e; n]; n],
         friction: vec![vec![mu; n]; n],
         walls: vec![],
+        meshes: vec![],
         particles: vec![],
     }
 }

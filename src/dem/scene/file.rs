@@ -16,7 +16,47 @@ pub struct SceneFile {
     #[serde(default)]
     pub wall: Vec<WallFile>,
     #[serde(default)]
+    pub mesh: Vec<MeshFile>,
+    #[serde(default)]
     pub particles: Vec<ParticlesFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TranslateFile {
+    pub velocity: Option<[f64; 3]>,
+    pub direction: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotateFile {
+    pub point: [f64; 3],
+    pub axis: [f64; 3],
+    pub omega: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OscillateFile {
+    pub direction: [f64; 3],
+    pub amplitude: f64,
+    pub frequency: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshFile {
+    pub file: String,
+    pub scale: Option<f64>,
+    pub offset: Option<[f64; 3]>,
+    /// 1-based, as for walls.
+    pub material: Option<i64>,
+    pub closed: Option<bool>,
+    pub driven: Option<bool>,
+    pub translate: Option<TranslateFile>,
+    pub rotate: Option<RotateFile>,
+    pub oscillate: Option<OscillateFile>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -76,6 +76,45 @@ pub struct WallSpec {
     pub drive: Option<Drive>,
 }
 
+/// The rigid motion of a mesh (vectors unit where they are directions).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum MeshMotion {
+    Fixed,
+    /// Constant velocity; a driven mesh adds `wall_velocity` along `direction` (zero otherwise).
+    Translate {
+        velocity: Vec3,
+        direction: Vec3,
+    },
+    /// About the axis through `point` along `axis` (right-handed) at `omega` rad/s; a driven mesh adds
+    /// `wall_angular_velocity`.
+    Rotate {
+        point: Vec3,
+        axis: Vec3,
+        omega: f64,
+    },
+    /// Displacement amplitude * sin(2 pi frequency t) along `direction`; a driven mesh adds
+    /// `wall_velocity` along it.
+    Oscillate {
+        direction: Vec3,
+        amplitude: f64,
+        frequency: f64,
+    },
+}
+
+/// A triangle mesh wall, read from its STL file, scaled and moved into place.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshSpec {
+    /// The STL file, for messages.
+    pub file: String,
+    pub vertices: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+    /// 0-based material index.
+    pub material: usize,
+    pub motion: MeshMotion,
+    /// Moves with the FMU inputs (at most one driven mesh or wall).
+    pub driven: bool,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParticleSpec {
     pub radius: f64,
@@ -100,6 +139,7 @@ pub struct Scene {
     /// Symmetric n x n.
     pub friction: Vec<Vec<f64>>,
     pub walls: Vec<WallSpec>,
+    pub meshes: Vec<MeshSpec>,
     pub particles: Vec<ParticleSpec>,
 }
 

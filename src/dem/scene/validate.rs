@@ -257,6 +257,97 @@ fn behind_wall_check(o: &Origin, key: &str, x: &Vec3, walls: &[WallSpec]) -> Res
     Ok(())
 }
 
+/// A unit vector from a nonzero finite one.
+fn direction(o: &Origin, key: &str, a: &[f64; 3]) -> Result<Vec3, SceneError> {
+    let d = finite3(o, key, a)?;
+    let largest = d.amax();
+    if largest <= 0.0 {
+        return Err(o.err(key, format!("{} has no direction (zero length)", fmt3(&d))));
+    }
+    let scaled = d / largest;
+    Ok(scaled / scaled.norm())
+}
+
+/// One `[[mesh]]` block: the motion checked, the STL file read (relative to the scene file).
+fn mesh_block(o: &Origin, k: usize, m: &MeshFile, n: usize) -> Result<MeshSpec, SceneError> {
+    let key = format!("[[mesh]] {}", k + 1);
+    let material = material_index(o, &format!("{key} material"), m.material, n)?;
+    let scale = finite(o, &format!("{key} scale"), m.scale.unwrap_or(1.0))?;
+    if scale <= 0.0 {
+        return Err(o.err(&format!("{key} scale"), format!("{scale} must be > 0")));
+    }
+    let offset = finite3(o, &format!("{key} offset"), &m.offset.unwrap_or([0.0; 3]))?;
+    let driven = m.driven.unwrap_or(false);
+    let given: Vec<&str> = [("translate", m.translate.is_some()), ("rotate", m.rotate.is_some()), ("oscillate", m.oscillate.is_some())]
+        .iter()
+        .filter(|(_, b)| *b)
+        .map(|(s, _)| *s)
+        .collect();
+    if given.len() > 1 {
+        return Err(o.err(&key, format!("{} are given; a mesh has at most one motion", given.join(" and "))));
+    }
+    let motion = if let Some(t) = &m.translate {
+        let velocity = finite3(o, &format!("{key} translate.velocity"), &t.velocity.unwrap_or([0.0; 3]))?;
+        let direction = match (&t.direction, driven) {
+            (Some(d), true) => direction(o, &format!("{key} translate.direction"), d)?,
+            (Some(_), false) => {
+                return Err(o.err(&format!("{key} translate.direction"), "only a driven mesh (driven = true) has a drive direction"))
+            }
+            (None, true) => {
+                return Err(o.err(
+                    &format!("{key} translate"),
+                    "a driven translating mesh needs direction = [x, y, z], along which wall_velocity moves it",
+                ))
+            }
+            (None, false) if t.velocity.is_none() => {
+                return Err(o.err(&format!("{key} translate"), "needs velocity = [vx, vy, vz] (m/s)"));
+            }
+            (None, false) => Vec3::zeros(),
+        };
+        MeshMotion::Translate { velocity, direction }
+    } else if let Some(r) = &m.rotate {
+        let point = finite3(o, &format!("{key} rotate.point"), &r.point)?;
+        let axis = direction(o, &format!("{key} rotate.axis"), &r.axis)?;
+        let omega = finite(o, &format!("{key} rotate.omega"), r.omega.unwrap_or(0.0))?;
+        if r.omega.is_none() && !driven {
+            return Err(o.err(&format!("{key} rotate"), "needs omega (rad/s), or driven = true for wall_angular_velocity"));
+        }
+        MeshMotion::Rotate { point, axis, omega }
+    } else if let Some(s) = &m.oscillate {
+        let direction = direction(o, &format!("{key} oscillate.direction"), &s.direction)?;
+        let amplitude = finite(o, &format!("{key} oscillate.amplitude"), s.amplitude)?;
+        let frequency = finite(o, &format!("{key} oscillate.frequency"), s.frequency)?;
+        if amplitude < 0.0 {
+            return Err(o.err(&format!("{key} oscillate.amplitude"), format!("{amplitude} is negative (m)")));
+        }
+        if frequency < 0.0 {
+            return Err(o.err(&format!("{key} oscillate.frequency"), format!("{frequency} is negative (Hz)")));
+        }
+        drive_figures(amplitude, frequency).map_err(|(k, why)| o.err(&format!("{key} {}", k.replace("drive", "oscillate")), why))?;
+        MeshMotion::Oscillate { direction, amplitude, frequency }
+    } else {
+        if driven {
+            return Err(
+                o.err(&key, "a driven mesh needs its motion: translate = { direction = [..] }, rotate = { point, axis } or oscillate")
+            );
+        }
+        MeshMotion::Fixed
+    };
+    if m.file.trim().is_empty() {
+        return Err(o.err(&format!("{key} file"), "file = \"\": give the path of an STL file"));
+    }
+    let path = Path::new(&m.file);
+    let path: PathBuf = match (&o.base_dir, path.is_relative()) {
+        (Some(dir), true) => dir.join(path),
+        _ => path.to_path_buf(),
+    };
+    let shown = std::path::absolute(&path).unwrap_or(path.clone());
+    let closed = m.closed.unwrap_or(false);
+    let mesh =
+        crate::dem::mesh::stl::read(&path, scale, offset, closed).map_err(|e| o.err(&format!("{key}: STL file {}", shown.display()), e))?;
+    Ok(MeshSpec { file: shown.display().to_string(), vertices: mesh.vertices, triangles: mesh.triangles, material, motion, driven })
+}
+
 #[allow(clippy::needless_range_loop)]
 fn read_data_block(o: &Origin, key: &str, data: &str, scene: &Scene) -> Result<Vec<ParticleSpec>, SceneError> {
     let path = Path::new(data);
@@ -457,9 +548,18 @@ pub fn build(f: SceneFile, o: &Origin) -> Result<Scene, SceneError> {
     if driven.len() > 1 {
         return Err(o.err("[[wall]]", format!("walls {driven:?} are all driven = true; at most one wall may be driven")));
     }
+    let meshes = f.mesh.iter().enumerate().map(|(k, m)| mesh_block(o, k, m, n)).collect::<Result<Vec<MeshSpec>, SceneError>>()?;
+    let driven_meshes: Vec<usize> = meshes.iter().enumerate().filter(|(_, m)| m.driven).map(|(k, _)| k + 1).collect();
+    if driven_meshes.len() + driven.len() > 1 {
+        let what = match (driven.first(), driven_meshes.as_slice()) {
+            (Some(w), m) => format!("wall {w} and mesh(es) {m:?} are all driven = true"),
+            (None, m) => format!("meshes {m:?} are all driven = true"),
+        };
+        return Err(o.err("[[mesh]]", format!("{what}; at most one wall or mesh may be driven")));
+    }
 
     let mut scene =
-        Scene { source: o.label.clone(), gravity, domain, contact, materials, restitution, friction, walls, particles: Vec::new() };
+        Scene { source: o.label.clone(), gravity, domain, contact, materials, restitution, friction, walls, meshes, particles: Vec::new() };
 
     // First pass: check every block, read data files, place explicit particles.
     let mut blocks = Vec::with_capacity(f.particles.len());

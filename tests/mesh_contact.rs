@@ -1,0 +1,243 @@
+//! Triangle-mesh walls: a flat mesh plate gives the plane wall's result (to 1e-12, with friction and
+//! spin, including a sphere sliding and rolling across the plate's shared edges: one contact, no
+//! bump); edge and vertex impacts rebound like a plane impact along the contact normal; a rotating
+//! mesh's vertex speed enters the monitor; the scene errors name the file, the triangle and the
+//! reason.
+
+use dem_step_monitor::dem::mesh::closest::{closest, Feature};
+use dem_step_monitor::dem::scene::{parse_str, Origin, Scene};
+use dem_step_monitor::dem::world::World;
+use dem_step_monitor::math::{v3, Vec3};
+use std::path::Path;
+
+fn write_stl(dir: &Path, name: &str, tris: &[[[f64; 3]; 3]]) {
+    let mut s = String::from("solid t\n");
+    for t in tris {
+        s.push_str("  facet normal 0 0 0\n    outer loop\n");
+        for v in t {
+            s.push_str(&format!("      vertex {:e} {:e} {:e}\n", v[0], v[1], v[2]));
+        }
+        s.push_str("    endloop\n  endfacet\n");
+    }
+    s.push_str("endsolid t\n");
+    std::fs::write(dir.join(name), s).unwrap();
+}
+
+/// A square plate z = 0, [-h, h]^2, cut into n x n squares of two triangles each.
+fn plate(h: f64, n: usize) -> Vec<[[f64; 3]; 3]> {
+    let mut t = Vec::new();
+    let s = 2.0 * h / n as f64;
+    for i in 0..n {
+        for j in 0..n {
+            let (x0, y0) = (-h + i as f64 * s, -h + j as f64 * s);
+            let (x1, y1) = (x0 + s, y0 + s);
+            t.push([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0]]);
+            t.push([[x0, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]);
+        }
+    }
+    t
+}
+
+const HEAD: &str = r#"
+gravity = [0.0, 0.0, -9.81]
+domain = { lo = [-0.05, -0.05, -0.01], hi = [0.05, 0.05, 0.05] }
+contact = { normal = "hertz", tangential = "history" }
+[[material]]
+youngs_modulus = 5e6
+poisson_ratio = 0.45
+density = 2500.0
+[[material]]
+youngs_modulus = 7e7
+poisson_ratio = 0.3
+density = 7800.0
+[pair]
+restitution = [[0.9, 0.7], [0.7, 0.9]]
+friction = [[0.5, 0.3], [0.3, 0.5]]
+"#;
+
+fn scene(dir: &Path, body: &str) -> Result<Scene, String> {
+    let text = format!("{HEAD}{body}");
+    parse_str(&text, &Origin { label: "scene".into(), base_dir: Some(dir.to_path_buf()) }).map_err(|e| e.message)
+}
+
+fn particle(x: Vec3, v: Vec3, w: Vec3) -> String {
+    format!(
+        "[[particles]]\nposition = [{:e}, {:e}, {:e}]\nradius = 0.002\nmaterial = 1\nvelocity = {{ mean = [{:e}, {:e}, {:e}] }}\nomega = {{ mean = [{:e}, {:e}, {:e}] }}\n",
+        x.x, x.y, x.z, v.x, v.y, v.z, w.x, w.y, w.z
+    )
+}
+
+/// Run both worlds in step and compare every particle's state after every step to `tol` (relative to
+/// the state's scale); returns the largest number of mesh contacts seen in one step and the
+/// triangles touched, in order.
+fn same_runs(a: &mut World, b: &mut World, dt: f64, steps: usize, tol: f64) -> (usize, Vec<u32>) {
+    let mut most = 0;
+    let mut touched: Vec<u32> = Vec::new();
+    for k in 0..steps {
+        a.step(dt, k as f64 * dt).unwrap();
+        b.step(dt, k as f64 * dt).unwrap();
+        most = most.max(b.meshes.n_contacts);
+        for h in &b.meshes.history {
+            if touched.last() != Some(&h.tri) {
+                touched.push(h.tri);
+            }
+        }
+        let (pa, pb) = (&a.particles, &b.particles);
+        for i in 0..pa.len() {
+            let rel = |u: &Vec3, v: &Vec3, scale: f64| (u - v).norm() / scale;
+            assert!(rel(&pa.x[i], &pb.x[i], 0.01) <= tol, "step {k}: x {:?} vs {:?}", pa.x[i], pb.x[i]);
+            assert!(rel(&pa.v[i], &pb.v[i], 1.0) <= tol, "step {k}: v {:?} vs {:?}", pa.v[i], pb.v[i]);
+            assert!(rel(&pa.omega[i], &pb.omega[i], 500.0) <= tol, "step {k}: omega {:?} vs {:?}", pa.omega[i], pb.omega[i]);
+        }
+        assert_eq!(a.stats.n_contacts, b.stats.n_contacts, "step {k}: contacts");
+    }
+    (most, touched)
+}
+
+#[test]
+fn a_flat_mesh_plate_gives_the_plane_walls_result() {
+    let dir = tempfile::tempdir().unwrap();
+    write_stl(dir.path(), "plate.stl", &plate(0.04, 8));
+    // An oblique impact with spin, which then slides and rolls over the plate's edges.
+    let p = particle(v3(0.0013, -0.0071, 0.0021), v3(0.35, 0.22, -0.05), v3(30.0, -80.0, 12.0));
+    let plane = scene(dir.path(), &format!("[[wall]]\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = 2\n{p}")).unwrap();
+    let mesh = scene(dir.path(), &format!("[[mesh]]\nfile = \"plate.stl\"\nmaterial = 2\n{p}")).unwrap();
+    let (mut a, mut b) = (World::new(&plane, 0.0002).unwrap(), World::new(&mesh, 0.0002).unwrap());
+    let (most, touched) = same_runs(&mut a, &mut b, 2e-6, 12_000, 1e-12);
+    assert_eq!(most, 1, "one contact at a time on a flat mesh");
+    // It has crossed shared edges of the plate (squares 1 cm wide) while touching it.
+    assert!(touched.len() >= 2, "triangles touched: {touched:?}");
+}
+
+#[test]
+fn rolling_across_a_shared_edge_feels_no_bump() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two triangles whose shared edge is the diagonal y = x; the sphere rests on the plate and rolls
+    // across the diagonal, touching both triangles there.
+    write_stl(dir.path(), "two.stl", &plate(0.03, 1));
+    let rest = 0.002 - 1.2e-7;
+    let p = particle(v3(-0.004, 0.004, rest), v3(0.3, -0.3, 0.0), v3(150.0, 150.0, 0.0));
+    let plane = scene(dir.path(), &format!("[[wall]]\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = 1\n{p}")).unwrap();
+    let mesh = scene(dir.path(), &format!("[[mesh]]\nfile = \"two.stl\"\nmaterial = 1\n{p}")).unwrap();
+    let (mut a, mut b) = (World::new(&plane, 0.0002).unwrap(), World::new(&mesh, 0.0002).unwrap());
+    let (most, touched) = same_runs(&mut a, &mut b, 2e-6, 15_000, 1e-12);
+    assert_eq!(most, 1);
+    assert_eq!(touched, vec![1, 0], "from the triangle above the diagonal to the one below");
+    let x = b.particles.x[0];
+    assert!(x.x > 0.004 && x.y < -0.004, "crossed the diagonal: {x:?}");
+}
+
+/// A head-on impact at speed v along -u onto the mesh, against the same impact onto a plane with
+/// normal u: the rebound velocities agree.
+fn impact_along(tris: &[[[f64; 3]; 3]], target: Vec3, u: Vec3, want: Feature) {
+    let dir = tempfile::tempdir().unwrap();
+    write_stl(dir.path(), "m.stl", tris);
+    let u = u.normalize();
+    // The first overlap half-way through a step, in both runs (the discrete rebound depends a little
+    // on where in its step a contact starts).
+    let dt = 1e-6;
+    let gap = 0.0025 + 0.5 * 0.5 * dt;
+    let start = target + u * gap;
+    let pm = particle(start, u * -0.5, Vec3::zeros());
+    let p0 = particle(v3(0.0, 0.0, gap), v3(0.0, 0.0, -0.5), Vec3::zeros());
+    let body = "gravity = [0.0, 0.0, 0.0]\n";
+    let head = HEAD.replace("gravity = [0.0, 0.0, -9.81]\n", body);
+    let mk = |b: &str| parse_str(&format!("{head}{b}"), &Origin { label: "scene".into(), base_dir: Some(dir.path().to_path_buf()) });
+    let mesh = mk(&format!("[[mesh]]\nfile = \"m.stl\"\nmaterial = 2\n{pm}")).unwrap();
+    let plane = mk(&format!("[[wall]]\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = 2\n{p0}")).unwrap();
+    let (mut a, mut b) = (World::new(&plane, 0.0002).unwrap(), World::new(&mesh, 0.0002).unwrap());
+    let t = tris[0].map(|a| v3(a[0], a[1], a[2]));
+    let mut seen = None;
+    for k in 0..3000 {
+        a.step(dt, k as f64 * dt).unwrap();
+        b.step(dt, k as f64 * dt).unwrap();
+        if b.meshes.n_contacts > 0 {
+            let (q, f) = closest(&b.particles.x[0], &t[0], &t[1], &t[2]);
+            assert_eq!(f, want);
+            assert!((q - target).norm() < 1e-12, "contact at {q:?}, not {target:?}");
+            seen = Some(f);
+        }
+    }
+    assert_eq!(seen, Some(want), "the sphere touched the mesh");
+    let (va, vb) = (a.particles.v[0], b.particles.v[0]);
+    assert!(va.z > 0.3, "rebounded: {va:?}");
+    let along = vb.dot(&u);
+    assert!((along - va.z).abs() <= 1e-9 * va.z, "rebound along the contact normal {along} vs the plane's {} ({vb:?})", va.z);
+    assert!((vb - u * along).norm() <= 1e-9, "no sideways velocity: {vb:?}");
+    assert!(b.particles.omega[0].norm() <= 1e-6, "no spin from a head-on impact: {:?}", b.particles.omega[0]);
+}
+
+/// A triangle tilted about two axes, its coordinates exact in the STL's single precision.
+fn inclined() -> Vec<[[f64; 3]; 3]> {
+    vec![[[0.0, 0.0, 0.0], [0.0078125, 0.0, 0.00390625], [0.0, 0.0078125, 0.001953125]]]
+}
+
+#[test]
+fn face_edge_and_vertex_impacts_rebound_along_the_contact_normal() {
+    let t = inclined()[0].map(|a| v3(a[0], a[1], a[2]));
+    let n = (t[1] - t[0]).cross(&(t[2] - t[0])).normalize();
+    // The face, from its centre along its normal.
+    impact_along(&inclined(), (t[0] + t[1] + t[2]) / 3.0, n, Feature::Face);
+    // Edge 1-2 at its midpoint, from outside the triangle, in its plane's normal section.
+    let mid = (t[1] + t[2]) * 0.5;
+    let out = (mid - (t[0] + t[1] + t[2]) / 3.0).normalize();
+    let e = (t[2] - t[1]).normalize();
+    let out = (out - e * out.dot(&e)).normalize();
+    impact_along(&inclined(), mid, out + n, Feature::Edge(1));
+    // Vertex 0, from outside along a direction outside both edges' slabs.
+    let away = -((t[1] - t[0]).normalize() + (t[2] - t[0]).normalize());
+    impact_along(&inclined(), t[0], away + n * 0.5, Feature::Vertex(0));
+}
+
+#[test]
+fn a_rotating_mesh_enters_the_monitor_with_its_fastest_vertex() {
+    let dir = tempfile::tempdir().unwrap();
+    write_stl(dir.path(), "plate.stl", &plate(0.0625, 2));
+    let p = particle(v3(0.0, 0.0, 0.01), Vec3::zeros(), Vec3::zeros());
+    let body =
+        format!("[[mesh]]\nfile = \"plate.stl\"\nrotate = {{ point = [0.015625, 0.0, 0.0], axis = [0.0, 0.0, 2.0], omega = 3.0 }}\n{p}");
+    let w = World::new(&scene(dir.path(), &body).unwrap(), 0.0002).unwrap();
+    // The corner (-0.0625, +-0.0625) is farthest from the axis x = 0.015625, y = 0 (the coordinates
+    // are exact in the STL's single precision).
+    let far = (0.078125f64 * 0.078125 + 0.0625 * 0.0625).sqrt();
+    assert!((w.max_wall_speed() - 3.0 * far).abs() <= 1e-15, "{} vs {}", w.max_wall_speed(), 3.0 * far);
+    let mut w = w;
+    let dt = 1e-5;
+    for k in 0..100 {
+        w.step(dt, k as f64 * dt).unwrap();
+    }
+    assert!((w.meshes.meshes[0].angle - 3.0 * 100.0 * dt).abs() < 1e-15);
+    assert!((w.max_wall_speed() - 3.0 * far).abs() <= 1e-14);
+}
+
+#[test]
+fn mesh_errors_name_the_file_the_triangle_and_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = particle(v3(0.0, 0.0, 0.01), Vec3::zeros(), Vec3::zeros());
+    let mut open = plate(0.04, 1);
+    write_stl(dir.path(), "open.stl", &open);
+    open.push([[0.0, 0.0, 0.0], [0.01, 0.01, 0.01], [0.02, 0.02, 0.02]]);
+    write_stl(dir.path(), "flat.stl", &open);
+    let cases = [
+        ("file = \"missing.stl\"", "[[mesh]] 1: STL file"),
+        ("file = \"open.stl\"\nclosed = true", "not closed: triangle 1 has an edge that belongs to 1 triangle(s)"),
+        ("file = \"flat.stl\"", "triangle 3: degenerate"),
+        (
+            "file = \"open.stl\"\nrotate = { point = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.0], omega = 1.0 }",
+            "rotate.axis: [0, 0, 0] has no direction",
+        ),
+        ("file = \"open.stl\"\ndriven = true", "a driven mesh needs its motion"),
+        ("file = \"open.stl\"\nmaterial = 3", "[[mesh]] 1 material"),
+        ("file = \"open.stl\"\nscale = -1.0", "scale: -1 must be > 0"),
+    ];
+    for (block, want) in cases {
+        let e = scene(dir.path(), &format!("[[mesh]]\n{block}\n{p}")).unwrap_err();
+        assert!(e.contains(want), "{block}: {e}");
+        if want.contains("triangle") || want.contains("STL file") {
+            assert!(e.contains(&dir.path().display().to_string()), "names the file: {e}");
+        }
+    }
+    let two = "[[mesh]]\nfile = \"open.stl\"\ndriven = true\nrotate = { point = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0] }\n";
+    let e = scene(dir.path(), &format!("{two}{two}{p}")).unwrap_err();
+    assert!(e.contains("meshes [1, 2] are all driven = true; at most one wall or mesh may be driven"), "{e}");
+}
