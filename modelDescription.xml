@@ -145,6 +145,15 @@
     <!-- 32 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
       description="DEM steps taken since the start">
       <Integer/></ScalarVariable>
+    <!-- 33 --><ScalarVariable name="wall_angular_velocity" valueReference="101" causality="input" variability="continuous"
+      description="Angular velocity of the driven mesh about its rotation axis (right-handed; added to the scene's own omega)">
+      <Real start="0.0" unit="rad/s"/></ScalarVariable>
+    <!-- 34 --><ScalarVariable name="wall_torque" valueReference="223" causality="output" variability="continuous" initial="calculated"
+      description="Torque the particles exert on the driven mesh about its rotation axis">
+      <Real unit="N.m"/></ScalarVariable>
+    <!-- 35 --><ScalarVariable name="wall_angle" valueReference="224" causality="output" variability="continuous" initial="calculated"
+      description="Angle the driven mesh has turned about its rotation axis since the start">
+      <Real unit="rad"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -152,13 +161,13 @@
       <Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/><Unknown index="19"/>
       <Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/><Unknown index="24"/>
       <Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/><Unknown index="29"/>
-      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/>
+      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/><Unknown index="34"/><Unknown index="35"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/><Unknown index="19"/>
       <Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/><Unknown index="24"/>
       <Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/><Unknown index="29"/>
-      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/>
+      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/><Unknown index="34"/><Unknown index="35"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -34,6 +34,7 @@ pub struct Params {
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Inputs {
     pub wall_velocity: f64,
+    pub wall_angular_velocity: f64,
 }
 
 /// Output values (causality = output). They always hold finite numbers: a step that fails leaves
@@ -58,6 +59,8 @@ pub struct Outputs {
     pub wall_force: f64,
     pub wall_position: f64,
     pub n_steps: i32,
+    pub wall_torque: f64,
+    pub wall_angle: f64,
 }
 
 /// A message for the master's logger.
@@ -250,6 +253,8 @@ fn non_finite_outputs(o: &Outputs) -> Option<String> {
         ("max_overlap", o.max_overlap),
         ("wall_force", o.wall_force),
         ("wall_position", o.wall_position),
+        ("wall_torque", o.wall_torque),
+        ("wall_angle", o.wall_angle),
     ];
     let bad: Vec<String> = figures.iter().filter(|(_, v)| !v.is_finite()).map(|(n, v)| format!("{n} = {v}")).collect();
     (!bad.is_empty()).then(|| bad.join(", "))
@@ -321,6 +326,7 @@ impl Model {
         world.check_neighbors = self.params.check_neighbors;
         world.set_threads(self.params.threads.max(0) as usize);
         world.set_wall_velocity(self.inputs.wall_velocity);
+        world.set_wall_angular_velocity(self.inputs.wall_angular_velocity);
         let monitor = Monitor::new(&world, self.params.liggghts_compatible);
         let check = monitor.check(&world, self.params.dt, &self.monitor_settings());
         if let Some(bad) = non_finite(&check) {
@@ -394,9 +400,10 @@ impl Model {
             )));
         }
         sim.world.set_wall_velocity(wall_velocity);
+        sim.world.set_wall_angular_velocity(self.inputs.wall_angular_velocity);
         // Once: an input that cannot act is most likely a wrong scene or a wrong connection.
         let mut notes = Vec::new();
-        if wall_velocity != 0.0 && sim.world.driven_wall.is_none() && !sim.told_no_driven_wall {
+        if wall_velocity != 0.0 && sim.world.driven_wall.is_none() && sim.world.meshes.driven.is_none() && !sim.told_no_driven_wall {
             notes.push(Message {
                 warning: true,
                 text: format!("wall_velocity = {wall_velocity:e} m/s has no effect: the scene has no driven wall (`driven = true` in a [[wall]] block); said once"),
@@ -523,6 +530,8 @@ impl Model {
         o.max_overlap = d.max_overlap;
         o.wall_force = d.wall_force;
         o.wall_position = d.wall_position;
+        o.wall_torque = d.wall_torque;
+        o.wall_angle = d.wall_angle;
         o.n_steps = i32::try_from(sim.steps).unwrap_or(i32::MAX);
     }
 }

@@ -222,6 +222,9 @@ pub fn get(model: &Model, var: Var) -> Value<'_> {
         Var::WallForce => Value::Real(o.wall_force),
         Var::WallPosition => Value::Real(o.wall_position),
         Var::NSteps => Value::Integer(o.n_steps),
+        Var::WallAngularVelocity => Value::Real(i.wall_angular_velocity),
+        Var::WallTorque => Value::Real(o.wall_torque),
+        Var::WallAngle => Value::Real(o.wall_angle),
     }
 }
 
@@ -319,6 +322,7 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         Var::Threads => put!(p.threads, Integer),
         Var::MaxParticleSteps => put!(p.max_particle_steps, Real),
         Var::WallVelocity => put!(i.wall_velocity, Real),
+        Var::WallAngularVelocity => put!(i.wall_angular_velocity, Real),
         Var::FractionRayleigh
         | Var::FractionHertz
         | Var::SkinRatio
@@ -336,7 +340,9 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         | Var::MaxOverlap
         | Var::WallForce
         | Var::WallPosition
-        | Var::NSteps => return Err(format!("{var} is an output and cannot be set")),
+        | Var::NSteps
+        | Var::WallTorque
+        | Var::WallAngle => return Err(format!("{var} is an output and cannot be set")),
     }
     Ok(())
 }
@@ -456,7 +462,7 @@ mod tests {
     #[test]
     fn every_settable_variable_maps_to_its_own_field() {
         let settable: Vec<Var> = Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
-        assert_eq!(settable.len(), 14);
+        assert_eq!(settable.len(), 15);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
             let before: Vec<String> = Var::all().map(|v| format!("{:?}", get(&m, v))).collect();
@@ -486,7 +492,11 @@ mod tests {
         let mut names = fields(format!("{:?}", m.params));
         names.extend(fields(format!("{:?}", m.inputs)));
         names.extend(fields(format!("{:?}", m.outputs)));
-        let xml_names: Vec<String> = VARIABLES.iter().map(|i| i.name.to_string()).collect();
+        // As sets: variables added later come at the end of the XML, not after the fields of
+        // their kind.
+        let mut xml_names: Vec<String> = VARIABLES.iter().map(|i| i.name.to_string()).collect();
+        names.sort();
+        xml_names.sort();
         assert_eq!(names, xml_names);
     }
 
@@ -558,6 +568,8 @@ mod tests {
             wall_force: 116.0,
             wall_position: 117.0,
             n_steps: 118,
+            wall_torque: 119.0,
+            wall_angle: 120.0,
         };
         let debug = format!("{:?}", m.outputs);
         let inner = &debug[debug.find('{').unwrap() + 1..debug.rfind('}').unwrap()];

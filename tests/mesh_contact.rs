@@ -241,3 +241,15 @@ fn mesh_errors_name_the_file_the_triangle_and_the_reason() {
     let e = scene(dir.path(), &format!("{two}{two}{p}")).unwrap_err();
     assert!(e.contains("meshes [1, 2] are all driven = true; at most one wall or mesh may be driven"), "{e}");
 }
+
+#[test]
+fn the_shipped_geometries_read_and_the_drum_is_closed() {
+    use dem_step_monitor::dem::mesh::stl;
+    let res = Path::new(env!("CARGO_MANIFEST_DIR")).join("resources");
+    let drum = stl::read(&res.join("drum.stl"), 1.0, Vec3::zeros(), true).unwrap();
+    assert_eq!(drum.triangles.len(), 4 * 64 + 4 * 12);
+    let hopper = stl::read(&res.join("hopper.stl"), 1.0, Vec3::zeros(), false).unwrap();
+    assert_eq!(hopper.triangles.len(), 4 * 48);
+    let e = stl::read(&res.join("hopper.stl"), 1.0, Vec3::zeros(), true).unwrap_err();
+    assert!(e.contains("not closed") && e.contains("(96 such edges in all)"), "the outlet and the top are open: {e}");
+}
