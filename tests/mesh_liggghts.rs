@@ -1,0 +1,225 @@
+//! Side by side with LIGGGHTS 3.8 on STL meshes (`fix mesh/surface` + `fix wall/gran ... mesh`).
+//!
+//! Impacts: a sphere hits one inclined triangle on its face, on an edge and on a vertex, obliquely
+//! and with spin (so both branches of the tangential law run); the rebound velocity and spin after
+//! the contact agree with LIGGGHTS' to 1e-6 relative (for the spin, floored at |v|/r).
+//!
+//! Monitor: spheres inside the closed drum with lifters (resources/drum.stl), rotating about its
+//! axis (`fix move/mesh ... rotate`) fast enough that its fastest vertex outruns every particle, so
+//! that v_rel = v_p + v_mesh; `fix check/timestep/gran`'s three values agree with ours to 1e-12 at
+//! the first check, with `liggghts_compatible` and with the default (fraction_hertz / 2^0.4).
+//!
+//! The STL coordinates are exact in single precision, so that both codes (LIGGGHTS reads ASCII STL
+//! into doubles, the crate through `stl_io` into floats) have the same geometry.
+
+use dem_step_monitor::dem::mesh::stl;
+use dem_step_monitor::dem::scene::*;
+use dem_step_monitor::dem::world::World;
+use dem_step_monitor::math::{v3, Vec3};
+use dem_step_monitor::monitor::{Monitor, MonitorSettings};
+use dem_testkit::liggghts::{self, rel, rel_vec, Setup};
+use std::path::Path;
+
+fn materials() -> Vec<MaterialSpec> {
+    vec![
+        MaterialSpec { youngs_modulus: 1e7, poisson_ratio: 0.3, density: 2500.0 },
+        MaterialSpec { youngs_modulus: 7e7, poisson_ratio: 0.25, density: 7800.0 },
+    ]
+}
+
+fn frame(source: &str, lo: Vec3, hi: Vec3) -> Scene {
+    Scene {
+        source: source.into(),
+        gravity: Vec3::zeros(),
+        domain: Domain { lo, hi, periodic: [false; 3] },
+        contact: ContactOptions { normal: NormalModel::Hertz, tangential: TangentialModel::History, limit_force: false },
+        materials: materials(),
+        restitution: vec![vec![0.9, 0.6], vec![0.6, 0.8]],
+        friction: vec![vec![0.2, 0.4], vec![0.4, 0.3]],
+        walls: vec![],
+        meshes: vec![],
+        particles: vec![],
+    }
+}
+
+fn stl_text(v: &[Vec3], t: &[[u32; 3]]) -> String {
+    let mut s = String::from("solid m\n");
+    for tri in t {
+        s.push_str("facet normal 0 0 0\nouter loop\n");
+        for &k in tri {
+            let p = v[k as usize];
+            s.push_str(&format!("vertex {} {} {}\n", liggghts::num(p.x), liggghts::num(p.y), liggghts::num(p.z)));
+        }
+        s.push_str("endloop\nendfacet\n");
+    }
+    s.push_str("endsolid m\n");
+    s
+}
+
+/// The LIGGGHTS script of `scene` (without its meshes, which the testkit does not write) with mesh
+/// 1 as `fix mesh/surface` + `wall/gran ... mesh`, and `extra` commands after it.
+fn run_with_mesh(name: &str, scene: &Scene, setup: &Setup, extra: &[String]) -> liggghts::Output {
+    let m = &scene.meshes[0];
+    let mut setup = setup.clone();
+    let mut commands = vec![
+        format!("fix m all mesh/surface file m.stl type {}", m.material + 1),
+        "fix mw all wall/gran model hertz tangential history mesh n_meshes 1 meshes m".to_string(),
+    ];
+    commands.extend(extra.iter().cloned());
+    commands.append(&mut setup.commands);
+    setup.commands = commands;
+    let mut script = liggghts::script(scene, &setup).unwrap();
+    script.files.push(("m.stl".into(), stl_text(&m.vertices, &m.triangles)));
+    let mut out = liggghts::run_files(&liggghts::work_dir(name), &script);
+    let keywords = liggghts::thermo_keywords(&setup);
+    for t in &mut out.thermo {
+        t.columns = keywords.clone();
+    }
+    out
+}
+
+const TRIANGLE: [[f64; 3]; 3] = [[0.0, 0.0, 0.0], [0.0078125, 0.0, 0.00390625], [0.0, 0.0078125, 0.001953125]];
+
+/// A sphere aimed at `target` on the inclined triangle from direction `u` (pointing away from the
+/// surface), with a tangential velocity and a spin.
+fn impact(name: &str, target: Vec3, u: Vec3) {
+    let u = u.normalize();
+    let mut s = frame(name, v3(-0.02, -0.02, -0.02), v3(0.03, 0.03, 0.03));
+    s.meshes.push(MeshSpec {
+        file: "m.stl".into(),
+        vertices: TRIANGLE.iter().map(|a| v3(a[0], a[1], a[2])).collect(),
+        triangles: vec![[0, 1, 2]],
+        material: 1,
+        motion: MeshMotion::Fixed,
+        driven: false,
+    });
+    let r = 0.002;
+    let side = u.cross(&v3(0.3, -0.5, 0.8)).normalize();
+    let gap = 3e-5;
+    s.particles.push(ParticleSpec {
+        radius: r,
+        material: 0,
+        position: target + u * (r + gap),
+        velocity: u * -0.6 + side * 0.25,
+        omega: v3(40.0, -30.0, 20.0),
+    });
+    let dt = 2e-7;
+    let steps = 2500;
+    let mut world = World::new(&s, 2e-4).unwrap();
+    let mut touched = false;
+    for k in 0..steps {
+        world.step(dt, k as f64 * dt).unwrap();
+        touched |= world.meshes.n_contacts > 0;
+    }
+    assert!(touched, "{name}: the sphere never touched the triangle");
+    assert_eq!(world.meshes.n_contacts, 0, "{name}: the contact has not ended");
+    let mut setup = Setup::new(dt, 2e-4, steps);
+    setup.dump_every = steps;
+    setup.thermo_every = steps;
+    let out = run_with_mesh(name, &s, &setup, &[]);
+    let lig = &out.frame(steps).atoms()[0];
+    let p = &world.particles;
+    let dv = rel_vec(&p.v[0], &lig.v, 0.0);
+    let dw = rel_vec(&p.omega[0], &lig.omega, lig.v.norm() / r);
+    eprintln!(
+        "{name}: v ours {:?} LIGGGHTS {:?} (rel {dv:.2e}); omega ours {:?} LIGGGHTS {:?} (rel {dw:.2e})",
+        p.v[0].as_slice(),
+        lig.v.as_slice(),
+        p.omega[0].as_slice(),
+        lig.omega.as_slice()
+    );
+    assert!((lig.v - s.particles[0].velocity).norm() > 0.3, "{name}: LIGGGHTS' sphere did not rebound");
+    assert!(dv <= 1e-6, "{name}: rebound velocity differs from LIGGGHTS' by {dv:.3e} relative");
+    assert!(dw <= 1e-6, "{name}: rebound spin differs from LIGGGHTS' by {dw:.3e} relative");
+}
+
+fn corners() -> [Vec3; 3] {
+    TRIANGLE.map(|a| v3(a[0], a[1], a[2]))
+}
+
+#[test]
+fn sphere_on_an_inclined_triangles_face_matches_liggghts() {
+    let t = corners();
+    let n = (t[1] - t[0]).cross(&(t[2] - t[0])).normalize();
+    impact("mesh-face", (t[0] + t[1] + t[2]) / 3.0, n);
+}
+
+#[test]
+fn sphere_on_an_inclined_triangles_edge_matches_liggghts() {
+    let t = corners();
+    let n = (t[1] - t[0]).cross(&(t[2] - t[0])).normalize();
+    let mid = (t[1] + t[2]) * 0.5;
+    let e = (t[2] - t[1]).normalize();
+    let out = mid - (t[0] + t[1] + t[2]) / 3.0;
+    let out = (out - e * out.dot(&e)).normalize();
+    impact("mesh-edge", mid, out + n);
+}
+
+#[test]
+fn sphere_on_an_inclined_triangles_vertex_matches_liggghts() {
+    let t = corners();
+    let n = (t[1] - t[0]).cross(&(t[2] - t[0])).normalize();
+    let away = -((t[1] - t[0]).normalize() + (t[2] - t[0]).normalize());
+    impact("mesh-vertex", t[0], away + n * 0.5);
+}
+
+#[test]
+fn monitor_on_a_rotating_drum_matches_liggghts_at_the_first_check() {
+    const DT: f64 = 1e-5;
+    const SKIN: f64 = 4e-4;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("resources").join("drum.stl");
+    let drum = stl::read(&path, 1.0, Vec3::zeros(), true).unwrap();
+    // 2 pi / period in both codes (LIGGGHTS takes the period).
+    let period = 0.25;
+    let omega = 2.0 * std::f64::consts::PI / period;
+    let mut s = frame("rotating drum", v3(-0.06, -0.01, -0.06), v3(0.06, 0.04, 0.06));
+    s.meshes.push(MeshSpec {
+        file: path.display().to_string(),
+        vertices: drum.vertices,
+        triangles: drum.triangles,
+        material: 1,
+        motion: MeshMotion::Rotate { point: Vec3::zeros(), axis: v3(0.0, 1.0, 0.0), omega },
+        driven: false,
+    });
+    // A few spheres of both materials inside, slower than the drum's rim.
+    for k in 0..12 {
+        let (i, j) = (k % 4, k / 4);
+        let x = v3(-0.015 + 0.01 * i as f64, 0.008 + 0.007 * (j % 2) as f64, -0.02 + 0.012 * j as f64);
+        let v = v3(0.1 * ((k * 7) % 5) as f64 - 0.2, 0.05 * (k % 3) as f64, -0.3 + 0.04 * k as f64);
+        s.particles.push(ParticleSpec {
+            radius: 0.002 + 0.0001 * (k % 3) as f64,
+            material: k % 2,
+            position: x,
+            velocity: v,
+            omega: Vec3::zeros(),
+        });
+    }
+    let steps = 5;
+    let mut setup = Setup::new(DT, SKIN, steps);
+    setup.thermo = vec!["f_ts[1]".into(), "f_ts[2]".into(), "f_ts[3]".into()];
+    setup.thermo_every = 1;
+    setup.commands.push("fix ts all check/timestep/gran 1 0.1 0.1 warn no".into());
+    let out = run_with_mesh(
+        "mesh-drum-monitor",
+        &s,
+        &setup,
+        &[format!("fix rot all move/mesh mesh m rotate origin 0 0 0 axis 0 1 0 period {}", liggghts::num(period))],
+    );
+    let th = out.last_thermo();
+    for compatible in [true, false] {
+        let mut world = World::new(&s, SKIN).unwrap();
+        let monitor = Monitor::new(&world, compatible);
+        let settings = MonitorSettings { fraction_r: 0.1, fraction_h: 0.1, vmax: 0.0, skin: SKIN, liggghts_compatible: compatible };
+        world.step(DT, 0.0).unwrap();
+        let c = monitor.check(&world, DT, &settings);
+        assert!(world.max_wall_speed() > world.max_speed(), "the drum's rim must be the fastest");
+        let hertz_factor = if compatible { 1.0 } else { 2f64.powf(0.4) };
+        let ours = [c.fraction_rayleigh, c.fraction_hertz / hertz_factor, 1.0 / c.skin_ratio];
+        let lig = [th.get(1, "f_ts[1]"), th.get(1, "f_ts[2]"), th.get(1, "f_ts[3]")];
+        for q in 0..3 {
+            let d = rel(ours[q], lig[q]);
+            eprintln!("drum, liggghts_compatible = {compatible}: value {}: ours {:e} LIGGGHTS {:e} (rel {d:.2e})", q + 1, ours[q], lig[q]);
+            assert!(d <= 1e-12, "liggghts_compatible = {compatible}: value {} differs by {d:.3e}", q + 1);
+        }
+    }
+}
