@@ -253,3 +253,46 @@ fn the_shipped_geometries_read_and_the_drum_is_closed() {
     let e = stl::read(&res.join("hopper.stl"), 1.0, Vec3::zeros(), true).unwrap_err();
     assert!(e.contains("not closed") && e.contains("(96 such edges in all)"), "the outlet and the top are open: {e}");
 }
+
+#[test]
+fn a_driven_mesh_follows_the_inputs_and_reports_its_force_torque_and_angle() {
+    let dir = tempfile::tempdir().unwrap();
+    write_stl(dir.path(), "plate.stl", &plate(0.0625, 2));
+    // A sphere resting on a turntable (rotation about z through the origin, input-driven), off axis.
+    let p = particle(v3(0.02, 0.0, 0.002 - 1e-7), Vec3::zeros(), Vec3::zeros());
+    let body = format!(
+        "[[mesh]]\nfile = \"plate.stl\"\nmaterial = 2\ndriven = true\nrotate = {{ point = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0] }}\n{p}"
+    );
+    let mut w = World::new(&scene(dir.path(), &body).unwrap(), 0.0002).unwrap();
+    assert_eq!(w.max_wall_speed(), 0.0);
+    w.set_wall_angular_velocity(2.0);
+    // The fastest vertex is a corner, sqrt(2) 0.0625 m from the axis.
+    assert!((w.max_wall_speed() - 2.0 * 0.0625 * 2f64.sqrt()).abs() < 1e-15);
+    let dt = 2e-6;
+    for k in 0..2000 {
+        w.step(dt, k as f64 * dt).unwrap();
+    }
+    let d = w.diagnostics();
+    assert!((d.wall_angle - 2.0 * 2000.0 * dt).abs() < 1e-15, "{}", d.wall_angle);
+    // Friction drags the sphere along +y (the table's motion at x = 0.02): it pushes back on the
+    // table against its rotation.
+    assert!(w.particles.v[0].y > 0.0, "{:?}", w.particles.v[0]);
+    assert!(d.wall_torque < 0.0, "{}", d.wall_torque);
+    assert_eq!((d.wall_force, d.wall_position), (0.0, 0.0));
+
+    // A plate driven along z pushes a sphere above it: wall_force > 0, wall_position = v t.
+    let p = particle(v3(0.0, 0.0, 0.0025), Vec3::zeros(), Vec3::zeros());
+    let body = format!("[[mesh]]\nfile = \"plate.stl\"\ndriven = true\ntranslate = {{ direction = [0.0, 0.0, 2.0] }}\n{p}");
+    let mut s = scene(dir.path(), &body).unwrap();
+    s.gravity = Vec3::zeros();
+    let mut w = World::new(&s, 0.0002).unwrap();
+    w.set_wall_velocity(0.5);
+    let mut pushed = false;
+    for k in 0..1100 {
+        w.step(dt, k as f64 * dt).unwrap();
+        pushed |= w.diagnostics().wall_force > 0.0;
+    }
+    assert!(pushed, "the plate reached the sphere and pushed it");
+    assert!((w.diagnostics().wall_position - 0.5 * 1100.0 * dt).abs() < 1e-15);
+    assert!(w.particles.v[0].z > 0.0);
+}

@@ -223,3 +223,57 @@ fn monitor_on_a_rotating_drum_matches_liggghts_at_the_first_check() {
         }
     }
 }
+
+#[test]
+fn rolling_across_a_shared_edge_matches_liggghts() {
+    // Two coplanar triangles sharing the diagonal y = x of the square [-h, h]^2, z = 0; a sphere
+    // resting on them under gravity, sliding and spinning across the diagonal.
+    let h = 0.03125;
+    let mut s = frame("rolling across a shared edge", v3(-0.04, -0.04, -0.01), v3(0.04, 0.04, 0.04));
+    s.gravity = v3(0.0, 0.0, -9.81);
+    s.meshes.push(MeshSpec {
+        file: "m.stl".into(),
+        vertices: vec![v3(-h, -h, 0.0), v3(h, -h, 0.0), v3(h, h, 0.0), v3(-h, h, 0.0)],
+        triangles: vec![[0, 1, 2], [0, 2, 3]],
+        material: 1,
+        motion: MeshMotion::Fixed,
+        driven: false,
+    });
+    let r = 0.002;
+    s.particles.push(ParticleSpec {
+        radius: r,
+        material: 0,
+        position: v3(-0.004, 0.004, r - 1e-7),
+        velocity: v3(0.3, -0.3, 0.0),
+        omega: v3(100.0, 120.0, 5.0),
+    });
+    let (dt, steps) = (2e-6, 10_000);
+    let mut world = World::new(&s, 2e-4).unwrap();
+    let mut tris = Vec::new();
+    for k in 0..steps {
+        world.step(dt, k as f64 * dt).unwrap();
+        assert_eq!(world.meshes.n_contacts, 1, "step {k}: one contact");
+        let t = world.meshes.history[0].tri;
+        if tris.last() != Some(&t) {
+            tris.push(t);
+        }
+    }
+    assert_eq!(tris, vec![1, 0], "crossed the shared edge");
+    let mut setup = Setup::new(dt, 2e-4, steps);
+    setup.dump_every = steps;
+    setup.thermo_every = steps;
+    let out = run_with_mesh("mesh-rolling-edge", &s, &setup, &[]);
+    let lig = &out.frame(steps).atoms()[0];
+    let p = &world.particles;
+    let dv = rel_vec(&p.v[0], &lig.v, 0.0);
+    let dw = rel_vec(&p.omega[0], &lig.omega, lig.v.norm() / r);
+    let dz = (p.x[0].z - lig.x.z).abs() / r;
+    eprintln!(
+        "rolling: v ours {:?} LIGGGHTS {:?} (rel {dv:.2e}); omega ours {:?} LIGGGHTS {:?} (rel {dw:.2e}); |dz|/r {dz:.2e}",
+        p.v[0].as_slice(),
+        lig.v.as_slice(),
+        p.omega[0].as_slice(),
+        lig.omega.as_slice()
+    );
+    assert!(dv <= 1e-6 && dw <= 1e-6, "rolling across the edge: v rel {dv:.3e}, omega rel {dw:.3e}");
+}
