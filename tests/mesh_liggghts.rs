@@ -277,3 +277,70 @@ fn rolling_across_a_shared_edge_matches_liggghts() {
     );
     assert!(dv <= 1e-6 && dw <= 1e-6, "rolling across the edge: v rel {dv:.3e}, omega rel {dw:.3e}");
 }
+
+#[test]
+fn near_a_convex_ridge_one_contact_and_the_difference_from_liggghts() {
+    // Two flat quads meeting at a convex ridge along y (x = 0): z = 0 for x < 0, z = -x/2 for x > 0.
+    // The sphere lands on the flat side 0.2 mm from the ridge, deep enough that it also overlaps
+    // the ridge's edge: ours counts the face contact alone (the edge point is not a local minimum
+    // of the distance).
+    let (a, b) = (0.015625, 0.0078125);
+    let mut s = frame("near a convex ridge", v3(-0.03, -0.03, -0.03), v3(0.03, 0.03, 0.03));
+    s.meshes.push(MeshSpec {
+        file: "m.stl".into(),
+        vertices: vec![v3(-a, -a, 0.0), v3(0.0, -a, 0.0), v3(0.0, a, 0.0), v3(-a, a, 0.0), v3(a, -a, -b), v3(a, a, -b)],
+        triangles: vec![[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]],
+        material: 1,
+        motion: MeshMotion::Fixed,
+        driven: false,
+    });
+    let r = 0.002;
+    s.particles.push(ParticleSpec {
+        radius: r,
+        material: 0,
+        position: v3(-0.0002, 0.001, r + 2e-5),
+        velocity: v3(0.0, 0.1, -1.5),
+        omega: v3(0.0, 0.0, 0.0),
+    });
+    let (dt, steps) = (2e-7, 3000);
+    let mut world = World::new(&s, 2e-4).unwrap();
+    let mut most = 0;
+    let mut edge_overlap = false;
+    for k in 0..steps {
+        world.step(dt, k as f64 * dt).unwrap();
+        most = most.max(world.meshes.n_contacts);
+        let x = world.particles.x[0];
+        edge_overlap |= (x - v3(0.0, x.y, 0.0)).norm() < r;
+    }
+    assert!(edge_overlap, "the sphere overlapped the ridge's edge too");
+    assert_eq!(most, 1, "one contact");
+    assert_eq!(world.meshes.n_contacts, 0);
+    // One face contact: exactly the flat plane's result.
+    let mut plane = s.clone();
+    plane.meshes.clear();
+    plane.walls.push(WallSpec { point: Vec3::zeros(), normal: v3(0.0, 0.0, 1.0), material: 1, driven: false, drive: None });
+    let mut pw = World::new(&plane, 2e-4).unwrap();
+    for k in 0..steps {
+        pw.step(dt, k as f64 * dt).unwrap();
+    }
+    let d_plane = rel_vec(&world.particles.v[0], &pw.particles.v[0], 0.0);
+    assert!(d_plane <= 1e-12, "ours near the ridge vs the plane: {d_plane:e}");
+    let mut setup = Setup::new(dt, 2e-4, steps);
+    setup.dump_every = steps;
+    setup.thermo_every = steps;
+    let out = run_with_mesh("mesh-convex-ridge", &s, &setup, &[]);
+    let lig = &out.frame(steps).atoms()[0];
+    let p = &world.particles;
+    let dv = rel_vec(&p.v[0], &lig.v, 0.0);
+    let dw = rel_vec(&p.omega[0], &lig.omega, lig.v.norm() / r);
+    eprintln!(
+        "convex ridge: v ours {:?} LIGGGHTS {:?} (rel {dv:.2e}); omega ours {:?} LIGGGHTS {:?} (rel {dw:.2e})",
+        p.v[0].as_slice(),
+        lig.v.as_slice(),
+        p.omega[0].as_slice(),
+        lig.omega.as_slice()
+    );
+    // LIGGGHTS also counts the neighbour's edge (its active edge flags are fixed by the topology,
+    // not by where the sphere is): docs/liggghts-reference.md, "Mesh walls".
+    assert!(dv > 1e-2, "LIGGGHTS near the convex ridge now agrees ({dv:e}): update docs/liggghts-reference.md");
+}
