@@ -496,13 +496,12 @@ impl Meshes {
                     let m = &meshes[h.mesh as usize];
                     let ring = &m.ring[m.ring_start[h.tri as usize] as usize..m.ring_start[h.tri as usize + 1] as usize];
                     let from = history.partition_point(|o| (o.id, o.mesh) < (id, h.mesh));
-                    for pos in from..history.len() {
-                        let o = &history[pos];
+                    for (o, claimed) in history[from..].iter().zip(&mut sc.claimed[from..]) {
                         if (o.id, o.mesh) != (id, h.mesh) {
                             break;
                         }
-                        if !sc.claimed[pos] && ring.binary_search(&o.tri).is_ok() {
-                            sc.claimed[pos] = true;
+                        if !*claimed && ring.binary_search(&o.tri).is_ok() {
+                            *claimed = true;
                             *s = Some(o.shear);
                             break;
                         }

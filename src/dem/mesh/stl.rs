@@ -74,7 +74,9 @@ pub fn parse(bytes: &[u8], scale: f64, offset: Vec3, closed: bool) -> Result<Tri
         let [a, b, c] = raw;
         let longest = (b - a).norm_squared().max((c - b).norm_squared()).max((a - c).norm_squared());
         let twice_area = (b - a).cross(&(c - a)).norm();
-        if tri[0] == tri[1] || tri[1] == tri[2] || tri[2] == tri[0] || !(twice_area > DEGENERATE_RATIO * longest) {
+        // Also true for NaN.
+        let flat = twice_area.partial_cmp(&(DEGENERATE_RATIO * longest)) != Some(std::cmp::Ordering::Greater);
+        if tri[0] == tri[1] || tri[1] == tri[2] || tri[2] == tri[0] || flat {
             return Err(format!(
                 "triangle {}: degenerate (vertices ({}), ({}), ({}): {}), which has no normal",
                 k + 1,
