@@ -296,3 +296,25 @@ fn a_driven_mesh_follows_the_inputs_and_reports_its_force_torque_and_angle() {
     assert!((w.diagnostics().wall_position - 0.5 * 1100.0 * dt).abs() < 1e-15);
     assert!(w.particles.v[0].z > 0.0);
 }
+
+#[test]
+fn the_example_drum_and_hopper_scenes_run() {
+    use dem_step_monitor::dem::scene::load_file;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("mesh_scenes");
+    let mut drum = World::new(&load_file(&dir.join("drum.toml")).unwrap(), 0.0005).unwrap();
+    assert_eq!(drum.meshes.driven, Some(0));
+    // The rim and the lifters' outer corners move at omega times their distance from the axis.
+    assert!((drum.max_wall_speed() - 4.2 * (0.051f64.powi(2) + 0.002f64.powi(2)).sqrt()).abs() < 1e-6);
+    let mut hopper = World::new(&load_file(&dir.join("hopper.toml")).unwrap(), 0.0005).unwrap();
+    let dt = 1e-5;
+    for k in 0..6000 {
+        drum.step(dt, k as f64 * dt).unwrap();
+        hopper.step(dt, k as f64 * dt).unwrap();
+    }
+    // After 60 ms the particles have fallen onto the drum's wall and the hopper's cone, and stay
+    // inside.
+    assert!(drum.meshes.n_contacts > 10 && hopper.meshes.n_contacts > 0, "{} {}", drum.meshes.n_contacts, hopper.meshes.n_contacts);
+    assert!(drum.diagnostics().wall_torque != 0.0);
+    assert!(drum.particles.x.iter().all(|x| x.x * x.x + x.z * x.z < 0.05 * 0.05), "inside the drum");
+    assert!(hopper.particles.x.iter().all(|x| x.x * x.x + x.y * x.y < 0.04 * 0.04), "inside the hopper");
+}
