@@ -426,6 +426,17 @@ impl Meshes {
         let t = h.tri as usize;
         let tri = m.tris[t];
         let same = SAME_POINT * r;
+        if h.feature == Feature::Face {
+            // Farther than `same` from every edge, no other triangle can have the same point.
+            let near_edge = (0..3).any(|e| {
+                let a = m.x[tri[e] as usize];
+                let ab = m.x[tri[(e + 1) % 3] as usize] - a;
+                (h.q - a).cross(&ab).norm_squared() <= same * same * ab.norm_squared()
+            });
+            if !near_edge {
+                return true;
+            }
+        }
         for &n in &m.ring[m.ring_start[t] as usize..m.ring_start[t + 1] as usize] {
             let other = m.tris[n as usize];
             let shares = match h.feature {
