@@ -9,6 +9,7 @@ mod hostile_input;
 mod importer;
 mod logger_threads;
 mod logging;
+mod mesh_variables;
 mod sequence;
 mod signatures;
 mod support;
