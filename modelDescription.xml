@@ -145,6 +145,30 @@
     <!-- 32 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
       description="DEM steps taken since the start">
       <Integer/></ScalarVariable>
+    <!-- 33 --><ScalarVariable name="auto_step" valueReference="14" causality="parameter" variability="tunable" initial="exact"
+      description="Adaptive step: each DEM step takes min(dt, safety * dt_limit), dt_limit evaluated before the step at the fractions in force and the current speeds; the last step of a communication step ends exactly on its end. Off: equal steps h/n &lt;= dt">
+      <Boolean start="false"/></ScalarVariable>
+    <!-- 34 --><ScalarVariable name="safety" valueReference="15" causality="parameter" variability="tunable" initial="exact"
+      description="With auto_step: the step is at most this fraction of dt_limit (0 &lt; safety &lt;= 1)">
+      <Real start="0.9" min="0.0" max="1.0"/></ScalarVariable>
+    <!-- 35 --><ScalarVariable name="target_error" valueReference="16" causality="parameter" variability="tunable" initial="exact"
+      description="Accuracy target: when positive, the monitor uses the fraction_h and fraction_r that the measured work-precision relation gives for this relative error of one contact (rebound speed, maximum overlap and duration) at the scene's lowest restitution, instead of the parameters fraction_h and fraction_r; 0 = off; positive values from 1e-4 to 0.1">
+      <Real start="0.0" min="0.0" max="0.1"/></ScalarVariable>
+    <!-- 36 --><ScalarVariable name="dt_min_used" valueReference="218" causality="output" variability="discrete" initial="calculated"
+      description="Smallest DEM step taken in the last communication step (without auto_step: dt_used)">
+      <Real unit="s"/></ScalarVariable>
+    <!-- 37 --><ScalarVariable name="dt_max_used" valueReference="219" causality="output" variability="discrete" initial="calculated"
+      description="Largest DEM step taken in the last communication step (without auto_step: dt_used)">
+      <Real unit="s"/></ScalarVariable>
+    <!-- 38 --><ScalarVariable name="n_steps_interval" valueReference="220" causality="output" variability="discrete" initial="calculated"
+      description="DEM steps taken in the last communication step">
+      <Integer/></ScalarVariable>
+    <!-- 39 --><ScalarVariable name="fraction_h_used" valueReference="221" causality="output" variability="discrete" initial="calculated"
+      description="Hertz fraction in force: fraction_h, or the one target_error selects">
+      <Real/></ScalarVariable>
+    <!-- 40 --><ScalarVariable name="fraction_r_used" valueReference="222" causality="output" variability="discrete" initial="calculated"
+      description="Rayleigh fraction in force: fraction_r, or the one target_error selects">
+      <Real/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -152,13 +176,15 @@
       <Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/><Unknown index="19"/>
       <Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/><Unknown index="24"/>
       <Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/><Unknown index="29"/>
-      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/>
+      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/><Unknown index="36"/><Unknown index="37"/>
+      <Unknown index="38"/><Unknown index="39"/><Unknown index="40"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="15"/><Unknown index="16"/><Unknown index="17"/><Unknown index="18"/><Unknown index="19"/>
       <Unknown index="20"/><Unknown index="21"/><Unknown index="22"/><Unknown index="23"/><Unknown index="24"/>
       <Unknown index="25"/><Unknown index="26"/><Unknown index="27"/><Unknown index="28"/><Unknown index="29"/>
-      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/>
+      <Unknown index="30"/><Unknown index="31"/><Unknown index="32"/><Unknown index="36"/><Unknown index="37"/>
+      <Unknown index="38"/><Unknown index="39"/><Unknown index="40"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

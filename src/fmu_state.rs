@@ -35,7 +35,7 @@ use crate::variables;
 pub const MAGIC: [u8; 8] = *b"DSMFMUST";
 /// Raised whenever the payload's layout changes (any field added, removed or reordered in the
 /// serialized structures).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the GUID.
 pub const HEADER_LEN: usize = 32;
 /// Bytes of the trailing checksum.

@@ -31,6 +31,9 @@ macro_rules! field_wise_clone {
     };
 }
 
+pub mod accuracy_target;
+#[cfg(test)]
+mod auto_step_tests;
 pub mod dem;
 pub mod fmi2;
 pub mod fmu_state;

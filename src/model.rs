@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::accuracy_target;
 use crate::dem::scene;
 use crate::dem::world::World;
 use crate::monitor::{Check, Monitor, MonitorSettings};
@@ -28,6 +29,12 @@ pub struct Params {
     pub threads: i32,
     /// Most particle-steps (particles x DEM steps) one `do_step` may take (`work_for`).
     pub max_particle_steps: f64,
+    /// Each DEM step takes min(dt, safety * dt_limit) (`Model::do_step`).
+    pub auto_step: bool,
+    pub safety: f64,
+    /// 0 = off; else the relative contact error the fractions in force are chosen for
+    /// (`crate::accuracy_target`).
+    pub target_error: f64,
 }
 
 /// Input values (causality = input).
@@ -58,6 +65,11 @@ pub struct Outputs {
     pub wall_force: f64,
     pub wall_position: f64,
     pub n_steps: i32,
+    pub dt_min_used: f64,
+    pub dt_max_used: f64,
+    pub n_steps_interval: i32,
+    pub fraction_h_used: f64,
+    pub fraction_r_used: f64,
 }
 
 /// A message for the master's logger.
@@ -250,6 +262,8 @@ fn non_finite_outputs(o: &Outputs) -> Option<String> {
         ("max_overlap", o.max_overlap),
         ("wall_force", o.wall_force),
         ("wall_position", o.wall_position),
+        ("dt_min_used", o.dt_min_used),
+        ("dt_max_used", o.dt_max_used),
     ];
     let bad: Vec<String> = figures.iter().filter(|(_, v)| !v.is_finite()).map(|(n, v)| format!("{n} = {v}")).collect();
     (!bad.is_empty()).then(|| bad.join(", "))
@@ -292,14 +306,130 @@ fn wall_check(world: &World, wall_velocity: f64, t: f64, h: f64) -> Result<(), S
     Ok(())
 }
 
+/// The DEM steps of one communication step: the smallest and largest step and their number.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Span {
+    pub dt_min: f64,
+    pub dt_max: f64,
+    pub steps: u64,
+}
+
+impl Span {
+    fn add(&mut self, dt: f64) {
+        self.dt_min = self.dt_min.min(dt);
+        self.dt_max = self.dt_max.max(dt);
+        self.steps += 1;
+    }
+}
+
+/// The fractions of the Rayleigh and Hertz criteria in force: the parameters, or those the
+/// accuracy target selects.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fractions {
+    pub fraction_r: f64,
+    pub fraction_h: f64,
+    pub selection: Option<accuracy_target::Selection>,
+}
+
+/// The lowest restitution of the scene's material pairs (the most demanding pair for the accuracy
+/// of a contact).
+pub fn lowest_restitution(world: &World) -> f64 {
+    world.materials.pairs.iter().map(|p| p.log_e.exp()).fold(f64::INFINITY, f64::min)
+}
+
+/// The monitor's part after each DEM step: checks every nevery steps, the violations latched for
+/// the communication step, the first violating check per criterion, the stop of error = true.
+#[derive(Default)]
+struct StepLog {
+    latched: u32,
+    /// For each criterion, the first violating check of this communication step: the check, the
+    /// time at its end and the step size (for the log).
+    first: [Option<(Check, f64, f64)>; 4],
+    new_violations: i32,
+    stop: Option<Vec<Message>>,
+    not_finite: Option<(String, f64)>,
+}
+
+impl StepLog {
+    /// After the step of size dt from t_k: `count` = (steps since the start, nevery, stop at a
+    /// violation).
+    #[allow(clippy::too_many_arguments, reason = "the disjoint borrows of the simulation's parts")]
+    fn after_step(
+        &mut self,
+        world: &World,
+        monitor: &Monitor,
+        settings: &MonitorSettings,
+        count: (u64, u64, bool),
+        t_k: f64,
+        dt: f64,
+        last_check: &mut Check,
+        extremes: &mut Extremes,
+    ) -> std::ops::ControlFlow<()> {
+        let (steps, nevery, stop_on_error) = count;
+        if steps % nevery == 0 {
+            let check = monitor.check(world, dt, settings);
+            if let Some(bad) = non_finite(&check) {
+                // Checked before the steps (below the pre-check only a speed near the largest
+                // double gets here, and the world reports that state first): kept out of the
+                // outputs, reported after the steps (no early stop, which fused passes forbid).
+                self.not_finite.get_or_insert((bad, t_k + dt));
+                return std::ops::ControlFlow::Continue(());
+            }
+            extremes.add(&check);
+            if check.flags != 0 {
+                self.new_violations = self.new_violations.saturating_add(1);
+                self.latched |= check.flags;
+                for (bit, slot) in self.first.iter_mut().enumerate() {
+                    if check.flags & (1 << bit) != 0 && slot.is_none() {
+                        *slot = Some((check.clone(), t_k + dt, dt));
+                    }
+                }
+                if stop_on_error {
+                    self.stop = Some(violation_messages(&check, check.flags, dt, t_k + dt, settings));
+                    *last_check = check;
+                    return std::ops::ControlFlow::Break(());
+                }
+            }
+            *last_check = check;
+        }
+        std::ops::ControlFlow::Continue(())
+    }
+}
+
 impl Model {
+    /// The monitor's settings with the parameters' fractions.
     pub fn monitor_settings(&self) -> MonitorSettings {
+        self.monitor_settings_with(&Fractions { fraction_r: self.params.fraction_r, fraction_h: self.params.fraction_h, selection: None })
+    }
+
+    /// The monitor's settings with the given fractions.
+    pub fn monitor_settings_with(&self, f: &Fractions) -> MonitorSettings {
         MonitorSettings {
-            fraction_r: self.params.fraction_r,
-            fraction_h: self.params.fraction_h,
+            fraction_r: f.fraction_r,
+            fraction_h: f.fraction_h,
             vmax: self.params.vmax,
             skin: self.params.skin,
             liggghts_compatible: self.params.liggghts_compatible,
+        }
+    }
+
+    /// The integrator whose work-precision relation `target_error` uses.
+    pub fn integrator(&self) -> &str {
+        "liggghts"
+    }
+
+    /// The fractions in force for `world`: the parameters, or with `target_error` > 0 those of the
+    /// measured relation at the scene's lowest restitution.
+    pub fn fractions(&self, world: &World) -> Result<Fractions, String> {
+        let target = self.params.target_error;
+        if target > 0.0 {
+            let e = lowest_restitution(world);
+            let selection = accuracy_target::select(self.integrator(), e, target).ok_or_else(|| {
+                format!("target_error = {target:e}: no work-precision relation is measured for integrator \"{}\"", self.integrator())
+            })?;
+            Ok(Fractions { fraction_r: selection.fraction_r, fraction_h: selection.fraction_h, selection: Some(selection) })
+        } else {
+            Ok(Fractions { fraction_r: self.params.fraction_r, fraction_h: self.params.fraction_h, selection: None })
         }
     }
 
@@ -322,7 +452,9 @@ impl Model {
         world.set_threads(self.params.threads.max(0) as usize);
         world.set_wall_velocity(self.inputs.wall_velocity);
         let monitor = Monitor::new(&world, self.params.liggghts_compatible);
-        let check = monitor.check(&world, self.params.dt, &self.monitor_settings());
+        let fractions = self.fractions(&world).map_err(|e| ModelError::new(format!("{}: {e}", scene.source)))?;
+        let settings = self.monitor_settings_with(&fractions);
+        let check = monitor.check(&world, self.params.dt, &settings);
         if let Some(bad) = non_finite(&check) {
             return Err(ModelError::new(format!(
                 "{}: the time-step check is not finite ({bad}; dt = {:e} s, vmax = {:e} m/s): the scene's materials, radii or speeds, or vmax, are outside what double precision can hold",
@@ -343,55 +475,100 @@ impl Model {
                 check.dt_limit
             ),
         });
+        if let Some(sel) = fractions.selection {
+            let e = lowest_restitution(&world);
+            outcome.messages.push(Message {
+                warning: sel.extrapolated,
+                text: if sel.extrapolated {
+                    format!(
+                        "target_error = {:e}: the scene's lowest restitution {e} is below the lowest measured one, {}: its fractions are used (fraction_h = {}, fraction_r = {}), and the target may be missed",
+                        self.params.target_error, sel.restitution, sel.fraction_h, sel.fraction_r
+                    )
+                } else {
+                    format!(
+                        "target_error = {:e} at the lowest restitution {e} (relation row e = {}): fraction_h = {}, fraction_r = {} in force",
+                        self.params.target_error, sel.restitution, sel.fraction_h, sel.fraction_r
+                    )
+                },
+            });
+            outcome.warning |= sel.extrapolated;
+        }
         let flags = check.flags;
         let extremes = Extremes::of(&check);
         self.sim = Some(Simulation { world, monitor, steps: 0, last_check: check, told_no_driven_wall: false, extremes, clock: None });
         self.outputs.violation_count = if flags != 0 { 1 } else { 0 };
-        if let Err(bad) = self.refresh_outputs_checked(flags, self.params.dt) {
+        let span = Span { dt_min: self.params.dt, dt_max: self.params.dt, steps: 0 };
+        if let Err(bad) = self.refresh_outputs_checked(flags, self.params.dt, &span, &fractions) {
             self.sim = None;
             return Err(ModelError::new(format!("{}: {bad}", scene.source)));
         }
         if flags != 0 && self.params.warn {
             outcome.warning = true;
             let check = self.sim.as_ref().unwrap().last_check.clone();
-            outcome.messages.extend(violation_messages(&check, flags, self.params.dt, 0.0, &self.monitor_settings()));
+            outcome.messages.extend(violation_messages(&check, flags, self.params.dt, 0.0, &settings));
         }
         Ok(outcome)
     }
 
     /// Advance by h starting at communication point t (already checked by the FMI layer).
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<Outcome, ModelError> {
-        let settings = self.monitor_settings();
+        let fractions = match &self.sim {
+            Some(sim) => self.fractions(&sim.world).map_err(ModelError::refusal)?,
+            None => return Err(ModelError::new("the model is not initialized")),
+        };
+        let settings = self.monitor_settings_with(&fractions);
         let nevery = self.params.nevery.max(1) as u64;
         let (warn, stop_on_error) = (self.params.warn, self.params.error);
-        let n = steps_for(h, self.params.dt).ok_or_else(|| {
-            ModelError::refusal(format!(
-                "communicationStepSize = {h:e} s needs more than {MAX_STEPS_PER_CALL} DEM steps of dt = {:e} s in one fmi2DoStep: call fmi2DoStep with shorter steps or set a larger dt",
-                self.params.dt
-            ))
-        })?;
-        // h is n dt up to the rounding noise of the master's communication points (fmpy's 1e-3
-        // arrives as 1e-3 + 1 ulp): step with dt itself, so that the DEM steps, and the results, do
-        // not depend on that noise (the same as a master that passes h = n dt exactly).
-        let nominal = self.params.dt;
-        let dt = if (h - n as f64 * nominal).abs() <= STEP_TOLERANCE * h { nominal } else { h / n as f64 };
+        let auto = self.params.auto_step;
         let wall_velocity = self.inputs.wall_velocity;
+        let (cap, safety) = (self.params.dt, self.params.safety);
+        let (max_particle_steps, dt_param) = (self.params.max_particle_steps, self.params.dt);
         let sim = self.sim.as_mut().ok_or_else(|| ModelError::new("the model is not initialized"))?;
         let particles = sim.world.n_particles();
-        let work = work_for(n, particles);
-        if work > self.params.max_particle_steps {
-            return Err(ModelError::refusal(format!(
-                "communicationStepSize = {h:e} s needs {n} DEM steps of dt = {dt:e} s for {particles} particles, {work:e} particle-steps, more than max_particle_steps = {:e} allows in one fmi2DoStep: nothing was computed; call fmi2DoStep with shorter steps, set a larger dt, or raise max_particle_steps",
-                self.params.max_particle_steps
-            )));
-        }
+        // The fixed step: n equal steps. h is n dt up to the rounding noise of the master's
+        // communication points (fmpy's 1e-3 arrives as 1e-3 + 1 ulp): step with dt itself, so that
+        // the DEM steps, and the results, do not depend on that noise (the same as a master that
+        // passes h = n dt exactly).
+        let fixed = if auto {
+            None
+        } else {
+            let n = steps_for(h, dt_param).ok_or_else(|| {
+                ModelError::refusal(format!(
+                    "communicationStepSize = {h:e} s needs more than {MAX_STEPS_PER_CALL} DEM steps of dt = {dt_param:e} s in one fmi2DoStep: call fmi2DoStep with shorter steps or set a larger dt"
+                ))
+            })?;
+            let dt = if (h - n as f64 * dt_param).abs() <= STEP_TOLERANCE * h { dt_param } else { h / n as f64 };
+            let work = work_for(n, particles);
+            if work > max_particle_steps {
+                return Err(ModelError::refusal(format!(
+                    "communicationStepSize = {h:e} s needs {n} DEM steps of dt = {dt:e} s for {particles} particles, {work:e} particle-steps, more than max_particle_steps = {max_particle_steps:e} allows in one fmi2DoStep: nothing was computed; call fmi2DoStep with shorter steps, set a larger dt, or raise max_particle_steps"
+                )));
+            }
+            Some((n, dt))
+        };
         wall_check(&sim.world, wall_velocity, t, h).map_err(|why| ModelError::refusal(format!("{why}: nothing was computed")))?;
         // dt and vmax are tunable: a value that makes the check overflow is refused before any step.
-        if let Some(bad) = non_finite(&sim.monitor.check(&sim.world, dt, &settings)) {
+        let dt_check = fixed.map(|(_, dt)| dt).unwrap_or(cap);
+        let pre = sim.monitor.check(&sim.world, dt_check, &settings);
+        if let Some(bad) = non_finite(&pre) {
             return Err(ModelError::refusal(format!(
-                "the time-step check is not finite at dt = {dt:e} s, vmax = {:e} m/s ({bad}): nothing was computed",
+                "the time-step check is not finite at dt = {dt_check:e} s, vmax = {:e} m/s ({bad}): nothing was computed",
                 settings.vmax
             )));
+        }
+        // The adaptive step's budget: the steps max_particle_steps allows, and an estimate at the
+        // step the current state allows (refused before any step if it is over the budget).
+        let budget = ((max_particle_steps / particles.max(1) as f64).floor().min(MAX_STEPS_PER_CALL as f64)) as u64;
+        if auto {
+            let first = cap.min(safety * pre.dt_limit);
+            let estimate = (h / first).ceil();
+            #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "a NaN estimate must be refused too")]
+            if !(estimate <= budget as f64) {
+                return Err(ModelError::refusal(format!(
+                    "communicationStepSize = {h:e} s needs about {estimate:e} adaptive DEM steps of {first:e} s (safety = {safety} times dt_limit = {:e} s, at most dt = {cap:e} s) for {particles} particles, more than max_particle_steps = {max_particle_steps:e} (or {MAX_STEPS_PER_CALL} steps) allows in one fmi2DoStep: nothing was computed; call fmi2DoStep with shorter steps or raise max_particle_steps",
+                    pre.dt_limit
+                )));
+            }
         }
         sim.world.set_wall_velocity(wall_velocity);
         // Once: an input that cannot act is most likely a wrong scene or a wrong connection.
@@ -402,70 +579,110 @@ impl Model {
                 text: format!("wall_velocity = {wall_velocity:e} m/s has no effect: the scene has no driven wall (`driven = true` in a [[wall]] block); said once"),
             });
         }
-        let mut latched = 0u32;
-        // For each criterion, the first violating check of this communication step (for the log).
-        let mut first: [Option<(Check, f64)>; 4] = [None, None, None, None];
-        let mut new_violations = 0i32;
+        let mut log = StepLog::default();
         let steps_before = sim.steps;
-        // The DEM steps run in one `World::step_many`; the closure does the monitor's part after
-        // each step. Fused integrator passes (bit-identical results) unless the closure may stop
-        // early (error = true), which needs the full-step particle state at the stop.
-        let clock = match sim.clock {
-            Some(c) => c.with_step(dt),
-            None => Clock { origin: t, dt, steps: 0 },
-        };
         let (world, monitor, steps, last_check, extremes) =
             (&mut sim.world, &sim.monitor, &mut sim.steps, &mut sim.last_check, &mut sim.extremes);
-        let mut stop: Option<Vec<Message>> = None;
-        let mut not_finite: Option<(String, f64)> = None;
-        let result = world.step_many_from(dt, clock.origin, clock.steps, n, !stop_on_error, |world, k| {
-            let t_k = t + k as f64 * dt;
-            *steps += 1;
-            if *steps % nevery == 0 {
-                let check = monitor.check(world, dt, &settings);
-                if let Some(bad) = non_finite(&check) {
-                    // Checked before the steps (below the pre-check only a speed near the largest
-                    // double gets here, and the world reports that state first): kept out of the
-                    // outputs, reported after the steps (no early stop, which fused passes forbid).
-                    not_finite.get_or_insert((bad, t_k + dt));
-                    return std::ops::ControlFlow::Continue(());
-                }
-                extremes.add(&check);
-                if check.flags != 0 {
-                    new_violations = new_violations.saturating_add(1);
-                    latched |= check.flags;
-                    for (bit, slot) in first.iter_mut().enumerate() {
-                        if check.flags & (1 << bit) != 0 && slot.is_none() {
-                            *slot = Some((check.clone(), t_k + dt));
-                        }
-                    }
-                    if stop_on_error {
-                        stop = Some(violation_messages(&check, check.flags, dt, t_k + dt, &settings));
-                        *last_check = check;
-                        return std::ops::ControlFlow::Break(());
-                    }
-                }
-                *last_check = check;
+        let mut span;
+        let mut failed: Option<ModelError> = None;
+        if let Some((n, dt)) = fixed {
+            // The DEM steps run in one `World::step_many`; the closure does the monitor's part after
+            // each step. Fused integrator passes (bit-identical results) unless the closure may stop
+            // early (error = true), which needs the full-step particle state at the stop.
+            let clock = match sim.clock {
+                Some(c) => c.with_step(dt),
+                None => Clock { origin: t, dt, steps: 0 },
+            };
+            let result = world.step_many_from(dt, clock.origin, clock.steps, n, !stop_on_error, |world, k| {
+                *steps += 1;
+                log.after_step(world, monitor, &settings, (*steps, nevery, stop_on_error), t + k as f64 * dt, dt, last_check, extremes)
+            });
+            let done = *steps - steps_before;
+            sim.clock = Some(Clock { steps: clock.steps + done, ..clock });
+            span = Span { dt_min: dt, dt_max: dt, steps: done };
+            if let Err(e) = result {
+                let t_k = t + done as f64 * dt;
+                return Err(ModelError::new(format!("at t = {:.9e} s (DEM step {}): {}", t_k, *steps + 1, e)));
             }
-            std::ops::ControlFlow::Continue(())
-        });
-        sim.clock = Some(Clock { steps: clock.steps + (*steps - steps_before), ..clock });
-        if let Err(e) = result {
-            let t_k = t + (*steps - steps_before) as f64 * dt;
-            return Err(ModelError::new(format!("at t = {:.9e} s (DEM step {}): {}", t_k, *steps + 1, e)));
+        } else {
+            // The adaptive step: min(dt, safety dt_limit) at the state before each step; the last
+            // steps end on t + h, the master's communication point (the time is never summed across
+            // communication steps). The fused passes need the next step's size before the speeds
+            // that set it are known, so each step runs on its own.
+            let t_end = t + h;
+            let mut t_k = t;
+            span = Span { dt_min: f64::INFINITY, dt_max: 0.0, steps: 0 };
+            while t_k < t_end {
+                let remaining = t_end - t_k;
+                let limit = monitor.evaluate(world.max_speed(), world.max_wall_speed(), cap, &settings).dt_limit;
+                let mut dt_k = cap.min(safety * limit);
+                #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "a NaN step must take this branch too")]
+                if !(dt_k > 0.0) {
+                    failed = Some(ModelError::new(format!(
+                        "at t = {t_k:.9e} s: the adaptive step min(dt = {cap:e} s, safety = {safety} times dt_limit = {limit:e} s) is not a positive step"
+                    )));
+                    break;
+                }
+                // The last step ends on t_end; a remainder of up to two steps is split in halves,
+                // so that no sliver of a step is left for the end.
+                // A remainder within the step rule's tolerance of the step is the step (rounding
+                // noise of the sum of the steps or of h, as in the fixed step).
+                let last = remaining <= dt_k * (1.0 + STEP_TOLERANCE);
+                if last {
+                    if remaining < dt_k * (1.0 - STEP_TOLERANCE) {
+                        dt_k = remaining;
+                    }
+                } else if remaining < 2.0 * dt_k {
+                    dt_k = 0.5 * remaining;
+                }
+                if span.steps >= budget {
+                    failed = Some(ModelError::new(format!(
+                        "at t = {t_k:.9e} s, after {} adaptive DEM steps of {particles} particles: max_particle_steps = {max_particle_steps:e} is used up before the end of the communication step at {t_end:.9e} s (the step fell to {dt_k:e} s): set a larger max_particle_steps or call fmi2DoStep with shorter steps",
+                        span.steps
+                    )));
+                    break;
+                }
+                let result = world.step_many_from(dt_k, t_k, 0, 1, false, |world, _| {
+                    *steps += 1;
+                    log.after_step(world, monitor, &settings, (*steps, nevery, stop_on_error), t_k, dt_k, last_check, extremes)
+                });
+                span.add(dt_k);
+                if let Err(e) = result {
+                    failed = Some(ModelError::new(format!("at t = {t_k:.9e} s (DEM step {}): {}", *steps + 1, e)));
+                    break;
+                }
+                t_k = if last { t_end } else { t_k + dt_k };
+                if log.stop.is_some() {
+                    break;
+                }
+            }
+            world.time = t_k;
+            // A fixed step after this one starts its clock here.
+            sim.clock = Some(Clock { origin: t_k, dt: 0.0, steps: 0 });
+            if span.steps == 0 {
+                span = Span { dt_min: 0.0, dt_max: 0.0, steps: 0 };
+            }
         }
-        if let Some((bad, at)) = not_finite {
+        let dt_used = span.dt_max;
+        if let Some(e) = failed {
+            // What was computed stays in the outputs (those that would not be finite keep their last values).
+            self.outputs.violation_count = self.outputs.violation_count.saturating_add(log.new_violations);
+            let _ = self.refresh_outputs_checked(log.latched, dt_used, &span, &fractions);
+            return Err(e);
+        }
+        if let Some((bad, at)) = log.not_finite {
             return Err(ModelError::new(format!("at t = {at:.9e} s: the time-step check is not finite ({bad})")));
         }
-        if let Some(msgs) = stop {
-            self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
+        if let Some(msgs) = log.stop {
+            self.outputs.violation_count = self.outputs.violation_count.saturating_add(log.new_violations);
             // Outputs that would not be finite keep their last values; the violation is the error.
-            let _ = self.refresh_outputs_checked(latched, dt);
+            let _ = self.refresh_outputs_checked(log.latched, dt_used, &span, &fractions);
             let text: Vec<String> = msgs.into_iter().map(|m| m.text).collect();
             return Err(ModelError::new(format!("time-step check failed and error = true, stopping: {}", text.join("; "))));
         }
-        self.outputs.violation_count = self.outputs.violation_count.saturating_add(new_violations);
-        self.refresh_outputs_checked(latched, dt).map_err(|bad| ModelError::new(format!("at t = {:.9e} s: {bad}", t + h)))?;
+        self.outputs.violation_count = self.outputs.violation_count.saturating_add(log.new_violations);
+        self.refresh_outputs_checked(log.latched, dt_used, &span, &fractions)
+            .map_err(|bad| ModelError::new(format!("at t = {:.9e} s: {bad}", t + h)))?;
         if !notes.is_empty() {
             // Said (a step that fails returns its error instead, and the note comes with a later step).
             if let Some(sim) = self.sim.as_mut() {
@@ -473,11 +690,11 @@ impl Model {
             }
         }
         let mut outcome = Outcome { warning: !notes.is_empty(), messages: notes };
-        if latched != 0 && warn {
+        if log.latched != 0 && warn {
             outcome.warning = true;
-            for (bit, slot) in first.iter().enumerate() {
-                if let Some((check, at)) = slot {
-                    outcome.messages.extend(violation_messages(check, 1 << bit, dt, *at, &settings));
+            for (bit, slot) in log.first.iter().enumerate() {
+                if let Some((check, at, dt)) = slot {
+                    outcome.messages.extend(violation_messages(check, 1 << bit, *dt, *at, &settings));
                 }
             }
         }
@@ -486,9 +703,9 @@ impl Model {
 
     /// `refresh_outputs`, unless an output would not be finite: then the outputs keep their last
     /// values, and the outputs that are not finite are named.
-    fn refresh_outputs_checked(&mut self, latched: u32, dt_used: f64) -> Result<(), String> {
+    fn refresh_outputs_checked(&mut self, latched: u32, dt_used: f64, span: &Span, fractions: &Fractions) -> Result<(), String> {
         let before = self.outputs.clone();
-        self.refresh_outputs(latched, dt_used);
+        self.refresh_outputs(latched, dt_used, span, fractions);
         match non_finite_outputs(&self.outputs) {
             None => Ok(()),
             Some(bad) => {
@@ -499,7 +716,7 @@ impl Model {
     }
 
     /// Copy the world's diagnostics and the latest check into the outputs.
-    fn refresh_outputs(&mut self, latched: u32, dt_used: f64) {
+    fn refresh_outputs(&mut self, latched: u32, dt_used: f64, span: &Span, fractions: &Fractions) {
         let sim = match &self.sim {
             Some(s) => s,
             None => return,
@@ -524,6 +741,11 @@ impl Model {
         o.wall_force = d.wall_force;
         o.wall_position = d.wall_position;
         o.n_steps = i32::try_from(sim.steps).unwrap_or(i32::MAX);
+        o.dt_min_used = span.dt_min;
+        o.dt_max_used = span.dt_max;
+        o.n_steps_interval = i32::try_from(span.steps).unwrap_or(i32::MAX);
+        o.fraction_h_used = fractions.fraction_h;
+        o.fraction_r_used = fractions.fraction_r;
     }
 }
 

@@ -222,6 +222,14 @@ pub fn get(model: &Model, var: Var) -> Value<'_> {
         Var::WallForce => Value::Real(o.wall_force),
         Var::WallPosition => Value::Real(o.wall_position),
         Var::NSteps => Value::Integer(o.n_steps),
+        Var::AutoStep => Value::Boolean(p.auto_step),
+        Var::Safety => Value::Real(p.safety),
+        Var::TargetError => Value::Real(p.target_error),
+        Var::DtMinUsed => Value::Real(o.dt_min_used),
+        Var::DtMaxUsed => Value::Real(o.dt_max_used),
+        Var::NStepsInterval => Value::Integer(o.n_steps_interval),
+        Var::FractionHUsed => Value::Real(o.fraction_h_used),
+        Var::FractionRUsed => Value::Real(o.fraction_r_used),
     }
 }
 
@@ -264,6 +272,11 @@ pub fn validate(var: Var, value: &Value<'_>) -> Result<(), String> {
         (Var::Dt | Var::FractionR | Var::FractionH | Var::Skin, Value::Real(v)) if *v <= 0.0 => {
             Err(format!("{var}: value {value} must be greater than 0"))
         }
+        (Var::Safety, Value::Real(v)) if *v <= 0.0 => Err(format!("{var}: value {value} must be greater than 0 (and at most 1)")),
+        (Var::TargetError, Value::Real(v)) if *v > 0.0 && *v < crate::accuracy_target::SMALLEST_TARGET => Err(format!(
+            "{var}: value {value} is below {:e}, the smallest error the measured work-precision relation covers (0 turns the target off)",
+            crate::accuracy_target::SMALLEST_TARGET
+        )),
         (Var::Vmax, Value::Real(v)) if !(2.0 * v).is_finite() => {
             Err(format!("{var}: value {value} is too large (the relative speed 2 vmax would overflow)"))
         }
@@ -319,6 +332,9 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         Var::Threads => put!(p.threads, Integer),
         Var::MaxParticleSteps => put!(p.max_particle_steps, Real),
         Var::WallVelocity => put!(i.wall_velocity, Real),
+        Var::AutoStep => put!(p.auto_step, Boolean),
+        Var::Safety => put!(p.safety, Real),
+        Var::TargetError => put!(p.target_error, Real),
         Var::FractionRayleigh
         | Var::FractionHertz
         | Var::SkinRatio
@@ -336,7 +352,12 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         | Var::MaxOverlap
         | Var::WallForce
         | Var::WallPosition
-        | Var::NSteps => return Err(format!("{var} is an output and cannot be set")),
+        | Var::NSteps
+        | Var::DtMinUsed
+        | Var::DtMaxUsed
+        | Var::NStepsInterval
+        | Var::FractionHUsed
+        | Var::FractionRUsed => return Err(format!("{var} is an output and cannot be set")),
     }
     Ok(())
 }
@@ -445,7 +466,11 @@ mod tests {
     fn distinct(var: Var, k: usize) -> Value<'static> {
         const NAMES: [&str; 4] = ["impact", "gas", "shaker", "wall_impact"];
         match (var.info().base_type, get(&new_model(), var)) {
-            (BaseType::Real, Value::Real(v)) => Value::Real(v + 1.0 + k as f64 * 1e-3),
+            (BaseType::Real, Value::Real(v)) => match var.info().max {
+                // Bounded above (safety, target_error): inside the range, away from the start value.
+                Some(max) => Value::Real(0.5 * max - k as f64 * 1e-6),
+                None => Value::Real(v + 1.0 + k as f64 * 1e-3),
+            },
             (BaseType::Integer, Value::Integer(v)) => Value::Integer(v + 1 + k as i32),
             (BaseType::Boolean, Value::Boolean(v)) => Value::Boolean(!v),
             (BaseType::String, _) => Value::String(NAMES[k % NAMES.len()]),
@@ -456,7 +481,7 @@ mod tests {
     #[test]
     fn every_settable_variable_maps_to_its_own_field() {
         let settable: Vec<Var> = Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
-        assert_eq!(settable.len(), 14);
+        assert_eq!(settable.len(), 17);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
             let before: Vec<String> = Var::all().map(|v| format!("{:?}", get(&m, v))).collect();
@@ -483,11 +508,12 @@ mod tests {
                 .filter(|n| n.chars().all(|c| c.is_ascii_lowercase() || c == '_'))
                 .collect()
         };
-        let mut names = fields(format!("{:?}", m.params));
-        names.extend(fields(format!("{:?}", m.inputs)));
-        names.extend(fields(format!("{:?}", m.outputs)));
-        let xml_names: Vec<String> = VARIABLES.iter().map(|i| i.name.to_string()).collect();
-        assert_eq!(names, xml_names);
+        // Each struct lists its variables in XML order.
+        let xml_names =
+            |c: Causality| -> Vec<String> { VARIABLES.iter().filter(|i| i.causality == c).map(|i| i.name.to_string()).collect() };
+        assert_eq!(fields(format!("{:?}", m.params)), xml_names(Causality::Parameter));
+        assert_eq!(fields(format!("{:?}", m.inputs)), xml_names(Causality::Input));
+        assert_eq!(fields(format!("{:?}", m.outputs)), xml_names(Causality::Output));
     }
 
     #[test]
@@ -511,6 +537,13 @@ mod tests {
             (Var::Scene, Value::String(""), "empty"),
             (Var::Scene, Value::String("  "), "empty"),
             (Var::Dt, Value::Integer(1), "is a Real"),
+            (Var::Safety, Value::Real(0.0), "greater than 0"),
+            (Var::Safety, Value::Real(1.5), "max"),
+            (Var::Safety, Value::Real(-0.1), "min"),
+            (Var::TargetError, Value::Real(-1e-3), "min"),
+            (Var::TargetError, Value::Real(0.5), "max"),
+            (Var::TargetError, Value::Real(1e-9), "smallest error"),
+            (Var::AutoStep, Value::Real(1.0), "is a Boolean"),
         ] {
             let e = set(&mut m, var, value).unwrap_err();
             assert!(e.contains(needle), "{var} = {value}: {e}");
@@ -521,6 +554,10 @@ mod tests {
         set(&mut m, Var::Vmax, Value::Real(0.0)).unwrap();
         set(&mut m, Var::Vmax, Value::Real(1e300)).unwrap();
         set(&mut m, Var::Nevery, Value::Integer(1)).unwrap();
+        set(&mut m, Var::Safety, Value::Real(1.0)).unwrap();
+        set(&mut m, Var::TargetError, Value::Real(0.0)).unwrap();
+        set(&mut m, Var::TargetError, Value::Real(0.1)).unwrap();
+        set(&mut m, Var::TargetError, Value::Real(crate::accuracy_target::SMALLEST_TARGET)).unwrap();
         set(&mut m, Var::WallVelocity, Value::Real(-3.0)).unwrap();
         assert_eq!(m.params.skin, 1e-12);
         assert_eq!(m.inputs.wall_velocity, -3.0);
@@ -558,6 +595,11 @@ mod tests {
             wall_force: 116.0,
             wall_position: 117.0,
             n_steps: 118,
+            dt_min_used: 119.0,
+            dt_max_used: 120.0,
+            n_steps_interval: 121,
+            fraction_h_used: 122.0,
+            fraction_r_used: 123.0,
         };
         let debug = format!("{:?}", m.outputs);
         let inner = &debug[debug.find('{').unwrap() + 1..debug.rfind('}').unwrap()];

@@ -26,6 +26,9 @@ fn params(dt: f64) -> Params {
         threads: 1,
         // No bound on the work of one call.
         max_particle_steps: f64::INFINITY,
+        auto_step: false,
+        safety: 0.9,
+        target_error: 0.0,
     }
 }
 

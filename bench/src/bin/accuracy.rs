@@ -6,6 +6,9 @@
 //! - `stress`: dt sweeps up to failure on eight stress scenes; the monitor flag's recall and false
 //!   alarms.
 //! - `long-run`: the elastic gas and the damped bed at rest over 10^6 steps.
+//! - `target-relation`: the work-precision relation behind `target_error`.
+//! - `target-check`: the impacts through the model with `auto_step` and `target_error`.
+//! - `auto-stress`: the stress scenes with `auto_step`; dt over time of the fast shaker.
 //!
 //! Results (CSV, Markdown summaries) go to `--out` (default docs/accuracy); `plot_accuracy.py`
 //! draws the PNGs from the CSVs.
@@ -13,7 +16,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dem_bench::accuracy::{longrun, stress, workprec};
+use dem_bench::accuracy::{auto_step, longrun, stress, target, workprec};
 use dem_testkit::stress::ContactCheck;
 
 #[derive(Parser)]
@@ -47,6 +50,22 @@ enum Command {
         #[arg(long)]
         all_pairs: bool,
     },
+    /// Measure the work-precision relation behind `target_error` (impacts per restitution, touch
+    /// phases, dt sweep); prints the table rows for `dem_step_monitor::accuracy_target`.
+    TargetRelation {
+        #[arg(long, default_value = "liggghts")]
+        integrator: String,
+    },
+    /// The accuracy target at work: the work-precision impacts through the model with
+    /// `auto_step` and `target_error` 1e-2, 1e-3, 1e-4; errors, overshoot, dt against the best
+    /// fixed dt.
+    TargetCheck {
+        #[arg(long, default_value = "liggghts")]
+        integrator: String,
+    },
+    /// The stress scenes with `auto_step`, at the default fractions and at target_error 1e-2: no
+    /// run fails, dt within (0, dt]; dt over time of the fast shaker; the cost of the adaptive step.
+    AutoStress,
 }
 
 fn main() -> std::io::Result<()> {
@@ -70,6 +89,21 @@ fn main() -> std::io::Result<()> {
             let text = stress::summary(&rows);
             println!("{text}");
             std::fs::write(cli.out.join("stress_summary.md"), text)?;
+        }
+        Command::TargetRelation { integrator } => {
+            let text = target::relation(&cli.out, &integrator)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("target_relation_summary.md"), text)?;
+        }
+        Command::TargetCheck { integrator } => {
+            let text = auto_step::target_check(&cli.out, &integrator)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("target_check_summary.md"), text)?;
+        }
+        Command::AutoStress => {
+            let text = auto_step::stress(&cli.out)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("auto_step_summary.md"), text)?;
         }
     }
     Ok(())

@@ -1,0 +1,244 @@
+//! `accuracy target-check` and `accuracy auto-stress`: the adaptive step (`auto_step`) and the
+//! accuracy target (`target_error`) through the model layer, as the FMU runs them.
+//!
+//! `target-check`: the impacts of the work-precision set (`impact` e = 0.9, `impact_elastic`,
+//! `impact_e0.5`, `wall_impact`) with `auto_step` and `target_error` = 1e-2, 1e-3, 1e-4 (dt = 1 ms,
+//! far above any step the limit allows, so the limit sets every step). The model takes one DEM step
+//! per call here: each call's h is the step the model's rule takes from that state, so that the
+//! contact is measured at every step. Errors as in `workprec` (the overlap's parabola through three
+//! unequally spaced samples); against the largest fixed dt of the sweep t_h/N, N = 32000 2^(-j/8),
+//! at which that run and every finer one meet the target.
+
+use std::path::Path;
+
+use dem_step_monitor::model::Model;
+use dem_step_monitor::variables::{new_model_with, Value};
+
+use super::csv::Csv;
+use super::target;
+use super::workprec::{self, ImpactSetup};
+use dem_testkit::stress::cpu_seconds;
+
+/// The targets of the check.
+pub const TARGETS: [f64; 3] = [1e-2, 1e-3, 1e-4];
+/// The impacts of the work-precision set.
+pub const IMPACTS: [&str; 4] = ["impact", "impact_elastic", "impact_e0.5", "wall_impact"];
+
+/// The model of an impact scene with the adaptive step and a target.
+fn impact_model(setup: &ImpactSetup, target_error: f64) -> Model {
+    let mut m = new_model_with(&[
+        ("dt", Value::Real(1e-3)),
+        ("auto_step", Value::Boolean(true)),
+        ("target_error", Value::Real(target_error)),
+        ("warn", Value::Boolean(false)),
+    ])
+    .expect("parameters");
+    m.initialize_scene(&setup.scene).unwrap_or_else(|e| panic!("{}: {e}", setup.scene.source));
+    m
+}
+
+/// The step the model's adaptive rule takes from the current state.
+pub fn next_step(m: &Model) -> f64 {
+    let sim = m.sim.as_ref().expect("initialized");
+    let f = m.fractions(&sim.world).expect("fractions");
+    let s = m.monitor_settings_with(&f);
+    let limit = sim.monitor.evaluate(sim.world.max_speed(), sim.world.max_wall_speed(), m.params.dt, &s).dt_limit;
+    m.params.dt.min(m.params.safety * limit)
+}
+
+/// One adaptive impact: (duration, max overlap, rebound, smallest and largest step in contact,
+/// steps in contact, CPU seconds).
+pub struct AdaptiveImpact {
+    pub errors: [f64; 3],
+    pub dt_min: f64,
+    pub dt_max: f64,
+    pub steps_in_contact: u64,
+    pub cpu: f64,
+    pub fraction_h: f64,
+    pub fraction_r: f64,
+}
+
+fn gap_and_speed(m: &Model, wall: bool) -> (f64, f64) {
+    let w = &m.sim.as_ref().unwrap().world;
+    let p = &w.particles;
+    if wall {
+        let wl = &w.walls[0];
+        (wl.distance(&p.x[0]) - p.radius[0], p.v[0].dot(&wl.normal))
+    } else {
+        let a = p.id.iter().position(|&k| k == 0).unwrap();
+        let b = p.id.iter().position(|&k| k == 1).unwrap();
+        let d = p.x[b] - p.x[a];
+        let n = d / d.norm();
+        (d.norm() - p.radius[a] - p.radius[b], (p.v[b] - p.v[a]).dot(&n))
+    }
+}
+
+/// The vertex height of the parabola through three points.
+fn parabola_max(t: [f64; 3], y: [f64; 3]) -> f64 {
+    let d1 = (y[1] - y[0]) / (t[1] - t[0]);
+    let d2 = (y[2] - y[1]) / (t[2] - t[1]);
+    let a = (d2 - d1) / (t[2] - t[0]);
+    if a >= 0.0 {
+        return y[1];
+    }
+    let b = d1 - a * (t[0] + t[1]);
+    let tv = -b / (2.0 * a);
+    y[1] + a * (tv - t[1]) * (tv - t[1]) + (2.0 * a * t[1] + b) * (tv - t[1])
+}
+
+pub fn adaptive_impact(setup: &ImpactSetup, target_error: f64) -> AdaptiveImpact {
+    let c0 = cpu_seconds();
+    let mut m = impact_model(setup, target_error);
+    let (mut prev_gap, _) = gap_and_speed(&m, setup.wall);
+    let (mut t, mut start, mut end, mut rebound) = (0.0, None, None, f64::NAN);
+    let mut samples: Vec<(f64, f64)> = Vec::new();
+    let (mut dt_min, mut dt_max, mut steps_in) = (f64::INFINITY, 0.0f64, 0u64);
+    for _ in 0..10_000_000u64 {
+        let h = next_step(&m);
+        m.do_step(t, h).unwrap_or_else(|e| panic!("{}: {e}", setup.scene.source));
+        assert_eq!(m.outputs.n_steps_interval, 1);
+        let t1 = t + h;
+        let (g, vsep) = gap_and_speed(&m, setup.wall);
+        if start.is_none() && g < 0.0 && prev_gap >= 0.0 {
+            start = Some(t + h * prev_gap / (prev_gap - g));
+        }
+        if start.is_some() {
+            dt_min = dt_min.min(h);
+            dt_max = dt_max.max(h);
+            steps_in += 1;
+            if g < 0.0 {
+                samples.push((t1, -g));
+            } else {
+                let te = t + h * prev_gap / (prev_gap - g);
+                end = Some(te);
+                rebound = vsep + setup.push * (t1 - te);
+                break;
+            }
+        }
+        prev_gap = g;
+        t = t1;
+    }
+    let (a, b) = (start.expect("contact seen"), end.expect("contact ended"));
+    let k = samples.iter().enumerate().fold(0, |b, (i, s)| if s.1 > samples[b].1 { i } else { b });
+    let max_overlap = if k > 0 && k + 1 < samples.len() {
+        parabola_max([samples[k - 1].0, samples[k].0, samples[k + 1].0], [samples[k - 1].1, samples[k].1, samples[k + 1].1])
+    } else {
+        samples[k].1
+    };
+    let x = &setup.exact;
+    let rel = |p: f64, q: f64| (p - q).abs() / q.abs();
+    AdaptiveImpact {
+        errors: [rel(b - a, x.duration), rel(max_overlap, x.max_overlap), rel(rebound, x.rebound_speed)],
+        dt_min,
+        dt_max,
+        steps_in_contact: steps_in,
+        cpu: cpu_seconds() - c0,
+        fraction_h: m.outputs.fraction_h_used,
+        fraction_r: m.outputs.fraction_r_used,
+    }
+}
+
+/// The largest fixed dt of the sweep at which it and every finer run meet `target`, and its CPU time.
+fn best_fixed(setup: &ImpactSetup, t_h: f64, target: f64) -> (f64, f64) {
+    let mut best = (f64::NAN, f64::NAN);
+    for n in target::sweep_n() {
+        let run = workprec::impact_run(setup, t_h / n);
+        let v = &run.values;
+        let x = &setup.exact;
+        let rel = |p: f64, q: f64| (p - q).abs() / q.abs();
+        let err = if run.failure.is_some() {
+            f64::INFINITY
+        } else {
+            rel(v.duration, x.duration).max(rel(v.max_overlap, x.max_overlap)).max(rel(v.rebound, x.rebound_speed))
+        };
+        if !(err <= target) {
+            break;
+        }
+        best = (t_h / n, run.cpu_seconds);
+    }
+    best
+}
+
+pub fn target_check(out: &Path, integrator: &str) -> std::io::Result<String> {
+    if integrator != "liggghts" {
+        return Err(std::io::Error::other(format!("integrator \"{integrator}\": this build has only \"liggghts\"")));
+    }
+    let mut csv = Csv::create(
+        &out.join("target_check.csv"),
+        &[
+            "integrator",
+            "scene",
+            "target_error",
+            "fraction_h_used",
+            "fraction_r_used",
+            "error_duration",
+            "error_max_overlap",
+            "error_rebound",
+            "error_max",
+            "overshoot",
+            "dt_min_contact",
+            "dt_max_contact",
+            "steps_in_contact",
+            "cpu_seconds",
+            "best_fixed_dt",
+            "best_fixed_cpu_seconds",
+            "dt_max_over_best_fixed",
+        ],
+    )?;
+    let mut text = format!(
+        "Accuracy target through the model (`auto_step` = true, safety 0.9, dt = 1 ms, integrator \"{integrator}\"): each impact of the work-precision set against the exact solution; overshoot = largest error / target (met: <= 1); the steps taken in the contact against the largest fixed dt that meets the target (t_h/N sweep, N = 32000 2^(-j/8)).\n\n| scene | target | fraction_h / fraction_r used | error duration / max overlap / rebound | overshoot | steps in contact (dt min - max) | best fixed dt | dt max / best fixed |\n|---|---|---|---|---|---|---|---|\n"
+    );
+    let mut worst = (0.0f64, String::new());
+    for name in IMPACTS {
+        let setup = workprec::impact_setup(name);
+        let w = dem_step_monitor::dem::world::World::new(&setup.scene, workprec::SKIN).expect("scene");
+        let mon = dem_step_monitor::monitor::Monitor::new(&w, false);
+        let t_h = mon.check(&w, 1.0, &dem_testkit::stress::default_settings(workprec::SKIN)).hertz_time;
+        for target in TARGETS {
+            let r = adaptive_impact(&setup, target);
+            let e_max = r.errors.iter().cloned().fold(0.0, f64::max);
+            let (best, best_cpu) = best_fixed(&setup, t_h, target);
+            let over = e_max / target;
+            if over > worst.0 {
+                worst = (over, format!("{name} at target {target:e}"));
+            }
+            csv.row(vec![
+                integrator.into(),
+                name.into(),
+                target.into(),
+                r.fraction_h.into(),
+                r.fraction_r.into(),
+                r.errors[0].into(),
+                r.errors[1].into(),
+                r.errors[2].into(),
+                e_max.into(),
+                over.into(),
+                r.dt_min.into(),
+                r.dt_max.into(),
+                r.steps_in_contact.into(),
+                r.cpu.into(),
+                best.into(),
+                best_cpu.into(),
+                (r.dt_max / best).into(),
+            ])?;
+            text.push_str(&format!(
+                "| {name} | {target:e} | {:.4} / {:.4} | {:.2e} / {:.2e} / {:.2e} | {over:.3} | {} ({:.3e} - {:.3e} s) | {best:.3e} s | {:.3} |\n",
+                r.fraction_h,
+                r.fraction_r,
+                r.errors[0],
+                r.errors[1],
+                r.errors[2],
+                r.steps_in_contact,
+                r.dt_min,
+                r.dt_max,
+                r.dt_max / best
+            ));
+        }
+    }
+    text.push_str(&format!("\nLargest overshoot: {:.3} ({}).\n", worst.0, worst.1));
+    Ok(text)
+}
+
+pub fn stress(_out: &Path) -> std::io::Result<String> {
+    Ok(String::new())
+}
