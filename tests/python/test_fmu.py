@@ -241,6 +241,44 @@ def check_wall_velocity(fmu_path, log):
     assert b - a == pytest.approx(0.1 * 0.002, rel=1e-9)
 
 
+def run_auto(fmu_path, log=None, **start):
+    return simulate(fmu_path, start_values=start, stop_time=0.003, output_interval=1e-3, logger=log or Log(),
+                    debug_logging=log is not None,
+                    output=["n_steps", "n_steps_interval", "dt_used", "dt_min_used", "dt_max_used", "dt_limit",
+                            "fraction_h_used", "fraction_r_used", "violation_flags"])
+
+
+def check_auto_step(fmu_path, log):
+    # dt far above the limit: the limit sets the steps, every interval ends on its point.
+    res = run_auto(fmu_path, scene=SMALL, dt=1e-3, auto_step=True, warn=False)
+    assert (res["dt_max_used"][1:] <= 0.9 * res["dt_limit"][:-1].clip(min=res["dt_limit"][1:]) * (1 + 1e-12)).all(), res
+    assert (res["dt_min_used"][1:] > 0).all()
+    assert (np.diff(res["n_steps"]) == res["n_steps_interval"][1:]).all()
+    assert res["n_steps_interval"][-1] >= 1e-3 / res["dt_max_used"][-1] * (1 - 1e-12)
+    fixed = run_auto(fmu_path, scene=SMALL, dt=1e-5)
+    assert (fixed["dt_min_used"][1:] == 1e-5).all() and (fixed["n_steps_interval"][1:] == 100).all()
+
+
+def check_safety(fmu_path, log):
+    a = run_auto(fmu_path, scene=SMALL, dt=1e-3, auto_step=True, warn=False, safety=0.9)
+    b = run_auto(fmu_path, scene=SMALL, dt=1e-3, auto_step=True, warn=False, safety=0.45)
+    assert b["n_steps"][-1] >= 2 * a["n_steps"][-1] - 3
+    assert b["dt_max_used"][1] == pytest.approx(0.5 * a["dt_max_used"][1], rel=1e-6)
+
+
+def check_target_error(fmu_path, log):
+    off = run_auto(fmu_path, scene=SMALL)
+    assert off["fraction_h_used"][-1] == 0.1 and off["fraction_r_used"][-1] == 0.1
+    coarse = run_auto(fmu_path, scene=SMALL, target_error=1e-2, warn=False, log=log)
+    fine = run_auto(fmu_path, scene=SMALL, target_error=1e-4, warn=False)
+    assert 0 < fine["fraction_h_used"][-1] < coarse["fraction_h_used"][-1]
+    assert 0 < fine["fraction_r_used"][-1] < coarse["fraction_r_used"][-1]
+    assert log.matching(0, "target_error = 1e-2", "fraction_h = "), log.dump()
+    # With the adaptive step the target's fractions set the steps.
+    auto = run_auto(fmu_path, scene=SMALL, dt=1e-3, auto_step=True, target_error=1e-3, warn=False)
+    assert auto["dt_max_used"][-1] <= 0.9 * auto["fraction_r_used"][-1] * 2.518503449048551e-4 * (1 + 1e-9)
+
+
 CHECKS = {name[len("check_"):]: f for name, f in dict(globals()).items() if name.startswith("check_")}
 
 
@@ -361,6 +399,10 @@ def test_bad_values_are_refused_with_a_logged_message(model_description, unzippe
         (lambda: fmu.setReal([9999], [1.0]), "fmi2SetReal: unknown value reference 9999"),
         (lambda: fmu.setReal([vr(md, "skin")], [0.0]), "'skin' (Real vr 3): value 0e0 must be greater than 0"),
         (lambda: fmu.setReal([vr(md, "vmax")], [1e308]), "'vmax' (Real vr 9): value 1e308 is too large (the relative speed 2 vmax would overflow)"),
+        (lambda: fmu.setReal([vr(md, "safety")], [0.0]), "'safety' (Real vr 15): value 0e0 must be greater than 0"),
+        (lambda: fmu.setReal([vr(md, "safety")], [1.5]), "'safety' (Real vr 15): value 1.5e0 is above its max = 1"),
+        (lambda: fmu.setReal([vr(md, "target_error")], [1e-7]), "'target_error' (Real vr 16): value 1e-7 is below 1e-4, the smallest error"),
+        (lambda: fmu.setReal([vr(md, "target_error")], [-1.0]), "'target_error' (Real vr 16): value -1e0 is below its min = 0"),
     ]
     for call, text in cases:
         with pytest.raises(FMICallException):

@@ -15,6 +15,7 @@ use dem_step_monitor::model::Model;
 use dem_step_monitor::variables::{new_model_with, Value};
 
 use super::csv::Csv;
+use super::scenes;
 use super::target;
 use super::workprec::{self, ImpactSetup};
 use dem_testkit::stress::cpu_seconds;
@@ -239,6 +240,191 @@ pub fn target_check(out: &Path, integrator: &str) -> std::io::Result<String> {
     Ok(text)
 }
 
-pub fn stress(_out: &Path) -> std::io::Result<String> {
-    Ok(String::new())
+/// The communication step of the stress runs.
+pub const STRESS_H: f64 = 1e-4;
+/// dt of the stress runs: far above any step the limit allows, so that the limit sets the steps.
+pub const STRESS_DT: f64 = 1e-3;
+/// The burst of the fast shaker: wall_velocity = +BURST_SPEED from BURST_AT for BURST_LENGTH, then
+/// -BURST_SPEED for as long (the floor returns), on top of the scene's own drive.
+pub const BURST_AT: f64 = 0.1;
+pub const BURST_LENGTH: f64 = 0.005;
+pub const BURST_SPEED: f64 = 2.0;
+
+/// The largest overlap of the stress reference runs of a scene (docs/accuracy/stress_reference.csv).
+fn reference_overlap(out: &Path, scene: &str) -> Option<f64> {
+    let text = std::fs::read_to_string(out.join("stress_reference.csv")).ok()?;
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next()?.split(',').collect();
+    let (cs, co) = (head.iter().position(|&h| h == "scenario")?, head.iter().position(|&h| h == "max_overlap")?);
+    lines.map(|l| l.split(',').collect::<Vec<_>>()).filter(|f| f[cs] == scene).filter_map(|f| f[co].parse::<f64>().ok()).reduce(f64::max)
+}
+
+/// One adaptive run of a stress scene.
+pub struct StressRun {
+    pub failure: Option<String>,
+    pub steps: u64,
+    pub dt_min: f64,
+    pub dt_max: f64,
+    pub max_overlap: f64,
+    pub cpu: f64,
+    /// (t at the end of the interval, dt_min_used, dt_max_used, dt_limit, wall_velocity input).
+    pub history: Vec<(f64, f64, f64, f64, f64)>,
+}
+
+pub fn stress_run(
+    scene: &dem_step_monitor::dem::scene::Scene,
+    duration: f64,
+    target_error: f64,
+    burst: bool,
+    overlap_limit: f64,
+) -> StressRun {
+    let c0 = cpu_seconds();
+    let mut m = new_model_with(&[
+        ("dt", Value::Real(STRESS_DT)),
+        ("auto_step", Value::Boolean(true)),
+        ("target_error", Value::Real(target_error)),
+        ("warn", Value::Boolean(false)),
+        ("max_particle_steps", Value::Real(1e12)),
+    ])
+    .expect("parameters");
+    m.initialize_scene(scene).unwrap_or_else(|e| panic!("{}: {e}", scene.source));
+    let n = (duration / STRESS_H).round() as u64;
+    let mut r = StressRun { failure: None, steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, max_overlap: 0.0, cpu: 0.0, history: Vec::new() };
+    for k in 0..n {
+        let t = k as f64 * STRESS_H;
+        let v = if !burst || t < BURST_AT || t >= BURST_AT + 2.0 * BURST_LENGTH {
+            0.0
+        } else if t < BURST_AT + BURST_LENGTH {
+            BURST_SPEED
+        } else {
+            -BURST_SPEED
+        };
+        m.inputs.wall_velocity = v;
+        if let Err(e) = m.do_step(t, (k + 1) as f64 * STRESS_H - t) {
+            r.failure = Some(e.message);
+            break;
+        }
+        let o = &m.outputs;
+        let world = &m.sim.as_ref().unwrap().world;
+        if let Err(e) = world.verify_neighbors() {
+            r.failure = Some(e);
+            break;
+        }
+        if !(o.dt_min_used > 0.0 && o.dt_max_used <= STRESS_DT) {
+            r.failure = Some(format!("step outside (0, dt]: {:e} - {:e} s", o.dt_min_used, o.dt_max_used));
+            break;
+        }
+        r.steps += o.n_steps_interval as u64;
+        r.dt_min = r.dt_min.min(o.dt_min_used);
+        r.dt_max = r.dt_max.max(o.dt_max_used);
+        r.max_overlap = r.max_overlap.max(o.max_overlap);
+        r.history.push(((k + 1) as f64 * STRESS_H, o.dt_min_used, o.dt_max_used, o.dt_limit, v));
+        if o.max_overlap > 2.0 * overlap_limit {
+            r.failure = Some(format!("largest overlap {:.4e} exceeds twice the reference's {overlap_limit:.4e}", o.max_overlap));
+            break;
+        }
+    }
+    r.cpu = cpu_seconds() - c0;
+    r
+}
+
+/// CPU seconds per DEM step of `steps` steps of dt through the model, fixed and adaptive (dt below
+/// the limit, so that both take the same steps).
+fn step_cost(scene: &dem_step_monitor::dem::scene::Scene, dt: f64, calls: u64, h: f64) -> (f64, f64, u64, u64) {
+    let mut per = [0.0; 2];
+    let mut steps = [0u64; 2];
+    for (k, auto) in [false, true].into_iter().enumerate() {
+        let mut best = f64::INFINITY;
+        for _ in 0..3 {
+            let mut m = new_model_with(&[
+                ("dt", Value::Real(dt)),
+                ("auto_step", Value::Boolean(auto)),
+                ("warn", Value::Boolean(false)),
+                ("threads", Value::Integer(1)),
+                ("max_particle_steps", Value::Real(1e12)),
+            ])
+            .unwrap();
+            m.initialize_scene(scene).unwrap();
+            let c0 = cpu_seconds();
+            for j in 0..calls {
+                let t = j as f64 * h;
+                m.do_step(t, (j + 1) as f64 * h - t).unwrap();
+            }
+            best = best.min(cpu_seconds() - c0);
+            steps[k] = m.sim.as_ref().unwrap().steps;
+        }
+        per[k] = best / steps[k] as f64;
+    }
+    (per[0], per[1], steps[0], steps[1])
+}
+
+pub fn stress(out: &Path) -> std::io::Result<String> {
+    use super::stress::SCENARIOS;
+    let mut csv = Csv::create(
+        &out.join("auto_step_stress.csv"),
+        &["scene", "target_error", "failed", "failure", "steps", "dt_min", "dt_max", "dt", "max_overlap", "ref_max_overlap", "cpu_seconds"],
+    )?;
+    let mut text = format!(
+        "Stress scenes with `auto_step` (dt = {STRESS_DT:e} s, never binding; safety 0.9; communication step {STRESS_H:e} s), at the default fractions (target_error = 0) and at target_error = 1e-2. Failure: a step error (non-finite state, overlap beyond a radius, a wall crossed), a contact the neighbour list missed (all-pairs check after every communication step), a step outside (0, dt], or an overlap above twice the largest of the fixed-dt reference runs (docs/accuracy/stress_reference.csv).\n\n| scene | target_error | result | DEM steps | dt min - max | largest overlap (reference) | CPU s |\n|---|---|---|---|---|---|---|\n"
+    );
+    let mut failures = 0;
+    for sc in SCENARIOS.iter() {
+        let scene = scenes::load(sc.scene);
+        let reference = reference_overlap(out, sc.scene).unwrap_or(f64::INFINITY);
+        for target in [0.0, 1e-2] {
+            let burst = sc.scene == "shaker_fast" && target == 0.0;
+            let r = stress_run(&scene, sc.duration, target, burst, reference);
+            eprintln!(
+                "  {} target {target:e}: {} steps, dt {:.3e} - {:.3e} s, {:.1} s CPU, {}",
+                sc.scene,
+                r.steps,
+                r.dt_min,
+                r.dt_max,
+                r.cpu,
+                r.failure.as_deref().unwrap_or("ok")
+            );
+            failures += r.failure.is_some() as usize;
+            csv.row(vec![
+                sc.scene.into(),
+                target.into(),
+                r.failure.is_some().into(),
+                r.failure.clone().unwrap_or_default().into(),
+                r.steps.into(),
+                r.dt_min.into(),
+                r.dt_max.into(),
+                STRESS_DT.into(),
+                r.max_overlap.into(),
+                reference.into(),
+                r.cpu.into(),
+            ])?;
+            text.push_str(&format!(
+                "| {} | {target:e} | {} | {} | {:.3e} - {:.3e} s | {:.4e} ({reference:.4e}) | {:.1} |\n",
+                sc.scene,
+                r.failure.as_deref().unwrap_or("ok"),
+                r.steps,
+                r.dt_min,
+                r.dt_max,
+                r.max_overlap,
+                r.cpu
+            ));
+            if burst {
+                let mut h = Csv::create(&out.join("auto_step_dt.csv"), &["t", "dt_min_used", "dt_max_used", "dt_limit", "wall_velocity"])?;
+                for &(t, a, b, l, v) in &r.history {
+                    h.row(vec![t.into(), a.into(), b.into(), l.into(), v.into()])?;
+                }
+                h.finish()?;
+            }
+        }
+    }
+    csv.finish()?;
+    text.push_str(&format!("\nRuns that failed: {failures} of {}.\n", 2 * SCENARIOS.len()));
+    // The cost of the adaptive step per DEM step, dt below the limit (the same steps as fixed).
+    text.push_str("\nCost per DEM step, fixed against adaptive at the same steps (dt below the limit; best of 3, one thread):\n\n| scene | fixed s/step | adaptive s/step | ratio |\n|---|---|---|---|\n");
+    for (name, dt, calls) in [("bed", 1e-5, 20u64), ("gas", 1e-5, 20)] {
+        let scene = scenes::load(name);
+        let (f, a, nf, na) = step_cost(&scene, dt, calls, 1e-4);
+        assert_eq!(nf, na, "{name}: the same steps");
+        text.push_str(&format!("| {name} | {f:.4e} | {a:.4e} | {:.3} |\n", a / f));
+    }
+    Ok(text)
 }
