@@ -247,8 +247,8 @@ pub const STRESS_DT: f64 = 1e-3;
 /// The burst of the fast shaker: wall_velocity = +BURST_SPEED from BURST_AT for BURST_LENGTH, then
 /// -BURST_SPEED for as long (the floor returns), on top of the scene's own drive.
 pub const BURST_AT: f64 = 0.1;
-pub const BURST_LENGTH: f64 = 0.005;
-pub const BURST_SPEED: f64 = 2.0;
+pub const BURST_LENGTH: f64 = 0.002;
+pub const BURST_SPEED: f64 = 5.0;
 
 /// The largest overlap of the stress reference runs of a scene (docs/accuracy/stress_reference.csv).
 fn reference_overlap(out: &Path, scene: &str) -> Option<f64> {
@@ -368,12 +368,20 @@ pub fn stress(out: &Path) -> std::io::Result<String> {
         "Stress scenes with `auto_step` (dt = {STRESS_DT:e} s, never binding; safety 0.9; communication step {STRESS_H:e} s), at the default fractions (target_error = 0) and at target_error = 1e-2. Failure: a step error (non-finite state, overlap beyond a radius, a wall crossed), a contact the neighbour list missed (all-pairs check after every communication step), a step outside (0, dt], or an overlap above twice the largest of the fixed-dt reference runs (docs/accuracy/stress_reference.csv).\n\n| scene | target_error | result | DEM steps | dt min - max | largest overlap (reference) | CPU s |\n|---|---|---|---|---|---|---|\n"
     );
     let mut failures = 0;
+    let mut runs = 0;
+    let mut history = Csv::create(
+        &out.join("auto_step_dt.csv"),
+        &["target_error", "burst", "t", "dt_min_used", "dt_max_used", "dt_limit", "wall_velocity"],
+    )?;
     for sc in SCENARIOS.iter() {
         let scene = scenes::load(sc.scene);
         let reference = reference_overlap(out, sc.scene).unwrap_or(f64::INFINITY);
-        for target in [0.0, 1e-2] {
-            let burst = sc.scene == "shaker_fast" && target == 0.0;
-            let r = stress_run(&scene, sc.duration, target, burst, reference);
+        let bursts: &[bool] = if sc.scene == "shaker_fast" { &[false, true] } else { &[false] };
+        for (target, &burst) in [0.0, 1e-2].into_iter().flat_map(|t| bursts.iter().map(move |b| (t, b))) {
+            // The burst is not in the fixed-dt reference runs: no overlap criterion for it.
+            let limit = if burst { f64::INFINITY } else { reference };
+            let r = stress_run(&scene, sc.duration, target, burst, limit);
+            let label = if burst { format!("{} + burst", sc.scene) } else { sc.scene.to_string() };
             eprintln!(
                 "  {} target {target:e}: {} steps, dt {:.3e} - {:.3e} s, {:.1} s CPU, {}",
                 sc.scene,
@@ -384,8 +392,9 @@ pub fn stress(out: &Path) -> std::io::Result<String> {
                 r.failure.as_deref().unwrap_or("ok")
             );
             failures += r.failure.is_some() as usize;
+            runs += 1;
             csv.row(vec![
-                sc.scene.into(),
+                label.clone().into(),
                 target.into(),
                 r.failure.is_some().into(),
                 r.failure.clone().unwrap_or_default().into(),
@@ -398,26 +407,27 @@ pub fn stress(out: &Path) -> std::io::Result<String> {
                 r.cpu.into(),
             ])?;
             text.push_str(&format!(
-                "| {} | {target:e} | {} | {} | {:.3e} - {:.3e} s | {:.4e} ({reference:.4e}) | {:.1} |\n",
-                sc.scene,
+                "| {label} | {target:e} | {} | {} | {:.3e} - {:.3e} s | {:.4e} ({}) | {:.1} |\n",
                 r.failure.as_deref().unwrap_or("ok"),
                 r.steps,
                 r.dt_min,
                 r.dt_max,
                 r.max_overlap,
+                if burst { "not compared: the burst is not in the reference".to_string() } else { format!("{reference:.4e}") },
                 r.cpu
             ));
-            if burst {
-                let mut h = Csv::create(&out.join("auto_step_dt.csv"), &["t", "dt_min_used", "dt_max_used", "dt_limit", "wall_velocity"])?;
+            if sc.scene == "shaker_fast" {
                 for &(t, a, b, l, v) in &r.history {
-                    h.row(vec![t.into(), a.into(), b.into(), l.into(), v.into()])?;
+                    history.row(vec![target.into(), burst.into(), t.into(), a.into(), b.into(), l.into(), v.into()])?;
                 }
-                h.finish()?;
             }
         }
     }
     csv.finish()?;
-    text.push_str(&format!("\nRuns that failed: {failures} of {}.\n", 2 * SCENARIOS.len()));
+    history.finish()?;
+    text.push_str(&format!(
+        "\nRuns that failed: {failures} of {runs}. Burst: wall_velocity = +{BURST_SPEED} m/s from t = {BURST_AT} s for {BURST_LENGTH} s, then -{BURST_SPEED} m/s as long, on top of the drive.\n"
+    ));
     // The cost of the adaptive step per DEM step, dt below the limit (the same steps as fixed).
     text.push_str("\nCost per DEM step, fixed against adaptive at the same steps (dt below the limit; best of 3, one thread):\n\n| scene | fixed s/step | adaptive s/step | ratio |\n|---|---|---|---|\n");
     for (name, dt, calls) in [("bed", 1e-5, 20u64), ("gas", 1e-5, 20)] {
