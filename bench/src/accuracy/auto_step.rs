@@ -152,7 +152,8 @@ fn best_fixed(setup: &ImpactSetup, t_h: f64, target: f64) -> (f64, f64) {
         } else {
             rel(v.duration, x.duration).max(rel(v.max_overlap, x.max_overlap)).max(rel(v.rebound, x.rebound_speed))
         };
-        if !(err <= target) {
+        // A NaN error (a failed run) ends the sweep too.
+        if !matches!(err.partial_cmp(&target), Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)) {
             break;
         }
         best = (t_h / n, run.cpu_seconds);
@@ -292,7 +293,7 @@ pub fn stress_run(
     let mut r = StressRun { failure: None, steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, max_overlap: 0.0, cpu: 0.0, history: Vec::new() };
     for k in 0..n {
         let t = k as f64 * STRESS_H;
-        let v = if !burst || t < BURST_AT || t >= BURST_AT + 2.0 * BURST_LENGTH {
+        let v = if !burst || !(BURST_AT..BURST_AT + 2.0 * BURST_LENGTH).contains(&t) {
             0.0
         } else if t < BURST_AT + BURST_LENGTH {
             BURST_SPEED

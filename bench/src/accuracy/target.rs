@@ -133,7 +133,8 @@ fn frontier(c: &[(f64, f64, f64, f64)], level: f64) -> Option<(f64, f64)> {
     // c runs from the finest step to the coarsest.
     let mut best = None;
     for &(_, fh, fr, err) in c {
-        if !(err <= level) {
+        // A NaN error (a failed run) ends the frontier too.
+        if !matches!(err.partial_cmp(&level), Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)) {
             break;
         }
         best = Some((fh, fr));
