@@ -261,6 +261,7 @@ fn malformed_serialized_states_are_refused_and_change_nothing() {
     let good = f.serialize(s);
     let before = f.outputs();
     let b = lib();
+    let other_version = format!("format version {}", fmu_state::FORMAT_VERSION + 1);
     let mut cases: Vec<(String, Vec<u8>, &str)> = vec![
         ("truncated".into(), good[..good.len() - 1].to_vec(), "truncated"),
         ("header only".into(), good[..20].to_vec(), "truncated"),
@@ -274,7 +275,7 @@ fn malformed_serialized_states_are_refused_and_change_nothing() {
         fmu_state::frame("{00000000-0000-0000-0000-000000000000}", fmu_state::FORMAT_VERSION, payload),
         "another FMU",
     ));
-    cases.push(("another version".into(), fmu_state::frame(GUID, fmu_state::FORMAT_VERSION + 1, payload), "format version 2"));
+    cases.push(("another version".into(), fmu_state::frame(GUID, fmu_state::FORMAT_VERSION + 1, payload), &other_version));
     // A length field that disagrees with the parts, with a right checksum.
     let mut lengths = good.clone();
     lengths[24] ^= 1;
