@@ -15,6 +15,10 @@ DIMENSIONLESS = {
     "fraction_h",         # dt / Hertz time, threshold
     "fraction_rayleigh",  # dt / Rayleigh time
     "fraction_hertz",     # dt / Hertz time
+    "safety",             # step / dt_limit
+    "target_error",       # relative error of a contact
+    "fraction_h_used",    # dt / Hertz time, threshold in force
+    "fraction_r_used",    # dt / Rayleigh time, threshold in force
     "skin_ratio",         # skin / (v_rel dt)
     "max_overlap",        # overlap / smaller radius
     "max_particle_steps", # a count: particles x DEM steps per call
