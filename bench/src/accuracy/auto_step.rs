@@ -331,15 +331,17 @@ pub fn stress_run(
 
 /// CPU seconds per DEM step of `steps` steps of dt through the model, fixed and adaptive (dt below
 /// the limit, so that both take the same steps).
-fn step_cost(scene: &dem_step_monitor::dem::scene::Scene, dt: f64, calls: u64, h: f64) -> (f64, f64, u64, u64) {
-    let mut per = [0.0; 2];
-    let mut steps = [0u64; 2];
-    for (k, auto) in [false, true].into_iter().enumerate() {
+fn step_cost(scene: &dem_step_monitor::dem::scene::Scene, dt: f64, calls: u64, h: f64) -> ([f64; 3], [u64; 3]) {
+    let mut per = [0.0; 3];
+    let mut steps = [0u64; 3];
+    // Fixed (fused passes), fixed with error = true (unfused passes, no violation to stop at), adaptive.
+    for (k, (auto, unfused)) in [(false, false), (false, true), (true, false)].into_iter().enumerate() {
         let mut best = f64::INFINITY;
         for _ in 0..3 {
             let mut m = new_model_with(&[
                 ("dt", Value::Real(dt)),
                 ("auto_step", Value::Boolean(auto)),
+                ("error", Value::Boolean(unfused)),
                 ("warn", Value::Boolean(false)),
                 ("threads", Value::Integer(1)),
                 ("max_particle_steps", Value::Real(1e12)),
@@ -356,7 +358,7 @@ fn step_cost(scene: &dem_step_monitor::dem::scene::Scene, dt: f64, calls: u64, h
         }
         per[k] = best / steps[k] as f64;
     }
-    (per[0], per[1], steps[0], steps[1])
+    (per, steps)
 }
 
 pub fn stress(out: &Path) -> std::io::Result<String> {
@@ -430,12 +432,12 @@ pub fn stress(out: &Path) -> std::io::Result<String> {
         "\nRuns that failed: {failures} of {runs}. Burst: wall_velocity = +{BURST_SPEED} m/s from t = {BURST_AT} s for {BURST_LENGTH} s, then -{BURST_SPEED} m/s as long, on top of the drive.\n"
     ));
     // The cost of the adaptive step per DEM step, dt below the limit (the same steps as fixed).
-    text.push_str("\nCost per DEM step, fixed against adaptive at the same steps (dt below the limit; best of 3, one thread):\n\n| scene | fixed s/step | adaptive s/step | ratio |\n|---|---|---|---|\n");
+    text.push_str("\nCost per DEM step, fixed against adaptive at the same steps (dt below the limit; best of 3, one thread). The fixed step with error = true runs the integrator's passes unfused, as the adaptive step does:\n\n| scene | fixed s/step | fixed unfused s/step | adaptive s/step | adaptive / fixed | adaptive / fixed unfused |\n|---|---|---|---|---|---|\n");
     for (name, dt, calls) in [("bed", 1e-5, 20u64), ("gas", 1e-5, 20)] {
         let scene = scenes::load(name);
-        let (f, a, nf, na) = step_cost(&scene, dt, calls, 1e-4);
-        assert_eq!(nf, na, "{name}: the same steps");
-        text.push_str(&format!("| {name} | {f:.4e} | {a:.4e} | {:.3} |\n", a / f));
+        let ([f, u, a], n) = step_cost(&scene, dt, calls, 1e-4);
+        assert!(n[0] == n[1] && n[1] == n[2], "{name}: the same steps");
+        text.push_str(&format!("| {name} | {f:.4e} | {u:.4e} | {a:.4e} | {:.3} | {:.3} |\n", a / f, a / u));
     }
     Ok(text)
 }
