@@ -225,6 +225,14 @@ pub fn get(model: &Model, var: Var) -> Value<'_> {
         Var::WallAngularVelocity => Value::Real(i.wall_angular_velocity),
         Var::WallTorque => Value::Real(o.wall_torque),
         Var::WallAngle => Value::Real(o.wall_angle),
+        Var::AutoStep => Value::Boolean(p.auto_step),
+        Var::Safety => Value::Real(p.safety),
+        Var::TargetError => Value::Real(p.target_error),
+        Var::DtMinUsed => Value::Real(o.dt_min_used),
+        Var::DtMaxUsed => Value::Real(o.dt_max_used),
+        Var::NStepsInterval => Value::Integer(o.n_steps_interval),
+        Var::FractionHUsed => Value::Real(o.fraction_h_used),
+        Var::FractionRUsed => Value::Real(o.fraction_r_used),
     }
 }
 
@@ -267,6 +275,11 @@ pub fn validate(var: Var, value: &Value<'_>) -> Result<(), String> {
         (Var::Dt | Var::FractionR | Var::FractionH | Var::Skin, Value::Real(v)) if *v <= 0.0 => {
             Err(format!("{var}: value {value} must be greater than 0"))
         }
+        (Var::Safety, Value::Real(v)) if *v <= 0.0 => Err(format!("{var}: value {value} must be greater than 0 (and at most 1)")),
+        (Var::TargetError, Value::Real(v)) if *v > 0.0 && *v < crate::accuracy_target::SMALLEST_TARGET => Err(format!(
+            "{var}: value {value} is below {:e}, the smallest error the measured work-precision relation covers (0 turns the target off)",
+            crate::accuracy_target::SMALLEST_TARGET
+        )),
         (Var::Vmax, Value::Real(v)) if !(2.0 * v).is_finite() => {
             Err(format!("{var}: value {value} is too large (the relative speed 2 vmax would overflow)"))
         }
@@ -323,6 +336,9 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         Var::MaxParticleSteps => put!(p.max_particle_steps, Real),
         Var::WallVelocity => put!(i.wall_velocity, Real),
         Var::WallAngularVelocity => put!(i.wall_angular_velocity, Real),
+        Var::AutoStep => put!(p.auto_step, Boolean),
+        Var::Safety => put!(p.safety, Real),
+        Var::TargetError => put!(p.target_error, Real),
         Var::FractionRayleigh
         | Var::FractionHertz
         | Var::SkinRatio
@@ -343,6 +359,11 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         | Var::NSteps
         | Var::WallTorque
         | Var::WallAngle => return Err(format!("{var} is an output and cannot be set")),
+        | Var::DtMinUsed
+        | Var::DtMaxUsed
+        | Var::NStepsInterval
+        | Var::FractionHUsed
+        | Var::FractionRUsed => return Err(format!("{var} is an output and cannot be set")),
     }
     Ok(())
 }
@@ -451,7 +472,11 @@ mod tests {
     fn distinct(var: Var, k: usize) -> Value<'static> {
         const NAMES: [&str; 4] = ["impact", "gas", "shaker", "wall_impact"];
         match (var.info().base_type, get(&new_model(), var)) {
-            (BaseType::Real, Value::Real(v)) => Value::Real(v + 1.0 + k as f64 * 1e-3),
+            (BaseType::Real, Value::Real(v)) => match var.info().max {
+                // Bounded above (safety, target_error): inside the range, away from the start value.
+                Some(max) => Value::Real(0.5 * max - k as f64 * 1e-6),
+                None => Value::Real(v + 1.0 + k as f64 * 1e-3),
+            },
             (BaseType::Integer, Value::Integer(v)) => Value::Integer(v + 1 + k as i32),
             (BaseType::Boolean, Value::Boolean(v)) => Value::Boolean(!v),
             (BaseType::String, _) => Value::String(NAMES[k % NAMES.len()]),
@@ -462,7 +487,7 @@ mod tests {
     #[test]
     fn every_settable_variable_maps_to_its_own_field() {
         let settable: Vec<Var> = Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
-        assert_eq!(settable.len(), 15);
+        assert_eq!(settable.len(), 18);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
             let before: Vec<String> = Var::all().map(|v| format!("{:?}", get(&m, v))).collect();
@@ -521,6 +546,13 @@ mod tests {
             (Var::Scene, Value::String(""), "empty"),
             (Var::Scene, Value::String("  "), "empty"),
             (Var::Dt, Value::Integer(1), "is a Real"),
+            (Var::Safety, Value::Real(0.0), "greater than 0"),
+            (Var::Safety, Value::Real(1.5), "max"),
+            (Var::Safety, Value::Real(-0.1), "min"),
+            (Var::TargetError, Value::Real(-1e-3), "min"),
+            (Var::TargetError, Value::Real(0.5), "max"),
+            (Var::TargetError, Value::Real(1e-9), "smallest error"),
+            (Var::AutoStep, Value::Real(1.0), "is a Boolean"),
         ] {
             let e = set(&mut m, var, value).unwrap_err();
             assert!(e.contains(needle), "{var} = {value}: {e}");
@@ -531,6 +563,10 @@ mod tests {
         set(&mut m, Var::Vmax, Value::Real(0.0)).unwrap();
         set(&mut m, Var::Vmax, Value::Real(1e300)).unwrap();
         set(&mut m, Var::Nevery, Value::Integer(1)).unwrap();
+        set(&mut m, Var::Safety, Value::Real(1.0)).unwrap();
+        set(&mut m, Var::TargetError, Value::Real(0.0)).unwrap();
+        set(&mut m, Var::TargetError, Value::Real(0.1)).unwrap();
+        set(&mut m, Var::TargetError, Value::Real(crate::accuracy_target::SMALLEST_TARGET)).unwrap();
         set(&mut m, Var::WallVelocity, Value::Real(-3.0)).unwrap();
         assert_eq!(m.params.skin, 1e-12);
         assert_eq!(m.inputs.wall_velocity, -3.0);
@@ -570,6 +606,11 @@ mod tests {
             n_steps: 118,
             wall_torque: 119.0,
             wall_angle: 120.0,
+            dt_min_used: 121.0,
+            dt_max_used: 122.0,
+            n_steps_interval: 123,
+            fraction_h_used: 124.0,
+            fraction_r_used: 125.0,
         };
         let debug = format!("{:?}", m.outputs);
         let inner = &debug[debug.find('{').unwrap() + 1..debug.rfind('}').unwrap()];
