@@ -1,6 +1,6 @@
-//! The same scene gives bit-identical results on every run, on one thread or two, through every
-//! form of the force kernel, and through the specialised or the general kernel where the physics
-//! is the same.
+//! The same scene gives bit-identical results on every run, on any number of threads, through
+//! every form of the force kernel, and through the specialised or the general kernel where the
+//! physics is the same.
 
 mod scene_builders;
 
@@ -80,14 +80,53 @@ fn same_state(a: &World, b: &World) -> bool {
 fn same_scene_same_bits_on_one_or_two_threads() {
     let scene = lattice_scene(20, 20, true, true, false, 0.5, true);
     let w1 = run(&scene, 1, false, 400);
-    assert!(w1.slabs.len() >= 3, "the test needs several slabs, got {}", w1.slabs.len());
     assert!(w1.stats.n_contacts > 1000, "the particles must interact: {} contacts", w1.stats.n_contacts);
     let again = run(&scene, 1, false, 400);
     assert!(same_state(&w1, &again), "two serial runs differ");
     let w2 = run(&scene, 2, false, 400);
+    assert!(w2.slabs.len() >= 3, "the test needs several slabs, got {}", w2.slabs.len());
     assert!(same_state(&w1, &w2), "one thread and two threads differ");
     assert_eq!(w1.stats.kinetic_energy.to_bits(), w2.stats.kinetic_energy.to_bits());
     assert_eq!(w1.neighbor.shear, w2.neighbor.shear);
+}
+
+/// Every thread count, up to far more threads than cores, gives the bits of one thread: state,
+/// contact histories, kinetic energy, contacts, largest overlap and the driven wall's force, on a
+/// walled polydisperse bed with two materials and on a periodic gas with friction (pairs across
+/// the periodic boundaries join the first and the last slabs), with neighbour builds on the way.
+#[test]
+fn same_bits_on_any_thread_count() {
+    let mut bed = lattice_scene(16, 16, true, true, false, 0.5, true);
+    bed.walls[0].driven = true;
+    let scenes = [("bed", bed, 120), ("periodic gas", lattice_scene(16, 16, false, false, true, 0.5, false), 150)];
+    for (name, scene, steps) in &scenes {
+        let one = run(scene, 1, false, *steps);
+        assert_eq!(one.slabs.len(), 1, "{name}: one thread runs one slab");
+        assert!(one.stats.n_contacts > 20, "{name}: the particles must interact: {} contacts", one.stats.n_contacts);
+        assert!(one.neighbor.builds > 1, "{name}: no neighbour build during the test");
+        let mut counts = Vec::new();
+        for threads in [2, 3, 4, 7, 16, 64] {
+            let w = run(scene, threads, false, *steps);
+            assert_eq!(w.exec.threads(), threads, "{name}");
+            counts.push(w.slabs.len());
+            assert!(same_state(&one, &w), "{name}: {threads} threads differ from one");
+            assert_eq!(one.neighbor.shear, w.neighbor.shear, "{name}, {threads} threads");
+            assert_eq!(one.neighbor.wall_shear, w.neighbor.wall_shear, "{name}, {threads} threads");
+            assert_eq!(one.particles.f, w.particles.f, "{name}, {threads} threads");
+            assert_eq!(one.particles.torque, w.particles.torque, "{name}, {threads} threads");
+            let bits = |w: &World| {
+                (
+                    w.stats.kinetic_energy.to_bits(),
+                    w.stats.max_speed_sq.to_bits(),
+                    w.stats.max_overlap.to_bits(),
+                    w.stats.wall_force.to_bits(),
+                )
+            };
+            assert_eq!(bits(&one), bits(&w), "{name}, {threads} threads: measurements differ");
+            assert_eq!(one.stats.n_contacts, w.stats.n_contacts, "{name}, {threads} threads");
+        }
+        assert!(counts.windows(2).all(|c| c[0] <= c[1]) && counts[0] >= 3 && counts[5] >= 12, "{name}: slabs per thread count {counts:?}");
+    }
 }
 
 #[test]

@@ -1,12 +1,20 @@
-//! Where the slab tasks run: on the calling thread, or on a small pool of worker threads owned by
+//! Where the parallel tasks run: on the calling thread, or on a pool of worker threads owned by
 //! the world. The pool's threads are joined when the world is dropped, so none outlives the FMU
 //! instance (a master may unload the library right after fmi2FreeInstance); no process-global pool,
-//! so instances stay independent. Tasks are assigned statically (task t to thread t mod n) and
-//! results come back in task order; since every task writes its own disjoint data and sums are
-//! combined in task order, results do not depend on the number of threads.
+//! so instances stay independent. Tasks are handed out dynamically (each thread takes the next task
+//! index from a shared counter, so a thread that finishes early takes more) and their results come
+//! back in task order: since every task writes its own disjoint data and results are combined in
+//! task order, results do not depend on the number of threads or on which thread ran what.
+//!
+//! Between jobs a worker spins briefly on the job counter before it sleeps on a condition variable,
+//! and the caller spins briefly for the workers to finish before it sleeps: a time step runs a few
+//! jobs of some tens of microseconds each, for which a sleep and a wake-up per job would cost about
+//! as much as the job. The spins are short and yield the processor, so that oversubscribed pools
+//! (more threads than cores) still make progress.
 
 use std::cell::UnsafeCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 
@@ -14,11 +22,7 @@ use std::thread::JoinHandle;
 type Job = *const (dyn Fn(usize) + Sync);
 
 struct State {
-    generation: u64,
     job: Option<(Job, usize)>,
-    /// Workers still running the current job.
-    running: usize,
-    panicked: bool,
     shutdown: bool,
 }
 
@@ -28,8 +32,33 @@ unsafe impl Send for State {}
 
 struct Shared {
     state: Mutex<State>,
+    /// The job's number; a new value publishes a new job (set under `state`'s lock).
+    generation: AtomicU64,
+    /// The next task index to hand out.
+    next: AtomicUsize,
+    /// Workers still on the current job.
+    running: AtomicUsize,
+    panicked: AtomicBool,
     work: Condvar,
     done: Condvar,
+}
+
+/// Busy-wait rounds (of `SPIN` pause instructions, then a yield) before a thread sleeps.
+const SPIN_ROUNDS: usize = 64;
+const SPIN: usize = 64;
+
+/// Wait until `ready()` holds, spinning (and yielding) for a while; false if it did not in that time.
+fn spin_until(ready: impl Fn() -> bool) -> bool {
+    for _ in 0..SPIN_ROUNDS {
+        for _ in 0..SPIN {
+            if ready() {
+                return true;
+            }
+            std::hint::spin_loop();
+        }
+        std::thread::yield_now();
+    }
+    ready()
 }
 
 pub struct Pool {
@@ -41,15 +70,25 @@ impl Pool {
     /// `threads` in all: the caller and threads - 1 workers.
     fn new(threads: usize) -> std::io::Result<Pool> {
         let shared = Arc::new(Shared {
-            state: Mutex::new(State { generation: 0, job: None, running: 0, panicked: false, shutdown: false }),
+            state: Mutex::new(State { job: None, shutdown: false }),
+            generation: AtomicU64::new(0),
+            next: AtomicUsize::new(0),
+            running: AtomicUsize::new(0),
+            panicked: AtomicBool::new(false),
             work: Condvar::new(),
             done: Condvar::new(),
         });
         let mut handles = Vec::new();
         for w in 1..threads {
             let sh = shared.clone();
-            let h = std::thread::Builder::new().name(format!("dem-worker-{w}")).spawn(move || worker(sh, w, threads))?;
-            handles.push(h);
+            match std::thread::Builder::new().name(format!("dem-worker-{w}")).spawn(move || worker(sh)) {
+                Ok(h) => handles.push(h),
+                Err(e) => {
+                    // Join the workers started so far (dropping the pool shuts them down).
+                    drop(Pool { shared, handles });
+                    return Err(e);
+                }
+            }
         }
         Ok(Pool { shared, handles })
     }
@@ -58,55 +97,64 @@ impl Pool {
         self.handles.len() + 1
     }
 
-    /// Run `f(t)` for every t in 0..ntasks: thread k runs the tasks t with t mod threads == k.
+    /// Run `f(t)` for every t in 0..ntasks, on the caller and the workers, each taking the next
+    /// task index as it becomes free.
     fn run(&self, ntasks: usize, f: &(dyn Fn(usize) + Sync)) {
-        let n = self.threads();
+        let sh = &*self.shared;
         // SAFETY: the job pointer is only used by the workers until `running` drops to zero, which
         // this function waits for before returning, so `f` outlives every use.
         let job: Job = unsafe { std::mem::transmute::<*const (dyn Fn(usize) + Sync + '_), Job>(f as *const _) };
         {
-            let mut st = self.shared.state.lock().unwrap_or_else(|e| e.into_inner());
+            let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
             st.job = Some((job, ntasks));
-            st.running = n - 1;
-            st.panicked = false;
-            st.generation += 1;
+            sh.next.store(0, Ordering::Relaxed);
+            sh.panicked.store(false, Ordering::Relaxed);
+            sh.running.store(self.handles.len(), Ordering::Relaxed);
+            sh.generation.fetch_add(1, Ordering::Release);
         }
-        self.shared.work.notify_all();
-        let mine = catch_unwind(AssertUnwindSafe(|| {
-            let mut t = 0;
-            while t < ntasks {
-                f(t);
-                t += n;
+        sh.work.notify_all();
+        let mine = catch_unwind(AssertUnwindSafe(|| take_tasks(sh, ntasks, f)));
+        if !spin_until(|| sh.running.load(Ordering::Acquire) == 0) {
+            let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
+            while sh.running.load(Ordering::Acquire) > 0 {
+                st = sh.done.wait(st).unwrap_or_else(|e| e.into_inner());
             }
-        }));
-        let mut st = self.shared.state.lock().unwrap_or_else(|e| e.into_inner());
-        while st.running > 0 {
-            st = self.shared.done.wait(st).unwrap_or_else(|e| e.into_inner());
         }
-        st.job = None;
-        let worker_panicked = st.panicked;
-        drop(st);
+        sh.state.lock().unwrap_or_else(|e| e.into_inner()).job = None;
         if let Err(p) = mine {
             std::panic::resume_unwind(p);
         }
-        if worker_panicked {
+        if sh.panicked.load(Ordering::Acquire) {
             panic!("a DEM worker thread panicked");
         }
     }
 }
 
-fn worker(sh: Arc<Shared>, index: usize, threads: usize) {
+/// Run tasks of the current job until none is left.
+fn take_tasks(sh: &Shared, ntasks: usize, f: &(dyn Fn(usize) + Sync)) {
+    loop {
+        let t = sh.next.fetch_add(1, Ordering::Relaxed);
+        if t >= ntasks {
+            return;
+        }
+        f(t);
+    }
+}
+
+fn worker(sh: Arc<Shared>) {
     let mut seen = 0u64;
     loop {
+        spin_until(|| sh.generation.load(Ordering::Acquire) != seen);
         let (job, ntasks) = {
             let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
             loop {
                 if st.shutdown {
                     return;
                 }
-                if st.generation != seen {
+                let g = sh.generation.load(Ordering::Acquire);
+                if g != seen {
+                    seen = g;
                     if let Some(j) = st.job {
-                        seen = st.generation;
                         break j;
                     }
                 }
@@ -115,19 +163,13 @@ fn worker(sh: Arc<Shared>, index: usize, threads: usize) {
         };
         // SAFETY: see Pool::run: the job stays valid until this worker reports done.
         let f = unsafe { &*job };
-        let result = catch_unwind(AssertUnwindSafe(|| {
-            let mut t = index;
-            while t < ntasks {
-                f(t);
-                t += threads;
-            }
-        }));
-        let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
-        if result.is_err() {
-            st.panicked = true;
+        if catch_unwind(AssertUnwindSafe(|| take_tasks(&sh, ntasks, f))).is_err() {
+            sh.panicked.store(true, Ordering::Release);
         }
-        st.running -= 1;
-        if st.running == 0 {
+        if sh.running.fetch_sub(1, Ordering::AcqRel) == 1 {
+            // The last one: wake the caller if it sleeps (under the lock, so that it cannot be
+            // between its check and its wait).
+            let _st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
             sh.done.notify_all();
         }
     }
@@ -138,6 +180,7 @@ impl Drop for Pool {
         {
             let mut st = self.shared.state.lock().unwrap_or_else(|e| e.into_inner());
             st.shutdown = true;
+            self.shared.generation.fetch_add(1, Ordering::Release);
         }
         self.shared.work.notify_all();
         for h in self.handles.drain(..) {

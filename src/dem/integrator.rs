@@ -6,7 +6,7 @@
 //! one pass (both read the same forces): per particle the same operations in the same order as
 //! `finalize` followed by `initial`, so the same bits, with one pass over the arrays instead of two.
 
-use crate::dem::forces::{Exec, SharedMut, Slabs};
+use crate::dem::forces::{Exec, SharedMut};
 use crate::dem::particles::{Particles, INERTIA};
 use crate::math::Vec3;
 
@@ -25,8 +25,9 @@ fn max_nan_ignored(m: f64, x: f64) -> f64 {
 /// range into sum k mod 4, translational parts first, then rotational ones), added up as
 /// (s0 + s1) + (s2 + s3). Every pass sums this way, scalar or AVX2 (one vector add per group of
 /// four particles instead of a chain of four dependent adds, which bounded the integrator's
-/// speed), so the result has the same bits on every path and for every thread count (slabs are
-/// fixed ranges whatever the threads).
+/// speed), so the result has the same bits on every path. A scene of more than `BLOCK` particles
+/// is summed per block of `BLOCK` particles, the blocks' sums added in block order, so the result
+/// does not depend on the number of threads either.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct Ke4(pub(crate) [f64; 4]);
 
@@ -287,19 +288,41 @@ unsafe fn range_mut<'a, T>(p: SharedMut<T>, a: usize, len: usize) -> &'a mut [T]
     unsafe { std::slice::from_raw_parts_mut(p.0.add(a), len) }
 }
 
-/// First half-kick and drift over the slabs (in parallel where the executor has threads); the
+/// Particles per block of the parallel passes: the unit of the kinetic energy's sum (`Ke4`).
+pub const BLOCK: usize = 1024;
+
+/// The tasks of a parallel pass over `n` particles: contiguous runs of whole blocks, about four per
+/// thread (any split gives the same results: each block is summed on its own).
+fn block_tasks(n: usize, exec: &Exec) -> Vec<(usize, usize)> {
+    let blocks = n.div_ceil(BLOCK);
+    let ntasks = (4 * exec.threads()).min(blocks).max(1);
+    (0..ntasks).map(|t| (t * blocks / ntasks, (t + 1) * blocks / ntasks)).collect()
+}
+
+/// Run `f` on every block (its particle range), in parallel where the executor has threads; the
+/// results in block order.
+fn per_block<R: Send>(n: usize, exec: &Exec, f: &(dyn Fn(usize, usize) -> R + Sync)) -> Vec<R> {
+    let tasks = block_tasks(n, exec);
+    let idx: Vec<usize> = (0..tasks.len()).collect();
+    let parts = exec.run(&idx, &|t| {
+        let (b0, b1) = tasks[t];
+        (b0..b1).map(|b| f(b * BLOCK, ((b + 1) * BLOCK).min(n))).collect::<Vec<R>>()
+    });
+    parts.into_iter().flatten().collect()
+}
+
+/// First half-kick and drift over the blocks (in parallel where the executor has threads); the
 /// largest squared displacement since the last build.
-pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> f64 {
-    if slabs.len() <= 1 {
+pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, exec: &Exec) -> f64 {
+    let n = p.len();
+    if n <= BLOCK || exec.threads() <= 1 {
         return initial::<TANGENTIAL>(p, x_build, dt);
     }
     let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
     let (f, t, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
-    let tasks: Vec<usize> = (0..slabs.len()).collect();
-    let parts = exec.run(&tasks, &|s| {
+    let parts = per_block(n, exec, &|a, b| {
         let (x, v, o) = (x, v, o);
-        let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-        // SAFETY: slabs are disjoint particle ranges.
+        // SAFETY: blocks are disjoint particle ranges.
         unsafe {
             initial_range::<TANGENTIAL>(
                 range_mut(x, a, b - a),
@@ -317,19 +340,18 @@ pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], 
     parts.into_iter().fold(0.0, f64::max)
 }
 
-/// Second half-kick over the slabs; per-slab partial sums combined in slab order, so the result
+/// Second half-kick over the blocks; per-block partial sums combined in block order, so the result
 /// does not depend on the number of threads.
-pub fn finalize_par<const TANGENTIAL: bool>(p: &mut Particles, dt: f64, slabs: &Slabs, exec: &Exec) -> KickStats {
-    if slabs.len() <= 1 {
+pub fn finalize_par<const TANGENTIAL: bool>(p: &mut Particles, dt: f64, exec: &Exec) -> KickStats {
+    let n = p.len();
+    if n <= BLOCK {
         return finalize::<TANGENTIAL>(p, dt);
     }
     let (v, o) = (SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
     let (f, t, im, ii, mass, radius) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
-    let tasks: Vec<usize> = (0..slabs.len()).collect();
-    let parts = exec.run(&tasks, &|s| {
+    let parts = per_block(n, exec, &|a, b| {
         let (v, o) = (v, o);
-        let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-        // SAFETY: slabs are disjoint particle ranges.
+        // SAFETY: blocks are disjoint particle ranges.
         unsafe {
             finalize_range::<TANGENTIAL>(
                 range_mut(v, a, b - a),
@@ -357,8 +379,8 @@ pub fn finalize_par<const TANGENTIAL: bool>(p: &mut Particles, dt: f64, slabs: &
 }
 
 /// The final half-kick of this step and the initial half-kick and drift of the next (see
-/// `fused_range`) over the slabs: (the final half-kick's measurements, the largest squared
-/// displacement since the last build after the drift). Per-slab results are combined in slab order,
+/// `fused_range`) over the blocks: (the final half-kick's measurements, the largest squared
+/// displacement since the last build after the drift). Per-block results are combined in block order,
 /// as `finalize_par` and `initial_par` do, so the result is theirs bit for bit.
 ///
 /// It also leaves every force at `gravity * mass` and every torque (with `TANGENTIAL`) at zero, the
@@ -371,7 +393,6 @@ pub fn fused_par<const TANGENTIAL: bool>(
     p: &mut Particles,
     x_build: &[Vec3],
     dt: f64,
-    slabs: &Slabs,
     exec: &Exec,
     gravity: Vec3,
     uniform: bool,
@@ -407,7 +428,8 @@ pub fn fused_par<const TANGENTIAL: bool>(
             _ => fused_range::<TANGENTIAL, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
         }
     }
-    let parts: Vec<FusedStats> = if slabs.len() <= 1 {
+    let n = p.len();
+    let parts: Vec<FusedStats> = if n <= BLOCK {
         vec![range::<TANGENTIAL>(
             simd,
             uniform,
@@ -428,11 +450,9 @@ pub fn fused_par<const TANGENTIAL: bool>(
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
         let (im, ii, mass, radius) = (&p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
-        let tasks: Vec<usize> = (0..slabs.len()).collect();
-        exec.run(&tasks, &|s| {
+        per_block(n, exec, &|a, b| {
             let (x, v, o, f, t) = (x, v, o, f, t);
-            let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-            // SAFETY: slabs are disjoint particle ranges.
+            // SAFETY: blocks are disjoint particle ranges.
             unsafe {
                 range::<TANGENTIAL>(
                     simd,

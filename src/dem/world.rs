@@ -429,9 +429,9 @@ impl World {
     /// Step part 1: first half-kick and drift; the largest squared displacement since the last build.
     fn initial(&mut self, dt: f64) -> f64 {
         if self.features.tangential {
-            integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec)
         } else {
-            integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec)
         }
     }
 
@@ -457,16 +457,16 @@ impl World {
             // Monodisperse, one density: the integrator's per-particle constants are all equal.
             let uniform = !self.features.polydisperse;
             let (kick, disp, reset) = if self.features.tangential {
-                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec, g, uniform)
             } else {
-                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec, g, uniform)
             };
             self.forces_reset = reset;
             (kick, Some(disp))
         } else if self.features.tangential {
-            (integrator::finalize_par::<true>(&mut self.particles, dt, &self.slabs, &self.exec), None)
+            (integrator::finalize_par::<true>(&mut self.particles, dt, &self.exec), None)
         } else {
-            (integrator::finalize_par::<false>(&mut self.particles, dt, &self.slabs, &self.exec), None)
+            (integrator::finalize_par::<false>(&mut self.particles, dt, &self.exec), None)
         };
         self.stats.max_speed_sq = kick.max_speed_sq;
         self.stats.kinetic_energy = kick.kinetic_energy + self.frozen_rotational_energy;
@@ -613,12 +613,13 @@ impl World {
         let threads = if threads == 0 { auto_threads(self.n_particles()) } else { threads };
         if threads != self.exec.threads() {
             self.exec = Exec::with_threads(threads);
+            self.slabs = Slabs::new(&self.neighbor, self.particles.len(), self.exec.threads());
         }
     }
 
     fn rebuild(&mut self) {
         self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
-        self.slabs = Slabs::new(&self.neighbor, self.particles.len());
+        self.slabs = Slabs::new(&self.neighbor, self.particles.len(), self.exec.threads());
     }
 
     fn compute_forces(&mut self, dt: f64) {

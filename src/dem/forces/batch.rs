@@ -7,7 +7,7 @@
 
 use super::lanes;
 use super::pairs::{pairs, wall_contacts};
-use super::write::{add_add, add_to, sub_add, sub_from};
+use super::write::{self, Sink};
 use super::{CandidateLoop, Ctx, Evaluation, Partner, PassStats, Worst};
 use crate::dem::contact::fast::LawConsts;
 use crate::dem::contact::lanes::Scalar;
@@ -85,6 +85,7 @@ macro_rules! phase {
 #[inline(always)]
 pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> (PassStats, PassStats) {
@@ -92,12 +93,12 @@ pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MUL
     {
         if Avx2::detect().is_some() {
             // SAFETY: the processor supports AVX2 (checked above).
-            return unsafe { slab_hertz_avx2::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE>(c, a, b) };
+            return unsafe { slab_hertz_avx2::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE>(c, sink, a, b) };
         }
     }
     (
-        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(c, a, b),
-        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, a, b),
+        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(c, sink, a, b),
+        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, sink, a, b),
     )
 }
 
@@ -107,12 +108,13 @@ pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MUL
 #[target_feature(enable = "avx2")]
 unsafe fn slab_hertz_avx2<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> (PassStats, PassStats) {
     (
-        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, a, b),
-        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, a, b),
+        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, sink, a, b),
+        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, sink, a, b),
     )
 }
 
@@ -122,6 +124,7 @@ unsafe fn slab_hertz_avx2<const TANGENTIAL: bool, const PERIODIC: bool, const MU
 #[inline(always)]
 fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool, const AVX2: bool>(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> PassStats {
@@ -167,7 +170,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
         debug_assert_eq!(i1, i0 + c.start[i0..=b].partition_point(|&s| s as usize - ka <= BATCH) - 1);
         if i1 == i0 {
             // More candidates than a batch holds (extreme polydispersity): one at a time.
-            let st = pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, i0, i0 + 1);
+            let st = pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, sink, i0, i0 + 1);
             n_contacts += st.n_contacts;
             if POLYDISPERSE {
                 worst.merge(&st.worst);
@@ -290,16 +293,15 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
                     let tor_j = if POLYDISPERSE { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
                     ti = crate::dem::contact::lanes::add3(ti, tor_i);
                     let k = bt.k[l] as usize;
-                    // SAFETY: particle j (< n) lies in this slab or one no other task of the
-                    // colour writes; pair k belongs to particle p of this slab (module docs of
-                    // `forces`).
+                    // SAFETY: particle j (< n) is a partner of a pair of this slab; pair k belongs
+                    // to particle p of this slab (module docs of `forces`).
                     unsafe {
-                        sub_add(c.f.0.add(j), force, c.torque.0.add(j), tor_j);
+                        write::partner::<true>(c, sink, j, force, tor_j);
                         *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]);
                     }
                 } else {
                     // SAFETY: as above.
-                    unsafe { sub_from(c.f.0.add(j), force) };
+                    unsafe { write::partner::<false>(c, sink, j, force, [0.0; 3]) };
                 }
                 if POLYDISPERSE {
                     let ratio = bt.ratio[l];
@@ -316,13 +318,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
                 l += 1;
             }
             // SAFETY: particle p (< n) belongs to this slab.
-            unsafe {
-                if TANGENTIAL {
-                    add_add(c.f.0.add(p), fi, c.torque.0.add(p), ti);
-                } else {
-                    add_to(c.f.0.add(p), fi);
-                }
-            }
+            unsafe { write::owner::<TANGENTIAL>(c, sink, p, fi, ti) };
         }
         phase!(4);
         n_contacts += n;

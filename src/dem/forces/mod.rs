@@ -34,6 +34,7 @@ pub use crate::dem::exec::Exec;
 pub use options::{CandidateLoop, Evaluation, KernelOptions, PREFETCH_MIN_PARTICLES};
 pub use slabs::Slabs;
 pub(crate) use write::SharedMut;
+use write::Sink;
 
 use crate::dem::contact::NormalLaw;
 use crate::dem::geometry::Geometry;
@@ -139,6 +140,18 @@ struct Ctx<'a> {
     evaluation: Evaluation,
     candidate_loop: CandidateLoop,
     simd_candidates: bool,
+    /// Several slabs: contributions to the particles `deferred` marks are logged (`Sink`).
+    multi: bool,
+    deferred: &'a [bool],
+}
+
+impl Ctx<'_> {
+    /// A contribution to particle j is logged rather than added at once.
+    #[inline(always)]
+    fn defers(&self, j: usize) -> bool {
+        // SAFETY: j < n, the length of `deferred` when `multi` is set (`Slabs::prepared_for`).
+        self.multi && unsafe { get(self.deferred, j) }
+    }
 }
 
 // SAFETY: the raw pointers of a `Ctx` are written only by the tasks of one colour, each to
@@ -223,6 +236,9 @@ fn run<const TANGENTIAL: bool, const PERIODIC: bool, const GRAVITY: bool, const 
     dt: f64,
 ) -> PassStats {
     let n = p.len();
+    // A decomposition without its derived parts (read from a serialized state) runs as one slab.
+    let single = Slabs::single(n);
+    let slabs = if slabs.prepared_for(n) { slabs } else { &single };
     // Gravity (or zero) first, per slab in parallel (independent writes), unless the fused
     // integrator pass has just done it.
     if !reset_done {
@@ -253,6 +269,8 @@ fn run<const TANGENTIAL: bool, const PERIODIC: bool, const GRAVITY: bool, const 
         });
     }
     let (r0, m0) = if n > 0 { (p.radius[0], p.mass[0]) } else { (0.0, 0.0) };
+    let nslab = slabs.len();
+    let multi = nslab > 1;
     let ctx = Ctx {
         law,
         limit,
@@ -283,35 +301,79 @@ fn run<const TANGENTIAL: bool, const PERIODIC: bool, const GRAVITY: bool, const 
         evaluation: options.evaluation.resolve(),
         candidate_loop: options.candidate_loop,
         simd_candidates: options.simd_candidates,
+        multi,
+        deferred: &slabs.deferred,
     };
-    let mut total = PassStats::default();
-    let nslab = slabs.len();
-    for colour in 0..3usize.min(nslab) {
-        let tasks: Vec<usize> = (colour..nslab).step_by(3).collect();
-        let results = exec.run(&tasks, &|s| {
-            let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-            let (mut st, w) = match law {
-                NormalLaw::Hertz => batch::slab_hertz::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE>(&ctx, a, b),
-                NormalLaw::Hooke { .. } => (
-                    pairs::pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(&ctx, a, b),
-                    pairs::wall_contacts::<TANGENTIAL, MULTI_MATERIAL, false>(&ctx, a, b),
-                ),
-            };
-            st.n_contacts += w.n_contacts;
-            st.worst.merge(&w.worst);
-            st.wall_force = w.wall_force;
-            st
-        });
-        for r in &results {
-            total.n_contacts += r.n_contacts;
-            total.worst.merge(&r.worst);
-            total.wall_force += r.wall_force;
+    let mut sinks = SINKS.with(|c| c.take());
+    sinks.resize_with(nslab, Sink::default);
+    let sink_ptr = SharedMut(sinks.as_mut_ptr());
+    let tasks: Vec<usize> = (0..nslab).collect();
+    // Phase 1: every slab's pairs and walls; direct writes to its own particles that no other
+    // slab contributes to, the rest logged.
+    let results = exec.run(&tasks, &|s| {
+        // SAFETY: sink s is used by task s alone during this phase.
+        let sink = unsafe { &mut *(&sink_ptr).0.add(s) };
+        sink.log.clear();
+        sink.driven.clear();
+        let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
+        match law {
+            NormalLaw::Hertz => batch::slab_hertz::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE>(&ctx, sink, a, b),
+            NormalLaw::Hooke { .. } => (
+                pairs::pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(&ctx, sink, a, b),
+                pairs::wall_contacts::<TANGENTIAL, MULTI_MATERIAL, false>(&ctx, sink, a, b),
+            ),
         }
+    });
+    // Phase 2: each slab adds the logged contributions to its particles, from the slabs that
+    // logged them in slab order (so in pair order, as on one thread).
+    if multi {
+        let sinks = &sinks;
+        exec.run(&tasks, &|t| {
+            let (a, b) = (slabs.bounds[t], slabs.bounds[t + 1]);
+            for &s in &slabs.writers[t] {
+                for e in &sinks[s as usize].log {
+                    let i = e.i as usize;
+                    if a <= i && i < b {
+                        // SAFETY: particle i belongs to slab t, which this task alone writes in
+                        // this phase.
+                        unsafe { write::apply::<TANGENTIAL>(&ctx, e) };
+                    }
+                }
+            }
+        });
     }
+    // Particle-particle and wall contacts merged separately, each in slab order (so in pair order):
+    // the first largest overlap wins, the particles' before the walls', as on one slab.
+    let mut total = PassStats::default();
+    let mut wall_worst = Worst::default();
+    for (st, w) in &results {
+        total.n_contacts += st.n_contacts + w.n_contacts;
+        total.worst.merge(&st.worst);
+        wall_worst.merge(&w.worst);
+    }
+    total.worst.merge(&wall_worst);
+    if multi {
+        // The driven wall's forces in wall-pair order, summed as one slab sums them.
+        let mut sum = 0.0;
+        for sk in &sinks {
+            for &f in &sk.driven {
+                sum += f;
+            }
+        }
+        total.wall_force += sum;
+    } else {
+        total.wall_force += results.iter().map(|(_, w)| w.wall_force).sum::<f64>();
+    }
+    SINKS.with(|c| c.set(sinks));
     if law == NormalLaw::Hertz && nslab > 0 {
         total.evaluation = Some(ctx.evaluation);
     }
     total
+}
+
+thread_local! {
+    /// The slabs' logs, kept from pass to pass for their capacity (taken by the calling thread).
+    static SINKS: std::cell::Cell<Vec<Sink>> = const { std::cell::Cell::new(Vec::new()) };
 }
 
 /// `s[i]` without a bounds check.

@@ -1,7 +1,7 @@
 //! The one-contact-at-a-time kernels: particle-particle contacts (the Hooke law, and a particle
 //! with more candidates than a batch holds) and particle-wall contacts.
 
-use super::write::{add_to, sub_from};
+use super::write::{self, Sink};
 use super::{get, v, Ctx, Partner, PassStats, Worst};
 use crate::dem::contact::fast::{self, Kin, LawConsts, V};
 use crate::dem::contact::lanes::{add3, dot3, scale3, sub3};
@@ -17,6 +17,7 @@ pub(super) fn pairs<
     const HERTZ: bool,
 >(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> PassStats {
@@ -94,11 +95,12 @@ pub(super) fn pairs<
                 let shear = if TANGENTIAL { &mut *(c.shear.0.add(k) as *mut V) } else { &mut unused };
                 let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
                 fi = add3(fi, cf.force);
-                sub_from(c.f.0.add(j), cf.force);
                 if TANGENTIAL {
                     let tor_j = scale3(cf.tor, -crj);
-                    add_to(c.torque.0.add(j), tor_j);
+                    write::partner::<true>(c, sink, j, cf.force, tor_j);
                     ti = add3(ti, scale3(cf.tor, -cri));
+                } else {
+                    write::partner::<false>(c, sink, j, cf.force, [0.0; 3]);
                 }
                 n_contacts += 1;
                 if POLYDISPERSE {
@@ -111,10 +113,7 @@ pub(super) fn pairs<
                     worst = Worst { ratio: 0.0, i: i as u32, j: Partner::Particle(j as u32), deltan };
                 }
             }
-            add_to(c.f.0.add(i), fi);
-            if TANGENTIAL {
-                add_to(c.torque.0.add(i), ti);
-            }
+            write::owner::<TANGENTIAL>(c, sink, i, fi, ti);
         }
     }
     if !POLYDISPERSE && worst_deltan > 0.0 {
@@ -127,6 +126,7 @@ pub(super) fn pairs<
 #[inline(always)]
 pub(super) fn wall_contacts<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, const HERTZ: bool>(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> PassStats {
@@ -175,14 +175,15 @@ pub(super) fn wall_contacts<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, 
         // SAFETY: as above.
         let shear = if TANGENTIAL { unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) } } else { &mut unused };
         let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+        let tor = if TANGENTIAL { scale3(cf.tor, -cri) } else { [0.0; 3] };
         // SAFETY: particle i (< n) belongs to this slab.
-        unsafe { add_to(c.f.0.add(i), cf.force) };
-        if TANGENTIAL {
-            // SAFETY: as above.
-            unsafe { add_to(c.torque.0.add(i), scale3(cf.tor, -cri)) };
-        }
+        unsafe { write::owner::<TANGENTIAL>(c, sink, i, cf.force, tor) };
         if wall.driven {
-            st.wall_force += cf.fn_;
+            if c.multi {
+                sink.driven.push(cf.fn_);
+            } else {
+                st.wall_force += cf.fn_;
+            }
         }
         st.n_contacts += 1;
         let ratio = deltan / ri;

@@ -1,8 +1,90 @@
-//! The raw writes of a colour's tasks: forces, torques and histories through pointers shared by
-//! the tasks, each task writing elements no other task of the colour touches (module docs of
-//! `forces`).
+//! The raw writes of the slab tasks: forces, torques and histories through pointers shared by the
+//! tasks, each task writing elements no other task touches meanwhile, and the log of the
+//! contributions that wait for the second phase (module docs of `forces`).
 
+use super::Ctx;
 use crate::math::Vec3;
+
+/// A contribution logged for the second phase: add `f` to particle i's force and (with rotation)
+/// `t` to its torque. A subtraction is logged as the addition of the negated value, which IEEE 754
+/// defines to give the same result.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Logged {
+    pub i: u32,
+    pub f: [f64; 3],
+    pub t: [f64; 3],
+}
+
+/// A slab task's log, and the driven wall's normal forces it met (in wall-pair order), which the
+/// pass sums in slab order.
+#[derive(Default)]
+pub(super) struct Sink {
+    pub log: Vec<Logged>,
+    pub driven: Vec<f64>,
+}
+
+#[inline(always)]
+fn neg3(a: [f64; 3]) -> [f64; 3] {
+    [-a[0], -a[1], -a[2]]
+}
+
+/// Particle p's own sum `fi` (and torque `ti`): added, or logged if p is deferred.
+///
+/// # Safety
+/// p < n belongs to the calling task's slab.
+#[inline(always)]
+pub(super) unsafe fn owner<const TANGENTIAL: bool>(c: &Ctx, sink: &mut Sink, p: usize, fi: [f64; 3], ti: [f64; 3]) {
+    if c.defers(p) {
+        sink.log.push(Logged { i: p as u32, f: fi, t: ti });
+    } else {
+        // SAFETY: the caller's contract; p is not deferred, so no other task writes it.
+        unsafe {
+            if TANGENTIAL {
+                add_add(c.f.0.add(p), fi, c.torque.0.add(p), ti);
+            } else {
+                add_to(c.f.0.add(p), fi);
+            }
+        }
+    }
+}
+
+/// Partner j's share of a contact: the force `force` subtracted and (with rotation) `tor_j` added,
+/// or both logged if j is deferred.
+///
+/// # Safety
+/// j < n is a partner of a pair of the calling task's slab.
+#[inline(always)]
+pub(super) unsafe fn partner<const TANGENTIAL: bool>(c: &Ctx, sink: &mut Sink, j: usize, force: [f64; 3], tor_j: [f64; 3]) {
+    if c.defers(j) {
+        sink.log.push(Logged { i: j as u32, f: neg3(force), t: tor_j });
+    } else {
+        // SAFETY: the caller's contract; a partner that is not deferred belongs to the task's slab.
+        unsafe {
+            if TANGENTIAL {
+                sub_add(c.f.0.add(j), force, c.torque.0.add(j), tor_j);
+            } else {
+                sub_from(c.f.0.add(j), force);
+            }
+        }
+    }
+}
+
+/// Add a logged contribution.
+///
+/// # Safety
+/// e.i < n, and no other thread accesses particle e.i meanwhile.
+#[inline(always)]
+pub(super) unsafe fn apply<const TANGENTIAL: bool>(c: &Ctx, e: &Logged) {
+    let i = e.i as usize;
+    // SAFETY: the caller's contract.
+    unsafe {
+        if TANGENTIAL {
+            add_add(c.f.0.add(i), e.f, c.torque.0.add(i), e.t);
+        } else {
+            add_to(c.f.0.add(i), e.f);
+        }
+    }
+}
 
 /// A raw pointer that may be shared between the tasks of one colour: they write disjoint elements.
 #[derive(Clone, Copy)]
