@@ -266,16 +266,19 @@ fn kernel_options_are_per_world() {
 
 #[test]
 fn automatic_thread_count_follows_the_measured_threshold() {
-    use dem_step_monitor::dem::world::{auto_threads, AUTO_THREADS_MIN_PARTICLES};
-    assert_eq!(auto_threads(0), 1);
-    assert_eq!(auto_threads(AUTO_THREADS_MIN_PARTICLES - 1), 1);
+    use dem_step_monitor::dem::world::{auto_threads, AUTO_PARTICLES_PER_THREAD, MAX_THREADS};
     let cores = std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1);
-    assert_eq!(auto_threads(AUTO_THREADS_MIN_PARTICLES), cores.min(2));
+    assert_eq!(auto_threads(0), 1);
+    assert_eq!(auto_threads(2 * AUTO_PARTICLES_PER_THREAD - 1), 1);
+    assert_eq!(auto_threads(2 * AUTO_PARTICLES_PER_THREAD), cores.min(2));
+    assert_eq!(auto_threads(1000 * AUTO_PARTICLES_PER_THREAD), cores.min(MAX_THREADS));
     // A small world asked for "automatic" stays serial.
     let scene = lattice_scene(4, 4, false, false, false, 0.5, true);
     let mut w = World::new(&scene, 0.0005).unwrap();
     w.set_threads(0);
     assert_eq!(w.exec.threads(), 1);
+    w.set_threads(1000);
+    assert_eq!(w.exec.threads(), MAX_THREADS);
 }
 
 /// `step_many` with fused integrator passes against `step` one at a time: the same bits after every

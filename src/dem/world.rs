@@ -22,18 +22,20 @@ use crate::dem::walls::Wall;
 use crate::math::{self, Vec3};
 use std::ops::ControlFlow;
 
-/// From this many particles on, `set_threads(0)` (automatic) runs on two threads. Below it a scene
-/// has few slabs (three: one per colour), so only the integrator would run in parallel and the
-/// second thread costs more than it gives (`perf kernel` measures it; docs/performance.md).
-pub const AUTO_THREADS_MIN_PARTICLES: usize = 20_000;
+/// `set_threads(0)` (automatic) gives each thread at least this many particles: below it, a thread's
+/// share of a step is too short for its synchronisation to pay (`perf parallel` measures one
+/// against two threads by size; docs/performance.md).
+pub const AUTO_PARTICLES_PER_THREAD: usize = 4000;
 
-/// The thread count `set_threads(0)` chooses for `n` particles: 1 below
-/// `AUTO_THREADS_MIN_PARTICLES`, else 2 (or 1 on a single-core machine).
+/// The most threads a world runs on.
+pub const MAX_THREADS: usize = 64;
+
+/// The thread count `set_threads(0)` chooses for `n` particles: one per `AUTO_PARTICLES_PER_THREAD`
+/// particles, at least 1, at most the cores this process may use (`available_parallelism`, which
+/// honours the affinity mask and cgroup quotas) and `MAX_THREADS`.
 pub fn auto_threads(n: usize) -> usize {
-    if n < AUTO_THREADS_MIN_PARTICLES {
-        return 1;
-    }
-    std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1).min(2)
+    let cores = std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1);
+    (n / AUTO_PARTICLES_PER_THREAD).clamp(1, cores.min(MAX_THREADS))
 }
 
 /// Measurements of the latest step (or of the initial state).
@@ -118,7 +120,8 @@ pub struct World {
     pub stats: StepStats,
     /// The kernel's specialisation (what the scene uses).
     pub features: Features,
-    /// Slab decomposition of the particles (recomputed at each neighbour build).
+    /// Slab decomposition of the particles for the thread count (recomputed at each neighbour
+    /// build and thread change; results do not depend on it).
     pub slabs: Slabs,
     /// Where the slabs run (results do not depend on it).
     #[serde(skip)]
@@ -607,10 +610,10 @@ impl World {
             if self.features.tangential { 0.0 } else { (0..p.len()).map(|i| 0.5 * p.omega[i].norm_squared() / p.inv_inertia[i]).sum() };
     }
 
-    /// Run on `threads` threads (1: serial; 0: automatic, see `auto_threads`). Results are
-    /// bit-identical for any thread count.
+    /// Run on `threads` threads (1: serial; 0: automatic, see `auto_threads`; at most
+    /// `MAX_THREADS`). Results are bit-identical for any thread count.
     pub fn set_threads(&mut self, threads: usize) {
-        let threads = if threads == 0 { auto_threads(self.n_particles()) } else { threads };
+        let threads = if threads == 0 { auto_threads(self.n_particles()) } else { threads.min(MAX_THREADS) };
         if threads != self.exec.threads() {
             self.exec = Exec::with_threads(threads);
             self.slabs = Slabs::new(&self.neighbor, self.particles.len(), self.exec.threads());

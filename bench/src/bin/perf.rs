@@ -2,7 +2,7 @@
 //! side by side with LIGGGHTS 3.8 (serial). See docs/performance.md.
 
 use clap::{Parser, Subcommand};
-use dem_bench::perf::{common, compare, overheads, scaling, scenes, state};
+use dem_bench::perf::{common, compare, overheads, parallel, scaling, scenes, state};
 
 #[derive(Parser)]
 #[command(about = "Performance benchmarks of DemStepMonitor (docs/performance.md)")]
@@ -68,6 +68,28 @@ enum Cmd {
     State {
         #[arg(long, default_value_t = 21)]
         runs: usize,
+    },
+    /// One thread against several, side by side (alternating runs of separate processes), and
+    /// optionally a baseline build of this command on one thread.
+    Parallel {
+        /// bed (settled, 10,000 particles), gas, bed-<N> (the scaling bed of N particles).
+        #[arg(long, default_value = "bed,gas,bed-100000,bed-1000000", value_delimiter = ',')]
+        scenes: Vec<String>,
+        #[arg(long, default_value = "2", value_delimiter = ',')]
+        threads: Vec<usize>,
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Another build of `perf` (for example of the previous version), run on one thread.
+        #[arg(long)]
+        baseline: Option<std::path::PathBuf>,
+    },
+    /// A prediction of the speed-up beyond the cores at hand, from the measured costs of the
+    /// scaling bed (one thread, the neighbour builds, the synchronisation per job).
+    Model {
+        #[arg(long, default_value = "10000,100000,1000000", value_delimiter = ',')]
+        sizes: Vec<usize>,
+        #[arg(long, default_value = "4,8,16,32", value_delimiter = ',')]
+        threads: Vec<usize>,
     },
     /// One scaling run (started by `scaling`).
     #[command(hide = true)]
@@ -167,6 +189,16 @@ fn main() {
             if !matches!(status, Ok(s) if s.success()) {
                 eprintln!("  could not draw docs/perf_scaling.png (python3 with matplotlib needed): {status:?}");
             }
+        }
+        Cmd::Parallel { scenes, threads, runs, baseline } => {
+            let _ = scaling::tile(); // settle and cache before the children start
+            let cases: Vec<parallel::Case> = scenes.iter().map(|s| parallel::case(s)).collect();
+            let rows = parallel::sweep(&cases, &threads, baseline.as_ref(), runs);
+            parallel::print(&rows, runs);
+        }
+        Cmd::Model { sizes, threads } => {
+            let inputs: Vec<parallel::ModelInput> = sizes.iter().map(|&n| parallel::model_input(n)).collect();
+            parallel::print_model(&inputs, &threads);
         }
         Cmd::ScalingChild { n, steps, threads, frictionless, rotate } => {
             scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate })

@@ -6,19 +6,22 @@
 //! are none: their list is empty). The specialised and the general kernel compute the same
 //! expressions, so where the physics is the same the results are bit-identical.
 //!
-//! The pair list is processed in slabs of whole cell layers (`Slabs`). A pair (i, j) is stored under
-//! i < j, and j lies in i's cell layer or a later one (or, across a periodic z boundary, in the last
-//! layers), so slab s writes forces only to slabs s and s + 1 (and slab 0 to the last slab). The slabs
-//! are processed in three colours (s mod 3): within a colour no two slabs write the same particle, so
-//! they may run in parallel. The order of every sum is fixed by the slab decomposition, which depends
-//! on the particles only, not on the number of threads: results are bit-identical whether one thread
-//! or several run them.
+//! The pair list is processed in slabs of whole cells (`Slabs`), side by side on the world's
+//! threads, in two phases. A pair (i, j) is stored under i < j, so a slab's pairs write to its own
+//! particles and to later slabs' (across a periodic boundary, possibly the last slab's). A particle
+//! that receives a contribution from another slab is deferred: in the first phase every task
+//! computes its slab's pairs and walls, adds what goes to its own particles that are not deferred,
+//! and logs everything else; in the second, every slab adds the logs' entries for its particles,
+//! from the slabs that wrote them in slab order. So every particle's force and torque is summed in
+//! pair order (walls after pairs), exactly as one slab sums it, whatever the slabs and the threads:
+//! results are the bits of one thread for any thread count. The driven wall's force, the contact
+//! count and the largest overlap are combined in slab order, also as one slab does.
 //!
-//! The parts: this file dispatches (features to const generic parameters, colours to tasks);
-//! `slabs` decomposes the particles; `batch` is the Hertz pass over batches of touching pairs, whose
+//! The parts: this file dispatches (features to const generic parameters, slabs to tasks, the
+//! two phases); `slabs` decomposes the particles; `batch` is the Hertz pass over batches of touching pairs, whose
 //! candidate test, gather and evaluation `lanes` writes once for one or four lanes
 //! (`contact::lanes`); `pairs` holds the one-contact-at-a-time kernels (the Hooke law, oversized
-//! particles) and the walls; `write` the raw writes of a colour's tasks; `phases` the optional
+//! particles) and the walls; `write` the raw writes of the slab tasks and their logs; `phases` the optional
 //! phase profile; `options` the per-world choice of the kernel's forms.
 
 mod batch;
@@ -154,8 +157,8 @@ impl Ctx<'_> {
     }
 }
 
-// SAFETY: the raw pointers of a `Ctx` are written only by the tasks of one colour, each to
-// elements no other task of the colour touches (module docs); everything else is shared reads.
+// SAFETY: the raw pointers of a `Ctx` are written by the tasks of one phase, each to elements no
+// other task of the phase touches (module docs); everything else is shared reads.
 unsafe impl Sync for Ctx<'_> {}
 
 /// Compute all forces and torques. `features` selects the kernel.

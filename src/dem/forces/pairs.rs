@@ -32,8 +32,8 @@ pub(super) fn pairs<
     for i in a..b {
         // SAFETY: i < b <= n, i + 1 <= n indexes `start` (n + 1 entries), k < start[n] indexes the
         // pair arrays, and j = partner[k] < n: the neighbour list holds particle indices only. The
-        // raw writes: pair k belongs to particle i of this slab; particle j lies in this slab or in
-        // one no other task of the colour writes (module docs of `forces`).
+        // raw writes: pair k belongs to particle i of this slab; particle j is a partner of it
+        // (`write::partner`; module docs of `forces`).
         unsafe {
             let xi = v(&get(x, i));
             let vi = v(&get(vel, i));

@@ -86,7 +86,7 @@ pub(super) unsafe fn apply<const TANGENTIAL: bool>(c: &Ctx, e: &Logged) {
     }
 }
 
-/// A raw pointer that may be shared between the tasks of one colour: they write disjoint elements.
+/// A raw pointer that may be shared between the tasks of one phase: they write disjoint elements.
 #[derive(Clone, Copy)]
 pub(crate) struct SharedMut<T>(pub(crate) *mut T);
 // SAFETY: the pointer is only dereferenced by tasks that write disjoint elements (module docs).
