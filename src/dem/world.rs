@@ -614,9 +614,14 @@ impl World {
     /// `MAX_THREADS`). Results are bit-identical for any thread count.
     pub fn set_threads(&mut self, threads: usize) {
         let threads = if threads == 0 { auto_threads(self.n_particles()) } else { threads.min(MAX_THREADS) };
-        if threads != self.exec.threads() {
+        let n = self.particles.len();
+        // Also after a restore from a serialized state, which keeps only the slabs' bounds.
+        let changed = threads != self.exec.threads();
+        if changed {
             self.exec = Exec::with_threads(threads);
-            self.slabs = Slabs::new(&self.neighbor, self.particles.len(), self.exec.threads());
+        }
+        if changed || !self.slabs.prepared_for(n) {
+            self.slabs = Slabs::new(&self.neighbor, n, self.exec.threads());
         }
     }
 

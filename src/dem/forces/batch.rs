@@ -83,7 +83,13 @@ macro_rules! phase {
 /// One slab's Hertz contacts: with AVX2 where the processor has it (the same operations, so the
 /// same bits: no fused multiply-add is enabled), else the baseline instruction set.
 #[inline(always)]
-pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
+pub(super) fn slab_hertz<
+    const TANGENTIAL: bool,
+    const PERIODIC: bool,
+    const MULTI_MATERIAL: bool,
+    const POLYDISPERSE: bool,
+    const DEFER: bool,
+>(
     c: &Ctx,
     sink: &mut Sink,
     a: usize,
@@ -93,12 +99,12 @@ pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MUL
     {
         if Avx2::detect().is_some() {
             // SAFETY: the processor supports AVX2 (checked above).
-            return unsafe { slab_hertz_avx2::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE>(c, sink, a, b) };
+            return unsafe { slab_hertz_avx2::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, DEFER>(c, sink, a, b) };
         }
     }
     (
-        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(c, sink, a, b),
-        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, sink, a, b),
+        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false, DEFER>(c, sink, a, b),
+        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true, DEFER>(c, sink, a, b),
     )
 }
 
@@ -106,15 +112,21 @@ pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MUL
 /// The processor has AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn slab_hertz_avx2<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
+unsafe fn slab_hertz_avx2<
+    const TANGENTIAL: bool,
+    const PERIODIC: bool,
+    const MULTI_MATERIAL: bool,
+    const POLYDISPERSE: bool,
+    const DEFER: bool,
+>(
     c: &Ctx,
     sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> (PassStats, PassStats) {
     (
-        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, sink, a, b),
-        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, sink, a, b),
+        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true, DEFER>(c, sink, a, b),
+        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true, DEFER>(c, sink, a, b),
     )
 }
 
@@ -122,7 +134,14 @@ unsafe fn slab_hertz_avx2<const TANGENTIAL: bool, const PERIODIC: bool, const MU
 /// compiled where the processor has AVX2, so the candidate test, the gather and the evaluation may
 /// run four lanes at a time.
 #[inline(always)]
-fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool, const AVX2: bool>(
+fn batched<
+    const TANGENTIAL: bool,
+    const PERIODIC: bool,
+    const MULTI_MATERIAL: bool,
+    const POLYDISPERSE: bool,
+    const AVX2: bool,
+    const DEFER: bool,
+>(
     c: &Ctx,
     sink: &mut Sink,
     a: usize,
@@ -170,7 +189,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
         debug_assert_eq!(i1, i0 + c.start[i0..=b].partition_point(|&s| s as usize - ka <= BATCH) - 1);
         if i1 == i0 {
             // More candidates than a batch holds (extreme polydispersity): one at a time.
-            let st = pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, sink, i0, i0 + 1);
+            let st = pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true, DEFER>(c, sink, i0, i0 + 1);
             n_contacts += st.n_contacts;
             if POLYDISPERSE {
                 worst.merge(&st.worst);
@@ -296,12 +315,12 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
                     // SAFETY: particle j (< n) is a partner of a pair of this slab; pair k belongs
                     // to particle p of this slab (module docs of `forces`).
                     unsafe {
-                        write::partner::<true>(c, sink, j, force, tor_j);
+                        write::partner::<true, DEFER>(c, sink, j, force, tor_j);
                         *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]);
                     }
                 } else {
                     // SAFETY: as above.
-                    unsafe { write::partner::<false>(c, sink, j, force, [0.0; 3]) };
+                    unsafe { write::partner::<false, DEFER>(c, sink, j, force, [0.0; 3]) };
                 }
                 if POLYDISPERSE {
                     let ratio = bt.ratio[l];
@@ -318,7 +337,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
                 l += 1;
             }
             // SAFETY: particle p (< n) belongs to this slab.
-            unsafe { write::owner::<TANGENTIAL>(c, sink, p, fi, ti) };
+            unsafe { write::owner::<TANGENTIAL, DEFER>(c, sink, p, fi, ti) };
         }
         phase!(4);
         n_contacts += n;

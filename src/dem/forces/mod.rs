@@ -319,11 +319,16 @@ fn run<const TANGENTIAL: bool, const PERIODIC: bool, const GRAVITY: bool, const 
         sink.log.clear();
         sink.driven.clear();
         let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-        match law {
-            NormalLaw::Hertz => batch::slab_hertz::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE>(&ctx, sink, a, b),
-            NormalLaw::Hooke { .. } => (
-                pairs::pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(&ctx, sink, a, b),
-                pairs::wall_contacts::<TANGENTIAL, MULTI_MATERIAL, false>(&ctx, sink, a, b),
+        match (law, multi) {
+            (NormalLaw::Hertz, true) => batch::slab_hertz::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(&ctx, sink, a, b),
+            (NormalLaw::Hertz, false) => batch::slab_hertz::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(&ctx, sink, a, b),
+            (NormalLaw::Hooke { .. }, true) => (
+                pairs::pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false, true>(&ctx, sink, a, b),
+                pairs::wall_contacts::<TANGENTIAL, MULTI_MATERIAL, false, true>(&ctx, sink, a, b),
+            ),
+            (NormalLaw::Hooke { .. }, false) => (
+                pairs::pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false, false>(&ctx, sink, a, b),
+                pairs::wall_contacts::<TANGENTIAL, MULTI_MATERIAL, false, false>(&ctx, sink, a, b),
             ),
         }
     });

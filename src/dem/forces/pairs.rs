@@ -15,6 +15,7 @@ pub(super) fn pairs<
     const MULTI_MATERIAL: bool,
     const POLYDISPERSE: bool,
     const HERTZ: bool,
+    const DEFER: bool,
 >(
     c: &Ctx,
     sink: &mut Sink,
@@ -97,10 +98,10 @@ pub(super) fn pairs<
                 fi = add3(fi, cf.force);
                 if TANGENTIAL {
                     let tor_j = scale3(cf.tor, -crj);
-                    write::partner::<true>(c, sink, j, cf.force, tor_j);
+                    write::partner::<true, DEFER>(c, sink, j, cf.force, tor_j);
                     ti = add3(ti, scale3(cf.tor, -cri));
                 } else {
-                    write::partner::<false>(c, sink, j, cf.force, [0.0; 3]);
+                    write::partner::<false, DEFER>(c, sink, j, cf.force, [0.0; 3]);
                 }
                 n_contacts += 1;
                 if POLYDISPERSE {
@@ -113,7 +114,7 @@ pub(super) fn pairs<
                     worst = Worst { ratio: 0.0, i: i as u32, j: Partner::Particle(j as u32), deltan };
                 }
             }
-            write::owner::<TANGENTIAL>(c, sink, i, fi, ti);
+            write::owner::<TANGENTIAL, DEFER>(c, sink, i, fi, ti);
         }
     }
     if !POLYDISPERSE && worst_deltan > 0.0 {
@@ -124,7 +125,7 @@ pub(super) fn pairs<
 
 /// Particle-wall contacts of particles a..b (the wall list is sorted by particle).
 #[inline(always)]
-pub(super) fn wall_contacts<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, const HERTZ: bool>(
+pub(super) fn wall_contacts<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, const HERTZ: bool, const DEFER: bool>(
     c: &Ctx,
     sink: &mut Sink,
     a: usize,
@@ -177,9 +178,9 @@ pub(super) fn wall_contacts<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, 
         let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
         let tor = if TANGENTIAL { scale3(cf.tor, -cri) } else { [0.0; 3] };
         // SAFETY: particle i (< n) belongs to this slab.
-        unsafe { write::owner::<TANGENTIAL>(c, sink, i, cf.force, tor) };
+        unsafe { write::owner::<TANGENTIAL, DEFER>(c, sink, i, cf.force, tor) };
         if wall.driven {
-            if c.multi {
+            if DEFER {
                 sink.driven.push(cf.fn_);
             } else {
                 st.wall_force += cf.fn_;

@@ -28,13 +28,14 @@ fn neg3(a: [f64; 3]) -> [f64; 3] {
     [-a[0], -a[1], -a[2]]
 }
 
-/// Particle p's own sum `fi` (and torque `ti`): added, or logged if p is deferred.
+/// Particle p's own sum `fi` (and torque `ti`): added, or logged if p is deferred (`DEFER`: the
+/// pass has several slabs; without it nothing is deferred and this is the plain addition).
 ///
 /// # Safety
 /// p < n belongs to the calling task's slab.
 #[inline(always)]
-pub(super) unsafe fn owner<const TANGENTIAL: bool>(c: &Ctx, sink: &mut Sink, p: usize, fi: [f64; 3], ti: [f64; 3]) {
-    if c.defers(p) {
+pub(super) unsafe fn owner<const TANGENTIAL: bool, const DEFER: bool>(c: &Ctx, sink: &mut Sink, p: usize, fi: [f64; 3], ti: [f64; 3]) {
+    if DEFER && c.defers(p) {
         sink.log.push(Logged { i: p as u32, f: fi, t: ti });
     } else {
         // SAFETY: the caller's contract; p is not deferred, so no other task writes it.
@@ -54,8 +55,14 @@ pub(super) unsafe fn owner<const TANGENTIAL: bool>(c: &Ctx, sink: &mut Sink, p: 
 /// # Safety
 /// j < n is a partner of a pair of the calling task's slab.
 #[inline(always)]
-pub(super) unsafe fn partner<const TANGENTIAL: bool>(c: &Ctx, sink: &mut Sink, j: usize, force: [f64; 3], tor_j: [f64; 3]) {
-    if c.defers(j) {
+pub(super) unsafe fn partner<const TANGENTIAL: bool, const DEFER: bool>(
+    c: &Ctx,
+    sink: &mut Sink,
+    j: usize,
+    force: [f64; 3],
+    tor_j: [f64; 3],
+) {
+    if DEFER && c.defers(j) {
         sink.log.push(Logged { i: j as u32, f: neg3(force), t: tor_j });
     } else {
         // SAFETY: the caller's contract; a partner that is not deferred belongs to the task's slab.
