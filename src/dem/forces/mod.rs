@@ -315,7 +315,7 @@ fn run<const TANGENTIAL: bool, const PERIODIC: bool, const GRAVITY: bool, const 
     // slab contributes to, the rest logged.
     let results = exec.run(&tasks, &|s| {
         // SAFETY: sink s is used by task s alone during this phase.
-        let sink = unsafe { &mut *(&sink_ptr).0.add(s) };
+        let sink = unsafe { &mut *sink_ptr.ptr().add(s) };
         sink.log.clear();
         sink.driven.clear();
         let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);

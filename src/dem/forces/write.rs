@@ -101,6 +101,14 @@ unsafe impl<T> Send for SharedMut<T> {}
 // SAFETY: as for Send.
 unsafe impl<T> Sync for SharedMut<T> {}
 
+impl<T> SharedMut<T> {
+    /// The pointer (a closure that calls this captures the whole `SharedMut`, which is `Sync`,
+    /// rather than its field).
+    pub(crate) fn ptr(&self) -> *mut T {
+        self.0
+    }
+}
+
 /// `*p += a`.
 ///
 /// # Safety
