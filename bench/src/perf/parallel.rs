@@ -165,19 +165,24 @@ pub fn model_input(n: usize) -> ModelInput {
     ModelInput { n, step, serial: build * builds_per_step, jobs, sync2, bytes_per_particle, step2 }
 }
 
+/// Assumed memory traffic of a step, in passes over the world's arrays (the force pass and the
+/// integrator each read and write most of them).
+pub const ASSUMED_PASSES: f64 = 2.0;
+
 /// Predicted seconds per step on `t` threads: the serial part, the rest divided among the threads
-/// but not faster than the assumed bandwidth streams the world's arrays once per step, plus the
+/// but not faster than the assumed bandwidth streams `ASSUMED_PASSES` passes over the world's
+/// arrays, plus the
 /// synchronisation of every job, taken to grow linearly with the threads beyond the first.
 pub fn predict(m: &ModelInput, t: usize) -> f64 {
     let par = m.step - m.serial;
     let compute = par / t as f64;
-    let memory = m.bytes_per_particle * m.n as f64 / ASSUMED_BANDWIDTH;
+    let memory = ASSUMED_PASSES * m.bytes_per_particle * m.n as f64 / ASSUMED_BANDWIDTH;
     m.serial + compute.max(memory) + m.jobs * m.sync2 * (t as f64 - 1.0)
 }
 
 pub fn print_model(inputs: &[ModelInput], threads: &[usize]) {
     println!("machine: {}", super::common::machine());
-    println!("PREDICTION (not a measurement) of the speed-up over one thread, from measured costs on this machine; assumptions: sustained memory bandwidth {:.0} GB/s for the whole processor, the serial part = the neighbour builds, synchronisation per job growing linearly with the threads", ASSUMED_BANDWIDTH / 1e9);
+    println!("PREDICTION (not a measurement) of the speed-up over one thread, from measured costs on this machine; assumptions: sustained memory bandwidth {:.0} GB/s for the whole processor, {} passes over the world's arrays per step, the serial part = the neighbour builds, synchronisation per job growing linearly with the threads", ASSUMED_BANDWIDTH / 1e9, ASSUMED_PASSES);
     println!("| particles | 1 thread (us/step) | serial part | sync per job, 2 threads (us) | bytes/particle | 2 threads measured | 2 threads model | {} |", threads.iter().map(|t| format!("{t} threads model")).collect::<Vec<_>>().join(" | "));
     println!("|---:|---:|---:|---:|---:|---:|---:|{}", "---:|".repeat(threads.len()));
     for m in inputs {
