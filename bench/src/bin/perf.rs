@@ -25,6 +25,10 @@ enum Cmd {
         /// Multiply the default number of steps (bed, poly: 1000; gas: 2000).
         #[arg(long, default_value_t = 1.0)]
         steps_scale: f64,
+        /// Also the multi-core column: this project on T threads against LIGGGHTS with
+        /// `mpirun -np T`, for each T listed (wall clock), e.g. `--threads 1,2`.
+        #[arg(long, value_delimiter = ',')]
+        threads: Vec<usize>,
     },
     /// The settled bed at 10^3 .. 10^6 particles: time per particle-step and memory per particle
     /// (one child process per size and run).
@@ -129,13 +133,22 @@ enum Cmd {
 fn main() {
     let cli = Cli::parse();
     match cli.cmd {
-        Cmd::Compare { runs, scenes, steps_scale } => {
+        Cmd::Compare { runs, scenes, steps_scale, threads } => {
             let list = compare::scenes(&scenes, steps_scale);
             let mut rows = Vec::new();
             for (name, scene, steps) in &list {
                 rows.push(compare::compare(name, scene, *steps, runs));
             }
             print_compare(&rows, runs);
+            let mut multi = Vec::new();
+            for (name, scene, steps) in &list {
+                for &t in &threads {
+                    multi.push(compare::multicore(name, scene, *steps, runs, t));
+                }
+            }
+            if !multi.is_empty() {
+                compare::print_multicore(&multi, runs);
+            }
         }
         Cmd::Scaling { sizes, runs, threads } => {
             let pts = scaling::run(&sizes, runs, threads);
@@ -360,7 +373,7 @@ fn print_kernel(s: &overheads::Special, t: &[overheads::ThreadPoint]) {
         s.identical
     );
     println!("threads: settled bed, wall-clock time per particle-step, median");
-    println!("| particles | slabs | 1 thread (ns) | 2 threads (ns) | speed-up | bit-identical |");
+    println!("| particles | slabs (2 threads) | 1 thread (ns) | 2 threads (ns) | speed-up | bit-identical |");
     println!("|---:|---:|---:|---:|---:|---|");
     let mut csv = Vec::new();
     for p in t {

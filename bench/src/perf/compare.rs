@@ -190,3 +190,62 @@ mod tests {
         assert!(paired(&[], &[]).is_nan());
     }
 }
+
+/// LIGGGHTS' `Loop time` (seconds) and process count from `mpirun -np procs liggghts` in `dir`.
+pub fn run_liggghts_mpi(dir: &std::path::Path, procs: usize) -> (f64, u64) {
+    let out = std::process::Command::new("mpirun")
+        .args(["--allow-run-as-root", "--oversubscribe", "-np", &procs.to_string()])
+        .arg(liggghts::binary())
+        .args(["-in", "in.script", "-log", "none", "-echo", "none", "-nocite"])
+        .current_dir(dir)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run mpirun ({e}): install openmpi-bin"));
+    let log = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "mpirun -np {procs} liggghts failed in {}:\n{log}", dir.display());
+    // "Loop time of T on P procs for N steps with A atoms"
+    let line = log.lines().find(|l| l.starts_with("Loop time of")).unwrap_or_else(|| panic!("no Loop time in:\n{log}"));
+    let w: Vec<&str> = line.split_whitespace().collect();
+    (w[3].parse().unwrap(), w[5].parse().unwrap())
+}
+
+/// One row of the multi-core comparison: wall-clock ns per particle-step, medians of the runs.
+#[derive(Clone, Debug)]
+pub struct MultiRow {
+    pub scene: String,
+    pub threads: usize,
+    pub ours_wall_ns: Vec<f64>,
+    pub lig_wall_ns: Vec<f64>,
+}
+
+/// This project on T threads against LIGGGHTS with `mpirun -np T`, alternating, wall clock (CPU
+/// time is no measure of a parallel run's speed).
+pub fn multicore(name: &str, scene: &Scene, steps: u64, runs: usize, threads: usize) -> MultiRow {
+    let n = scene.particles.len();
+    let dir = prepare_liggghts(&format!("{name}-np{threads}"), scene, steps);
+    let per = n as f64 * steps as f64;
+    let mut row = MultiRow { scene: name.into(), threads, ours_wall_ns: vec![], lig_wall_ns: vec![] };
+    for r in 0..runs {
+        let (wall, _, _) = run_ours(scene, steps, threads);
+        let (lt, procs) = run_liggghts_mpi(&dir, threads);
+        assert_eq!(procs as usize, threads, "{name}: LIGGGHTS ran on {procs} processes");
+        row.ours_wall_ns.push(wall / per * 1e9);
+        row.lig_wall_ns.push(lt / per * 1e9);
+        eprintln!(
+            "  {name} on {threads} run {}/{runs}: wall per particle-step: this project {:.1} ns, LIGGGHTS (mpirun -np {threads}) {:.1} ns",
+            r + 1,
+            row.ours_wall_ns.last().unwrap(),
+            row.lig_wall_ns.last().unwrap()
+        );
+    }
+    row
+}
+
+pub fn print_multicore(rows: &[MultiRow], runs: usize) {
+    println!("multi-core: this project on T threads vs LIGGGHTS 3.8 with mpirun -np T; wall-clock time per particle-step (ns), median of {runs} alternating runs");
+    println!("| scene | T | this project (ns) | LIGGGHTS mpirun -np T (ns) | speed-up | paired |");
+    println!("|---|---:|---:|---:|---:|---:|");
+    for r in rows {
+        let (o, l) = (median(&r.ours_wall_ns), median(&r.lig_wall_ns));
+        println!("| {} | {} | {:.1} | {:.1} | {:.2}x | {:.2}x |", r.scene, r.threads, o, l, l / o, paired(&r.lig_wall_ns, &r.ours_wall_ns));
+    }
+}

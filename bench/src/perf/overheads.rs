@@ -189,7 +189,7 @@ pub fn threads(sizes: &[usize], runs: usize) -> Vec<ThreadPoint> {
         for r in 0..runs {
             let (_, w1, a) = run_world(&bed, steps, 1, false);
             let (_, w2, b) = run_world(&bed, steps, 2, false);
-            p.slabs = a.slabs.len();
+            p.slabs = b.slabs.len();
             p.identical &= a.particles.x == b.particles.x && a.particles.v == b.particles.v && a.particles.omega == b.particles.omega;
             p.one.push(w1 / per * 1e9);
             p.two.push(w2 / per * 1e9);
