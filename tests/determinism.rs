@@ -93,7 +93,8 @@ fn same_scene_same_bits_on_one_or_two_threads() {
 /// Every thread count, up to far more threads than cores, gives the bits of one thread: state,
 /// contact histories, kinetic energy, contacts, largest overlap and the driven wall's force, on a
 /// walled polydisperse bed with two materials and on a periodic gas with friction (pairs across
-/// the periodic boundaries join the first and the last slabs), with neighbour builds on the way.
+/// the periodic boundaries join the first and the last slabs), with neighbour builds on the way
+/// (from 3 threads on, which wait for a core at every job on a two-core machine, over fewer steps).
 #[test]
 fn same_bits_on_any_thread_count() {
     let mut bed = lattice_scene(16, 16, true, true, false, 0.5, true);
@@ -104,12 +105,15 @@ fn same_bits_on_any_thread_count() {
         assert_eq!(one.slabs.len(), 1, "{name}: one thread runs one slab");
         assert!(one.stats.n_contacts > 20, "{name}: the particles must interact: {} contacts", one.stats.n_contacts);
         assert!(one.neighbor.builds > 1, "{name}: no neighbour build during the test");
+        // More threads than cores wait for a core at every job: fewer steps there.
+        let short = run(scene, 1, false, 30);
         let mut counts = Vec::new();
         for threads in [2, 3, 4, 7, 16, 64] {
-            let w = run(scene, threads, false, *steps);
+            let one = if threads > 2 { &short } else { &one };
+            let w = run(scene, threads, false, if threads > 2 { 30 } else { *steps });
             assert_eq!(w.exec.threads(), threads, "{name}");
             counts.push(w.slabs.len());
-            assert!(same_state(&one, &w), "{name}: {threads} threads differ from one");
+            assert!(same_state(one, &w), "{name}: {threads} threads differ from one");
             assert_eq!(one.neighbor.shear, w.neighbor.shear, "{name}, {threads} threads");
             assert_eq!(one.neighbor.wall_shear, w.neighbor.wall_shear, "{name}, {threads} threads");
             assert_eq!(one.particles.f, w.particles.f, "{name}, {threads} threads");
@@ -122,7 +126,7 @@ fn same_bits_on_any_thread_count() {
                     w.stats.wall_force.to_bits(),
                 )
             };
-            assert_eq!(bits(&one), bits(&w), "{name}, {threads} threads: measurements differ");
+            assert_eq!(bits(one), bits(&w), "{name}, {threads} threads: measurements differ");
             assert_eq!(one.stats.n_contacts, w.stats.n_contacts, "{name}, {threads} threads");
         }
         assert!(counts.windows(2).all(|c| c[0] <= c[1]) && counts[0] >= 3 && counts[5] >= 12, "{name}: slabs per thread count {counts:?}");

@@ -9,8 +9,8 @@
 //! Between jobs a worker spins briefly on the job counter before it sleeps on a condition variable,
 //! and the caller spins briefly for the workers to finish before it sleeps: a time step runs a few
 //! jobs of some tens of microseconds each, for which a sleep and a wake-up per job would cost about
-//! as much as the job. The spins are short and yield the processor, so that oversubscribed pools
-//! (more threads than cores) still make progress.
+//! as much as the job. The spins are short and yield the processor; a pool with more threads than
+//! the process has cores does not spin at all.
 
 use std::cell::UnsafeCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -39,6 +39,9 @@ struct Shared {
     /// Workers still on the current job.
     running: AtomicUsize,
     panicked: AtomicBool,
+    /// Spin before sleeping: only when every thread of the pool can have a core of its own (else a
+    /// spinning thread takes the core that the thread it waits for needs).
+    spin: bool,
     work: Condvar,
     done: Condvar,
 }
@@ -47,8 +50,12 @@ struct Shared {
 const SPIN_ROUNDS: usize = 64;
 const SPIN: usize = 64;
 
-/// Wait until `ready()` holds, spinning (and yielding) for a while; false if it did not in that time.
-fn spin_until(ready: impl Fn() -> bool) -> bool {
+/// Wait until `ready()` holds, spinning (and yielding) for a while if `spin`; false if it did not
+/// in that time.
+fn spin_until(spin: bool, ready: impl Fn() -> bool) -> bool {
+    if !spin {
+        return ready();
+    }
     for _ in 0..SPIN_ROUNDS {
         for _ in 0..SPIN {
             if ready() {
@@ -75,6 +82,7 @@ impl Pool {
             next: AtomicUsize::new(0),
             running: AtomicUsize::new(0),
             panicked: AtomicBool::new(false),
+            spin: threads <= std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1),
             work: Condvar::new(),
             done: Condvar::new(),
         });
@@ -114,7 +122,7 @@ impl Pool {
         }
         sh.work.notify_all();
         let mine = catch_unwind(AssertUnwindSafe(|| take_tasks(sh, ntasks, f)));
-        if !spin_until(|| sh.running.load(Ordering::Acquire) == 0) {
+        if !spin_until(sh.spin, || sh.running.load(Ordering::Acquire) == 0) {
             let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
             while sh.running.load(Ordering::Acquire) > 0 {
                 st = sh.done.wait(st).unwrap_or_else(|e| e.into_inner());
@@ -144,7 +152,7 @@ fn take_tasks(sh: &Shared, ntasks: usize, f: &(dyn Fn(usize) + Sync)) {
 fn worker(sh: Arc<Shared>) {
     let mut seen = 0u64;
     loop {
-        spin_until(|| sh.generation.load(Ordering::Acquire) != seen);
+        spin_until(sh.spin, || sh.generation.load(Ordering::Acquire) != seen);
         let (job, ntasks) = {
             let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
             loop {
