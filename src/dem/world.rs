@@ -23,18 +23,20 @@ use crate::dem::walls::Wall;
 use crate::math::{self, Vec3};
 use std::ops::ControlFlow;
 
-/// From this many particles on, `set_threads(0)` (automatic) runs on two threads. Below it a scene
-/// has few slabs (three: one per colour), so only the integrator would run in parallel and the
-/// second thread costs more than it gives (`perf kernel` measures it; docs/performance.md).
-pub const AUTO_THREADS_MIN_PARTICLES: usize = 20_000;
+/// `set_threads(0)` (automatic) gives each thread at least this many particles: below it, a thread's
+/// share of a step is too short for its synchronisation to pay (`perf parallel` measures one
+/// against two threads by size; docs/performance.md).
+pub const AUTO_PARTICLES_PER_THREAD: usize = 4000;
 
-/// The thread count `set_threads(0)` chooses for `n` particles: 1 below
-/// `AUTO_THREADS_MIN_PARTICLES`, else 2 (or 1 on a single-core machine).
+/// The most threads a world runs on.
+pub const MAX_THREADS: usize = 64;
+
+/// The thread count `set_threads(0)` chooses for `n` particles: one per `AUTO_PARTICLES_PER_THREAD`
+/// particles, at least 1, at most the cores this process may use (`available_parallelism`, which
+/// honours the affinity mask and cgroup quotas) and `MAX_THREADS`.
 pub fn auto_threads(n: usize) -> usize {
-    if n < AUTO_THREADS_MIN_PARTICLES {
-        return 1;
-    }
-    std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1).min(2)
+    let cores = std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1);
+    (n / AUTO_PARTICLES_PER_THREAD).clamp(1, cores.min(MAX_THREADS))
 }
 
 /// Measurements of the latest step (or of the initial state).
@@ -126,7 +128,8 @@ pub struct World {
     pub stats: StepStats,
     /// The kernel's specialisation (what the scene uses).
     pub features: Features,
-    /// Slab decomposition of the particles (recomputed at each neighbour build).
+    /// Slab decomposition of the particles for the thread count (recomputed at each neighbour
+    /// build and thread change; results do not depend on it).
     pub slabs: Slabs,
     /// Where the slabs run (results do not depend on it).
     #[serde(skip)]
@@ -471,9 +474,9 @@ impl World {
     /// Step part 1: first half-kick and drift; the largest squared displacement since the last build.
     fn initial(&mut self, dt: f64) -> f64 {
         if self.features.tangential {
-            integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec)
         } else {
-            integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec)
         }
     }
 
@@ -503,16 +506,16 @@ impl World {
             // Monodisperse, one density: the integrator's per-particle constants are all equal.
             let uniform = !self.features.polydisperse;
             let (kick, disp, reset) = if self.features.tangential {
-                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec, g, uniform)
             } else {
-                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.exec, g, uniform)
             };
             self.forces_reset = reset;
             (kick, Some(disp))
         } else if self.features.tangential {
-            (integrator::finalize_par::<true>(&mut self.particles, dt, &self.slabs, &self.exec), None)
+            (integrator::finalize_par::<true>(&mut self.particles, dt, &self.exec), None)
         } else {
-            (integrator::finalize_par::<false>(&mut self.particles, dt, &self.slabs, &self.exec), None)
+            (integrator::finalize_par::<false>(&mut self.particles, dt, &self.exec), None)
         };
         self.stats.max_speed_sq = kick.max_speed_sq;
         self.stats.kinetic_energy = kick.kinetic_energy + self.frozen_rotational_energy;
@@ -665,18 +668,24 @@ impl World {
             if self.features.tangential { 0.0 } else { (0..p.len()).map(|i| 0.5 * p.omega[i].norm_squared() / p.inv_inertia[i]).sum() };
     }
 
-    /// Run on `threads` threads (1: serial; 0: automatic, see `auto_threads`). Results are
-    /// bit-identical for any thread count.
+    /// Run on `threads` threads (1: serial; 0: automatic, see `auto_threads`; at most
+    /// `MAX_THREADS`). Results are bit-identical for any thread count.
     pub fn set_threads(&mut self, threads: usize) {
-        let threads = if threads == 0 { auto_threads(self.n_particles()) } else { threads };
-        if threads != self.exec.threads() {
+        let threads = if threads == 0 { auto_threads(self.n_particles()) } else { threads.min(MAX_THREADS) };
+        let n = self.particles.len();
+        // Also after a restore from a serialized state, which keeps only the slabs' bounds.
+        let changed = threads != self.exec.threads();
+        if changed {
             self.exec = Exec::with_threads(threads);
+        }
+        if changed || !self.slabs.prepared_for(n) {
+            self.slabs = Slabs::new(&self.neighbor, n, self.exec.threads());
         }
     }
 
     fn rebuild(&mut self) {
         self.neighbor.build(&mut self.particles, &self.walls, &self.geometry);
-        self.slabs = Slabs::new(&self.neighbor, self.particles.len());
+        self.slabs = Slabs::new(&self.neighbor, self.particles.len(), self.exec.threads());
         self.meshes.build(&self.particles, self.neighbor.skin);
     }
 

@@ -7,7 +7,7 @@
 
 use super::lanes;
 use super::pairs::{pairs, wall_contacts};
-use super::write::{add_add, add_to, sub_add, sub_from};
+use super::write::{self, Sink};
 use super::{CandidateLoop, Ctx, Evaluation, Partner, PassStats, Worst};
 use crate::dem::contact::fast::LawConsts;
 use crate::dem::contact::lanes::Scalar;
@@ -83,8 +83,15 @@ macro_rules! phase {
 /// One slab's Hertz contacts: with AVX2 where the processor has it (the same operations, so the
 /// same bits: no fused multiply-add is enabled), else the baseline instruction set.
 #[inline(always)]
-pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
+pub(super) fn slab_hertz<
+    const TANGENTIAL: bool,
+    const PERIODIC: bool,
+    const MULTI_MATERIAL: bool,
+    const POLYDISPERSE: bool,
+    const DEFER: bool,
+>(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> (PassStats, PassStats) {
@@ -92,12 +99,12 @@ pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MUL
     {
         if Avx2::detect().is_some() {
             // SAFETY: the processor supports AVX2 (checked above).
-            return unsafe { slab_hertz_avx2::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE>(c, a, b) };
+            return unsafe { slab_hertz_avx2::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, DEFER>(c, sink, a, b) };
         }
     }
     (
-        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false>(c, a, b),
-        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, a, b),
+        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, false, DEFER>(c, sink, a, b),
+        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true, DEFER>(c, sink, a, b),
     )
 }
 
@@ -105,14 +112,21 @@ pub(super) fn slab_hertz<const TANGENTIAL: bool, const PERIODIC: bool, const MUL
 /// The processor has AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn slab_hertz_avx2<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool>(
+unsafe fn slab_hertz_avx2<
+    const TANGENTIAL: bool,
+    const PERIODIC: bool,
+    const MULTI_MATERIAL: bool,
+    const POLYDISPERSE: bool,
+    const DEFER: bool,
+>(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> (PassStats, PassStats) {
     (
-        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, a, b),
-        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true>(c, a, b),
+        batched::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true, DEFER>(c, sink, a, b),
+        wall_contacts::<TANGENTIAL, MULTI_MATERIAL, true, DEFER>(c, sink, a, b),
     )
 }
 
@@ -120,8 +134,16 @@ unsafe fn slab_hertz_avx2<const TANGENTIAL: bool, const PERIODIC: bool, const MU
 /// compiled where the processor has AVX2, so the candidate test, the gather and the evaluation may
 /// run four lanes at a time.
 #[inline(always)]
-fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: bool, const POLYDISPERSE: bool, const AVX2: bool>(
+fn batched<
+    const TANGENTIAL: bool,
+    const PERIODIC: bool,
+    const MULTI_MATERIAL: bool,
+    const POLYDISPERSE: bool,
+    const AVX2: bool,
+    const DEFER: bool,
+>(
     c: &Ctx,
+    sink: &mut Sink,
     a: usize,
     b: usize,
 ) -> PassStats {
@@ -167,7 +189,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
         debug_assert_eq!(i1, i0 + c.start[i0..=b].partition_point(|&s| s as usize - ka <= BATCH) - 1);
         if i1 == i0 {
             // More candidates than a batch holds (extreme polydispersity): one at a time.
-            let st = pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true>(c, i0, i0 + 1);
+            let st = pairs::<TANGENTIAL, PERIODIC, MULTI_MATERIAL, POLYDISPERSE, true, DEFER>(c, sink, i0, i0 + 1);
             n_contacts += st.n_contacts;
             if POLYDISPERSE {
                 worst.merge(&st.worst);
@@ -290,16 +312,15 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
                     let tor_j = if POLYDISPERSE { [bt.tor_j[0][l], bt.tor_j[1][l], bt.tor_j[2][l]] } else { tor_i };
                     ti = crate::dem::contact::lanes::add3(ti, tor_i);
                     let k = bt.k[l] as usize;
-                    // SAFETY: particle j (< n) lies in this slab or one no other task of the
-                    // colour writes; pair k belongs to particle p of this slab (module docs of
-                    // `forces`).
+                    // SAFETY: particle j (< n) is a partner of a pair of this slab; pair k belongs
+                    // to particle p of this slab (module docs of `forces`).
                     unsafe {
-                        sub_add(c.f.0.add(j), force, c.torque.0.add(j), tor_j);
+                        write::partner::<true, DEFER>(c, sink, j, force, tor_j);
                         *c.shear.0.add(k) = Vec3::new(bt.shear[0][l], bt.shear[1][l], bt.shear[2][l]);
                     }
                 } else {
                     // SAFETY: as above.
-                    unsafe { sub_from(c.f.0.add(j), force) };
+                    unsafe { write::partner::<false, DEFER>(c, sink, j, force, [0.0; 3]) };
                 }
                 if POLYDISPERSE {
                     let ratio = bt.ratio[l];
@@ -316,13 +337,7 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
                 l += 1;
             }
             // SAFETY: particle p (< n) belongs to this slab.
-            unsafe {
-                if TANGENTIAL {
-                    add_add(c.f.0.add(p), fi, c.torque.0.add(p), ti);
-                } else {
-                    add_to(c.f.0.add(p), fi);
-                }
-            }
+            unsafe { write::owner::<TANGENTIAL, DEFER>(c, sink, p, fi, ti) };
         }
         phase!(4);
         n_contacts += n;
