@@ -145,6 +145,9 @@
     <!-- 32 --><ScalarVariable name="n_steps" valueReference="217" causality="output" variability="discrete" initial="calculated"
       description="DEM steps taken since the start">
       <Integer/></ScalarVariable>
+    <!-- 33 --><ScalarVariable name="integrator" valueReference="17" causality="parameter" variability="fixed" initial="exact"
+      description="Time integration: &quot;liggghts&quot; (velocity Verlet as LIGGGHTS' nve/sphere; contact damping and friction at the half-step velocity: first order in dt on damped contacts) or &quot;second_order&quot; (the same steps, contact damping and friction at an end-of-step velocity estimate: second order)">
+      <String start="liggghts"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>

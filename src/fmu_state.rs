@@ -35,7 +35,7 @@ use crate::variables;
 pub const MAGIC: [u8; 8] = *b"DSMFMUST";
 /// Raised whenever the payload's layout changes (any field added, removed or reordered in the
 /// serialized structures).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the GUID.
 pub const HEADER_LEN: usize = 32;
 /// Bytes of the trailing checksum.
@@ -213,6 +213,13 @@ pub fn check_world(w: &World) -> Result<(), String> {
     for (name, len) in lens {
         if len != n {
             return Err(format!("{name} has {len} entries for {n} particles"));
+        }
+    }
+    // The end-of-step estimates exist exactly with the second-order integrator.
+    let ends = if w.integrator() == crate::dem::integrator::Integrator::SecondOrder { n } else { 0 };
+    for (name, len) in [("v_end", p.v_end.len()), ("omega_end", p.omega_end.len())] {
+        if len != ends {
+            return Err(format!("{name} has {len} entries for {n} particles with the {} integrator", w.integrator().name()));
         }
     }
     let m = w.materials.materials.len();

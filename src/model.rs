@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::dem::integrator::Integrator;
 use crate::dem::scene;
 use crate::dem::world::World;
 use crate::monitor::{Check, Monitor, MonitorSettings};
@@ -28,6 +29,8 @@ pub struct Params {
     pub threads: i32,
     /// Most particle-steps (particles x DEM steps) one `do_step` may take (`work_for`).
     pub max_particle_steps: f64,
+    /// The time integration scheme, by name (`Integrator::parse`).
+    pub integrator: String,
 }
 
 /// Input values (causality = input).
@@ -317,7 +320,9 @@ impl Model {
 
     /// As `initialize`, with an already resolved scene (tests, benchmarks).
     pub fn initialize_scene(&mut self, scene: &scene::Scene) -> Result<Outcome, ModelError> {
+        let integrator = Integrator::parse(&self.params.integrator).map_err(|e| ModelError::new(format!("integrator: {e}")))?;
         let mut world = World::new(scene, self.params.skin).map_err(|e| ModelError::new(format!("{}: {}", scene.source, e)))?;
+        world.set_integrator(integrator);
         world.check_neighbors = self.params.check_neighbors;
         world.set_threads(self.params.threads.max(0) as usize);
         world.set_wall_velocity(self.inputs.wall_velocity);

@@ -203,6 +203,7 @@ pub fn get(model: &Model, var: Var) -> Value<'_> {
         Var::CheckNeighbors => Value::Boolean(p.check_neighbors),
         Var::Threads => Value::Integer(p.threads),
         Var::MaxParticleSteps => Value::Real(p.max_particle_steps),
+        Var::Integrator => Value::String(&p.integrator),
         Var::WallVelocity => Value::Real(i.wall_velocity),
         Var::FractionRayleigh => Value::Real(o.fraction_rayleigh),
         Var::FractionHertz => Value::Real(o.fraction_hertz),
@@ -270,6 +271,7 @@ pub fn validate(var: Var, value: &Value<'_>) -> Result<(), String> {
         (Var::Scene, Value::String(s)) if s.trim().is_empty() => {
             Err(format!("{var}: must not be empty (a built-in scene name or the path of a scene file)"))
         }
+        (Var::Integrator, Value::String(s)) => crate::dem::integrator::Integrator::parse(s).map(|_| ()).map_err(|e| format!("{var}: {e}")),
         _ => Ok(()),
     }
 }
@@ -318,6 +320,10 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         Var::CheckNeighbors => put!(p.check_neighbors, Boolean),
         Var::Threads => put!(p.threads, Integer),
         Var::MaxParticleSteps => put!(p.max_particle_steps, Real),
+        Var::Integrator => match value {
+            Value::String(s) => p.integrator = s.to_owned(),
+            _ => return Err(mismatch()),
+        },
         Var::WallVelocity => put!(i.wall_velocity, Real),
         Var::FractionRayleigh
         | Var::FractionHertz
@@ -448,6 +454,7 @@ mod tests {
             (BaseType::Real, Value::Real(v)) => Value::Real(v + 1.0 + k as f64 * 1e-3),
             (BaseType::Integer, Value::Integer(v)) => Value::Integer(v + 1 + k as i32),
             (BaseType::Boolean, Value::Boolean(v)) => Value::Boolean(!v),
+            (BaseType::String, _) if var == Var::Integrator => Value::String("second_order"),
             (BaseType::String, _) => Value::String(NAMES[k % NAMES.len()]),
             _ => unreachable!(),
         }
@@ -456,7 +463,7 @@ mod tests {
     #[test]
     fn every_settable_variable_maps_to_its_own_field() {
         let settable: Vec<Var> = Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
-        assert_eq!(settable.len(), 14);
+        assert_eq!(settable.len(), 15);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
             let before: Vec<String> = Var::all().map(|v| format!("{:?}", get(&m, v))).collect();
@@ -486,7 +493,10 @@ mod tests {
         let mut names = fields(format!("{:?}", m.params));
         names.extend(fields(format!("{:?}", m.inputs)));
         names.extend(fields(format!("{:?}", m.outputs)));
-        let xml_names: Vec<String> = VARIABLES.iter().map(|i| i.name.to_string()).collect();
+        let mut xml_names: Vec<String> = VARIABLES.iter().map(|i| i.name.to_string()).collect();
+        // New variables go at the end of the XML whatever their causality: compare as sets.
+        names.sort();
+        xml_names.sort();
         assert_eq!(names, xml_names);
     }
 
@@ -510,6 +520,8 @@ mod tests {
             (Var::Nevery, Value::Integer(0), "min"),
             (Var::Scene, Value::String(""), "empty"),
             (Var::Scene, Value::String("  "), "empty"),
+            (Var::Integrator, Value::String("verlet"), "\"liggghts\" or \"second_order\""),
+            (Var::Integrator, Value::String("Second_Order"), "not an integrator"),
             (Var::Dt, Value::Integer(1), "is a Real"),
         ] {
             let e = set(&mut m, var, value).unwrap_err();

@@ -26,6 +26,7 @@ fn params(dt: f64) -> Params {
         threads: 1,
         // No bound on the work of one call.
         max_particle_steps: f64::INFINITY,
+        integrator: "liggghts".into(),
     }
 }
 

@@ -2,6 +2,10 @@
 //! initial: v += dt/2 f/m, x += dt v, omega += dt/2 torque/I;
 //! final:   v += dt/2 f/m, omega += dt/2 torque/I.
 //!
+//! `Integrator::SecondOrder` runs the same steps and also writes, in the pass that drifts, an
+//! estimate of the velocities at the end of the step, v* = v(n+1/2) + dt/2 f(n)/m (and likewise
+//! omega*), which the force pass reads for its velocity-dependent terms (docs/physics.md).
+//!
 //! `fused` runs the final half-kick of one step and the initial half-kick and drift of the next in
 //! one pass (both read the same forces): per particle the same operations in the same order as
 //! `finalize` followed by `initial`, so the same bits, with one pass over the arrays instead of two.
@@ -9,6 +13,40 @@
 use crate::dem::forces::{Exec, SharedMut, Slabs};
 use crate::dem::particles::{Particles, INERTIA};
 use crate::math::Vec3;
+
+/// The time integration scheme (the FMU parameter `integrator`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Integrator {
+    /// LIGGGHTS' `fix nve/sphere` with `pair gran`: the contact forces at x(n+1) see the half-step
+    /// velocities v(n+1/2).
+    #[default]
+    Liggghts,
+    /// The same velocity Verlet steps; the contact forces at x(n+1) see the end-of-step estimates
+    /// v* = v(n+1/2) + dt/2 a(n), omega* likewise, and the tangential history is integrated by the
+    /// trapezoidal rule on them (docs/physics.md, "Second-order contact integration").
+    SecondOrder,
+}
+
+impl Integrator {
+    /// The values of the FMU parameter, in the order of the variants.
+    pub const NAMES: [&'static str; 2] = ["liggghts", "second_order"];
+
+    /// The scheme of a parameter value (exact, lower-case names).
+    pub fn parse(name: &str) -> Result<Integrator, String> {
+        match name {
+            "liggghts" => Ok(Integrator::Liggghts),
+            "second_order" => Ok(Integrator::SecondOrder),
+            other => Err(format!("{other:?} is not an integrator of this FMU: use \"liggghts\" or \"second_order\"")),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Liggghts => Self::NAMES[0],
+            Integrator::SecondOrder => Self::NAMES[1],
+        }
+    }
+}
 
 /// `m.max(x)` for a non-NaN running maximum m (x NaN leaves m): one compare-select instead of
 /// `f64::max`'s NaN handling on both operands.
@@ -43,10 +81,12 @@ impl Ke4 {
 }
 
 /// First half-kick and drift of one contiguous range (plain slices, so the loops compile tight);
-/// the largest squared displacement since the last build.
+/// the largest squared displacement since the last build. `END`: also the end-of-step estimates
+/// v + dt/2 f/m into `v_end` (and omega + dt/2 torque/I into `omega_end` with `TANGENTIAL`),
+/// from the velocities after the half-kick.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn initial_range<const TANGENTIAL: bool>(
+fn initial_range<const TANGENTIAL: bool, const END: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -56,6 +96,8 @@ fn initial_range<const TANGENTIAL: bool>(
     inv_inertia: &[f64],
     xb: &[Vec3],
     dt: f64,
+    v_end: &mut [Vec3],
+    omega_end: &mut [Vec3],
 ) -> f64 {
     let half = 0.5 * dt;
     let n = x.len();
@@ -72,6 +114,9 @@ fn initial_range<const TANGENTIAL: bool>(
         xi.z += vi.z * dt;
         let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
         m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
+        if END {
+            v_end[i] = Vec3::new(vi.x + fi.x * h, vi.y + fi.y * h, vi.z + fi.z * h);
+        }
     }
     if TANGENTIAL {
         let (omega, torque, inv_inertia) = (&mut omega[..n], &torque[..n], &inv_inertia[..n]);
@@ -81,6 +126,9 @@ fn initial_range<const TANGENTIAL: bool>(
             o.x += t.x * h;
             o.y += t.y * h;
             o.z += t.z * h;
+            if END {
+                omega_end[i] = Vec3::new(o.x + t.x * h, o.y + t.y * h, o.z + t.z * h);
+            }
         }
     }
     m
@@ -151,10 +199,11 @@ pub struct FusedStats {
 /// (the step has blown up and will be reported), the rest of the range gets the final half-kick
 /// only, so the first non-finite particle is reported with its full-step state. `AVX2`: whole
 /// groups of four particles with AVX2 first (`simd`: the same operations lane by lane, the kinetic
-/// energy still summed particle by particle), the rest one at a time.
+/// energy still summed particle by particle), the rest one at a time. `END`: also the end-of-step
+/// estimates of `initial_range` (the particles that got the initial half-kick).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
+fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool, const END: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -167,6 +216,8 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
     xb: &[Vec3],
     dt: f64,
     gravity: Vec3,
+    v_end: &mut [Vec3],
+    omega_end: &mut [Vec3],
 ) -> FusedStats {
     let half = 0.5 * dt;
     let n = x.len();
@@ -179,7 +230,7 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
     if AVX2 {
         // SAFETY: AVX2 is only set where the processor has AVX2 (`fused_par`); UNIFORM only where
         // every particle has the same mass and radius.
-        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke) };
+        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM, END>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke, v_end) };
     }
     while i < n {
         let h = half * inv_mass[i];
@@ -205,6 +256,9 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
         xi.z += vi.z * dt;
         let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
         m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
+        if END {
+            v_end[i] = Vec3::new(vi.x + fi.x * h, vi.y + fi.y * h, vi.z + fi.z * h);
+        }
         // The next force pass starts from this (`forces::compute` with `reset_done`).
         f[i] = gravity * mass[i];
         i += 1;
@@ -235,7 +289,7 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
             // SAFETY: as above.
-            i = unsafe { simd::rotational::<UNIFORM>(omega, torque, inv_inertia, mass, radius, dt, &mut ke) };
+            i = unsafe { simd::rotational::<UNIFORM, END>(omega, torque, inv_inertia, mass, radius, dt, &mut ke, omega_end) };
         }
         while i < n {
             let h = half * inv_inertia[i];
@@ -254,6 +308,9 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
             o.x += t.x * h;
             o.y += t.y * h;
             o.z += t.z * h;
+            if END {
+                omega_end[i] = Vec3::new(o.x + t.x * h, o.y + t.y * h, o.z + t.z * h);
+            }
             torque[i] = Vec3::zeros();
             i += 1;
         }
@@ -288,20 +345,33 @@ unsafe fn range_mut<'a, T>(p: SharedMut<T>, a: usize, len: usize) -> &'a mut [T]
 }
 
 /// First half-kick and drift over the slabs (in parallel where the executor has threads); the
-/// largest squared displacement since the last build.
-pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> f64 {
+/// largest squared displacement since the last build. `end`: also the end-of-step estimates into
+/// `p.v_end` and `p.omega_end` (which then have one entry per particle).
+pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec, end: bool) -> f64 {
+    if end {
+        initial_slabs::<TANGENTIAL, true>(p, x_build, dt, slabs, exec)
+    } else {
+        initial_slabs::<TANGENTIAL, false>(p, x_build, dt, slabs, exec)
+    }
+}
+
+fn initial_slabs<const TANGENTIAL: bool, const END: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, slabs: &Slabs, exec: &Exec) -> f64 {
+    assert!(!END || (p.v_end.len() == p.len() && p.omega_end.len() == p.len()), "end-of-step arrays not allocated");
     if slabs.len() <= 1 {
-        return initial::<TANGENTIAL>(p, x_build, dt);
+        return initial::<TANGENTIAL, END>(p, x_build, dt);
     }
     let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
+    let (ve, oe) = (SharedMut(p.v_end.as_mut_ptr()), SharedMut(p.omega_end.as_mut_ptr()));
     let (f, t, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
     let tasks: Vec<usize> = (0..slabs.len()).collect();
     let parts = exec.run(&tasks, &|s| {
-        let (x, v, o) = (x, v, o);
+        let (x, v, o, ve, oe) = (x, v, o, ve, oe);
         let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-        // SAFETY: slabs are disjoint particle ranges.
+        let end_len = if END { b - a } else { 0 };
+        // SAFETY: slabs are disjoint particle ranges (and without END the end arrays are taken
+        // as empty).
         unsafe {
-            initial_range::<TANGENTIAL>(
+            initial_range::<TANGENTIAL, END>(
                 range_mut(x, a, b - a),
                 range_mut(v, a, b - a),
                 range_mut(o, a, b - a),
@@ -311,6 +381,8 @@ pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], 
                 &ii[a..b],
                 &x_build[a..b],
                 dt,
+                range_mut(ve, if END { a } else { 0 }, end_len),
+                range_mut(oe, if END && TANGENTIAL { a } else { 0 }, if TANGENTIAL { end_len } else { 0 }),
             )
         }
     });
@@ -375,13 +447,14 @@ pub fn fused_par<const TANGENTIAL: bool>(
     exec: &Exec,
     gravity: Vec3,
     uniform: bool,
+    end: bool,
 ) -> (KickStats, f64, bool) {
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
     let simd = false;
     #[allow(clippy::too_many_arguments)]
-    fn range<const TANGENTIAL: bool>(
+    fn range<const TANGENTIAL: bool, const END: bool>(
         simd: bool,
         uniform: bool,
         x: &mut [Vec3],
@@ -396,19 +469,82 @@ pub fn fused_par<const TANGENTIAL: bool>(
         xb: &[Vec3],
         dt: f64,
         gravity: Vec3,
+        ve: &mut [Vec3],
+        oe: &mut [Vec3],
     ) -> FusedStats {
         match (simd, uniform) {
-            (true, true) => {
-                fused_range::<TANGENTIAL, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
-            }
-            (true, false) => {
-                fused_range::<TANGENTIAL, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
-            }
-            _ => fused_range::<TANGENTIAL, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            (true, true) => fused_range::<TANGENTIAL, true, true, END>(
+                x,
+                v,
+                omega,
+                f,
+                torque,
+                inv_mass,
+                inv_inertia,
+                mass,
+                radius,
+                xb,
+                dt,
+                gravity,
+                ve,
+                oe,
+            ),
+            (true, false) => fused_range::<TANGENTIAL, true, false, END>(
+                x,
+                v,
+                omega,
+                f,
+                torque,
+                inv_mass,
+                inv_inertia,
+                mass,
+                radius,
+                xb,
+                dt,
+                gravity,
+                ve,
+                oe,
+            ),
+            _ => fused_range::<TANGENTIAL, false, false, END>(
+                x,
+                v,
+                omega,
+                f,
+                torque,
+                inv_mass,
+                inv_inertia,
+                mass,
+                radius,
+                xb,
+                dt,
+                gravity,
+                ve,
+                oe,
+            ),
         }
     }
+    assert!(!end || (p.v_end.len() == p.len() && p.omega_end.len() == p.len()), "end-of-step arrays not allocated");
+    #[allow(clippy::type_complexity)]
+    let run: fn(
+        bool,
+        bool,
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [Vec3],
+        &[f64],
+        &[f64],
+        &[f64],
+        &[f64],
+        &[Vec3],
+        f64,
+        Vec3,
+        &mut [Vec3],
+        &mut [Vec3],
+    ) -> FusedStats = if end { range::<TANGENTIAL, true> } else { range::<TANGENTIAL, false> };
     let parts: Vec<FusedStats> = if slabs.len() <= 1 {
-        vec![range::<TANGENTIAL>(
+        vec![run(
             simd,
             uniform,
             &mut p.x,
@@ -423,18 +559,23 @@ pub fn fused_par<const TANGENTIAL: bool>(
             x_build,
             dt,
             gravity,
+            &mut p.v_end,
+            &mut p.omega_end,
         )]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
+        let (ve, oe) = (SharedMut(p.v_end.as_mut_ptr()), SharedMut(p.omega_end.as_mut_ptr()));
         let (im, ii, mass, radius) = (&p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
         let tasks: Vec<usize> = (0..slabs.len()).collect();
         exec.run(&tasks, &|s| {
-            let (x, v, o, f, t) = (x, v, o, f, t);
+            let (x, v, o, f, t, ve, oe) = (x, v, o, f, t, ve, oe);
             let (a, b) = (slabs.bounds[s], slabs.bounds[s + 1]);
-            // SAFETY: slabs are disjoint particle ranges.
+            let end_len = if end { b - a } else { 0 };
+            // SAFETY: slabs are disjoint particle ranges (and without `end` the end arrays are
+            // taken as empty).
             unsafe {
-                range::<TANGENTIAL>(
+                run(
                     simd,
                     uniform,
                     range_mut(x, a, b - a),
@@ -449,6 +590,8 @@ pub fn fused_par<const TANGENTIAL: bool>(
                     &x_build[a..b],
                     dt,
                     gravity,
+                    range_mut(ve, if end { a } else { 0 }, end_len),
+                    range_mut(oe, if end && TANGENTIAL { a } else { 0 }, if TANGENTIAL { end_len } else { 0 }),
                 )
             }
         })
@@ -469,8 +612,20 @@ pub fn fused_par<const TANGENTIAL: bool>(
 /// First half-kick and drift. Returns the largest squared displacement since the last neighbour
 /// build (`x_build`), for the skin/2 rebuild trigger.
 #[inline]
-pub fn initial<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64) -> f64 {
-    initial_range::<TANGENTIAL>(&mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, x_build, dt)
+pub fn initial<const TANGENTIAL: bool, const END: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64) -> f64 {
+    initial_range::<TANGENTIAL, END>(
+        &mut p.x,
+        &mut p.v,
+        &mut p.omega,
+        &p.f,
+        &p.torque,
+        &p.inv_mass,
+        &p.inv_inertia,
+        x_build,
+        dt,
+        &mut p.v_end,
+        &mut p.omega_end,
+    )
 }
 
 /// What the final half-kick measures on the way (so no extra pass is needed).
@@ -724,7 +879,7 @@ mod simd {
     /// the same bits.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn translational<const UNIFORM: bool>(
+    pub unsafe fn translational<const UNIFORM: bool, const END: bool>(
         x: &mut [Vec3],
         v: &mut [Vec3],
         f: &mut [Vec3],
@@ -734,11 +889,13 @@ mod simd {
         dt: f64,
         gravity: Vec3,
         ke: &mut Ke4,
+        v_end: &mut [Vec3],
     ) -> (usize, f64, f64) {
         // SAFETY: the caller upholds this function's contract (`# Safety`).
         unsafe {
             let n = x.len();
             assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
+            assert!(!END || v_end.len() >= n);
             let half = _mm256_set1_pd(0.5 * dt);
             let dtv = _mm256_set1_pd(dt);
             let inf = _mm256_set1_pd(f64::INFINITY);
@@ -788,6 +945,11 @@ mod simd {
                 max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
                 store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
                 store::<UNIFORM>(x.as_mut_ptr().add(i), xi);
+                if END {
+                    let mut ve = vi;
+                    kick(&mut ve, &fi, h);
+                    store::<UNIFORM>(v_end.as_mut_ptr().add(i), ve);
+                }
                 // gravity * mass, component by component, as the scalar pass.
                 let reset = if UNIFORM { reset_u } else { [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)] };
                 store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
@@ -803,7 +965,8 @@ mod simd {
     /// `translational` (mass, radius and inverse moment of inertia of the first particle, taken
     /// once; the arrays as stored).
     #[target_feature(enable = "avx2")]
-    pub unsafe fn rotational<const UNIFORM: bool>(
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn rotational<const UNIFORM: bool, const END: bool>(
         omega: &mut [Vec3],
         torque: &mut [Vec3],
         inv_inertia: &[f64],
@@ -811,11 +974,13 @@ mod simd {
         radius: &[f64],
         dt: f64,
         ke: &mut Ke4,
+        omega_end: &mut [Vec3],
     ) -> usize {
         // SAFETY: the caller upholds this function's contract (`# Safety`).
         unsafe {
             let n = omega.len();
             assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
+            assert!(!END || omega_end.len() >= n);
             let half = _mm256_set1_pd(0.5 * dt);
             let inertia_factor = _mm256_set1_pd(INERTIA);
             let inf = _mm256_set1_pd(f64::INFINITY);
@@ -849,6 +1014,11 @@ mod simd {
                 kev = _mm256_add_pd(kev, ev);
                 kick(&mut o, &t, h);
                 store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
+                if END {
+                    let mut oe = o;
+                    kick(&mut oe, &t, h);
+                    store::<UNIFORM>(omega_end.as_mut_ptr().add(i), oe);
+                }
                 store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
                 i += 4;
             }
@@ -897,11 +1067,12 @@ mod tests {
                         o[k].z = f64::INFINITY;
                     }
                 }
+                let (xc0, vc0, oc0) = (x.clone(), v.clone(), o.clone());
                 let (mut xa, mut va, mut oa) = (x.clone(), v.clone(), o.clone());
                 let (mut fa, mut ta, mut fb, mut tb) = (f.clone(), t.clone(), f.clone(), t.clone());
                 let (mut xc, mut vc, mut oc, mut fc, mut tc) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
                 let g = Vec3::new(0.0, -0.5, -9.81);
-                let a = fused_range::<true, false, false>(
+                let a = fused_range::<true, false, false, false>(
                     &mut xa,
                     &mut va,
                     &mut oa,
@@ -914,8 +1085,10 @@ mod tests {
                     &xb,
                     1e-5,
                     g,
+                    &mut [],
+                    &mut [],
                 );
-                let b = fused_range::<true, true, false>(
+                let b = fused_range::<true, true, false, false>(
                     &mut x,
                     &mut v,
                     &mut o,
@@ -928,11 +1101,13 @@ mod tests {
                     &xb,
                     1e-5,
                     g,
+                    &mut [],
+                    &mut [],
                 );
                 let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
                 assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
                 if uniform {
-                    let c = fused_range::<true, true, true>(
+                    let c = fused_range::<true, true, true, false>(
                         &mut xc,
                         &mut vc,
                         &mut oc,
@@ -945,6 +1120,8 @@ mod tests {
                         &xb,
                         1e-5,
                         g,
+                        &mut [],
+                        &mut [],
                     );
                     assert_eq!(bits(&a), bits(&c), "uniform: n = {n}, {poison:?}");
                     let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
@@ -957,6 +1134,55 @@ mod tests {
                     assert!(fb.iter().zip(&mass).all(|(fi, &m)| *fi == g * m) && tb.iter().all(|t| *t == Vec3::zeros()), "reset: n = {n}");
                 }
                 assert_eq!(a.stopped, poison.is_some(), "n = {n}");
+                if poison.is_none() {
+                    // With the end-of-step estimates: the same state, and estimates with the bits
+                    // of v(n+1/2) + dt/2 f/m on every path.
+                    let (mut xe, mut ve, mut oe) = (xc0.clone(), vc0.clone(), oc0.clone());
+                    let (mut fe, mut te) = (f.clone(), t.clone());
+                    let (mut v_end, mut o_end) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+                    let mut args = (&mut xe, &mut ve, &mut oe, &mut fe, &mut te);
+                    let e = if uniform {
+                        fused_range::<true, true, true, true>(
+                            args.0,
+                            args.1,
+                            args.2,
+                            args.3,
+                            args.4,
+                            &inv_mass,
+                            &inv_inertia,
+                            &mass,
+                            &radius,
+                            &xb,
+                            1e-5,
+                            g,
+                            &mut v_end,
+                            &mut o_end,
+                        )
+                    } else {
+                        fused_range::<true, true, false, true>(
+                            args.0,
+                            args.1,
+                            args.2,
+                            args.3,
+                            args.4,
+                            &inv_mass,
+                            &inv_inertia,
+                            &mass,
+                            &radius,
+                            &xb,
+                            1e-5,
+                            g,
+                            &mut v_end,
+                            &mut o_end,
+                        )
+                    };
+                    args = (&mut xe, &mut ve, &mut oe, &mut fe, &mut te);
+                    assert_eq!(bits(&a), bits(&e), "end: n = {n}");
+                    assert!(eq(args.0, &xa) && eq(args.1, &va) && eq(args.2, &oa), "end: n = {n}");
+                    let want_v: Vec<Vec3> = (0..n).map(|k| va[k] + f[k] * (0.5 * 1e-5 * inv_mass[k])).collect();
+                    let want_o: Vec<Vec3> = (0..n).map(|k| oa[k] + t[k] * (0.5 * 1e-5 * inv_inertia[k])).collect();
+                    assert!(eq(&v_end, &want_v) && eq(&o_end, &want_o), "end estimates: n = {n}");
+                }
             }
         }
     }

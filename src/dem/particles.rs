@@ -21,9 +21,13 @@ pub struct Particles {
     pub material: Vec<u32>,
     /// Stable identity: the particle's index in the scene (0-based), unchanged by sorting.
     pub id: Vec<u32>,
+    /// With the second-order integrator: the estimates of the velocities and spins at the end of
+    /// the current step, which the force pass reads (empty with the LIGGGHTS scheme).
+    pub v_end: Vec<Vec3>,
+    pub omega_end: Vec<Vec3>,
 }
 
-field_wise_clone!(Particles { x, v, omega, f, torque, radius, mass, inv_mass, inv_inertia, material, id });
+field_wise_clone!(Particles { x, v, omega, f, torque, radius, mass, inv_mass, inv_inertia, material, id, v_end, omega_end });
 
 impl Particles {
     pub fn len(&self) -> usize {
@@ -97,6 +101,10 @@ impl Particles {
             apply(&mut self.material, order, &mut b.u32);
         }
         apply(&mut self.id, order, &mut b.u32);
+        if !self.v_end.is_empty() {
+            apply(&mut self.v_end, order, &mut b.v3);
+            apply(&mut self.omega_end, order, &mut b.v3);
+        }
     }
 
     /// Reorder: new index k holds the particle that was at `order[k]`.
@@ -116,6 +124,10 @@ impl Particles {
         apply(&mut self.inv_inertia, order);
         apply(&mut self.material, order);
         apply(&mut self.id, order);
+        if !self.v_end.is_empty() {
+            apply(&mut self.v_end, order);
+            apply(&mut self.omega_end, order);
+        }
     }
 }
 

@@ -13,7 +13,7 @@
 use crate::dem::contact::NormalLaw;
 use crate::dem::forces::{self, Evaluation, Exec, Features, KernelOptions, Partner, Slabs, Worst};
 use crate::dem::geometry::Geometry;
-use crate::dem::integrator;
+use crate::dem::integrator::{self, Integrator};
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
@@ -128,6 +128,8 @@ pub struct World {
     /// Rotational kinetic energy when rotation is not integrated (it is then constant).
     frozen_rotational_energy: f64,
     worst: Worst,
+    /// The time integration scheme (`set_integrator`).
+    integrator: Integrator,
 }
 
 field_wise_clone!(World {
@@ -152,6 +154,7 @@ field_wise_clone!(World {
     kernel,
     frozen_rotational_energy,
     worst,
+    integrator,
 });
 
 fn validate_skin(skin: f64) -> Result<(), String> {
@@ -227,6 +230,7 @@ impl World {
             kernel: KernelOptions::default(),
             frozen_rotational_energy: 0.0,
             worst: Worst::default(),
+            integrator: Integrator::Liggghts,
         };
         world.features = world.scene_features();
         world.neighbor.no_history = !world.features.tangential;
@@ -428,11 +432,35 @@ impl World {
 
     /// Step part 1: first half-kick and drift; the largest squared displacement since the last build.
     fn initial(&mut self, dt: f64) -> f64 {
+        let end = self.integrator == Integrator::SecondOrder;
         if self.features.tangential {
-            integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            integrator::initial_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, end)
         } else {
-            integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec)
+            integrator::initial_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, end)
         }
+    }
+
+    /// Choose the time integration scheme (`Integrator`). With `SecondOrder` the force pass reads
+    /// end-of-step estimates of the velocities, which every step's first pass writes; until the
+    /// next step they are the current velocities. Any scheme may be chosen at any time between
+    /// steps; results with `Liggghts` are those of LIGGGHTS' scheme bit for bit.
+    pub fn set_integrator(&mut self, scheme: Integrator) {
+        self.integrator = scheme;
+        let p = &mut self.particles;
+        match scheme {
+            Integrator::Liggghts => {
+                p.v_end = Vec::new();
+                p.omega_end = Vec::new();
+            }
+            Integrator::SecondOrder => {
+                p.v_end.clone_from(&p.v);
+                p.omega_end.clone_from(&p.omega);
+            }
+        }
+    }
+
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
     }
 
     /// Step parts 2 - 4: the driven wall moves, the neighbour lists are rebuilt if due, forces.
@@ -456,10 +484,11 @@ impl World {
             let g = if self.features.gravity { self.gravity } else { Vec3::zeros() };
             // Monodisperse, one density: the integrator's per-particle constants are all equal.
             let uniform = !self.features.polydisperse;
+            let end = self.integrator == Integrator::SecondOrder;
             let (kick, disp, reset) = if self.features.tangential {
-                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
+                integrator::fused_par::<true>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform, end)
             } else {
-                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform)
+                integrator::fused_par::<false>(&mut self.particles, &self.neighbor.x_build, dt, &self.slabs, &self.exec, g, uniform, end)
             };
             self.forces_reset = reset;
             (kick, Some(disp))

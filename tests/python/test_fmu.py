@@ -235,6 +235,25 @@ def check_max_particle_steps(fmu_path, log):
     assert log.matching(3, "fmi2DoStep:", "100 DEM steps", "2 particles", "max_particle_steps = 1.99e2"), log.dump()
 
 
+def check_integrator(fmu_path, log):
+    # The head-on impact at e = 0.9 through its contact (t_c is about 10 DEM steps at dt = 1e-5):
+    # the rebound's kinetic energy is e^2 times the impact's. The second-order scheme comes closer
+    # to it than LIGGGHTS' scheme; both keep the approach energy exactly.
+    def kinetic(integrator):
+        res = simulate(fmu_path, start_values={"scene": SMALL, "integrator": integrator}, stop_time=0.01,
+                       output_interval=1e-3, logger=Log(), output=["kinetic_energy", "n_contacts"])
+        assert res["n_contacts"][-1] == 0
+        return res["kinetic_energy"][0], res["kinetic_energy"][-1]
+    k0, ligg = kinetic("liggghts")
+    k0b, second = kinetic("second_order")
+    assert k0 == k0b
+    want = 0.81 * k0
+    assert abs(second - want) < 0.2 * abs(ligg - want), (ligg / k0, second / k0)
+    with pytest.raises(FMICallException):
+        simulate(fmu_path, start_values={"scene": SMALL, "integrator": "verlet"}, stop_time=0.001, logger=log)
+    assert log.matching(fmi2Error, "'integrator' (String vr 17)", '"verlet" is not an integrator', '"liggghts" or "second_order"'), log.dump()
+
+
 def check_wall_velocity(fmu_path, log):
     a = run(fmu_path, scene="shaker")["wall_position"][-1]
     b = run(fmu_path, scene="shaker", wall_velocity=0.1)["wall_position"][-1]
@@ -357,6 +376,7 @@ def test_bad_values_are_refused_with_a_logged_message(model_description, unzippe
         (lambda: fmu.setReal([vr(md, "wall_velocity")], [float("inf")]), "'wall_velocity'"),
         (lambda: fmu.setInteger([vr(md, "nevery")], [0]), "'nevery' (Integer vr 4): value 0 is below its min = 1"),
         (lambda: fmu.setString([vr(md, "scene")], [""]), "'scene' (String vr 1): must not be empty"),
+        (lambda: fmu.setString([vr(md, "integrator")], ["Second_Order"]), "'integrator' (String vr 17): \"Second_Order\" is not an integrator"),
         (lambda: fmu.setReal([vr(md, "fraction_rayleigh")], [0.5]), "fmi2SetReal: 'fraction_rayleigh' (Real vr 200) is an output: only parameters and inputs can be set"),
         (lambda: fmu.setReal([9999], [1.0]), "fmi2SetReal: unknown value reference 9999"),
         (lambda: fmu.setReal([vr(md, "skin")], [0.0]), "'skin' (Real vr 3): value 0e0 must be greater than 0"),

@@ -4,6 +4,7 @@
 pub mod csv;
 pub mod exact;
 pub mod longrun;
+pub mod order;
 pub mod scenes;
 pub mod stress;
 pub mod workprec;

@@ -6,6 +6,9 @@
 //! - `stress`: dt sweeps up to failure on eight stress scenes; the monitor flag's recall and false
 //!   alarms.
 //! - `long-run`: the elastic gas and the damped bed at rest over 10^6 steps.
+//! - `order`: the observed order of the two integrators on single damped impacts, both at the
+//!   default fractions, and their work-precision relation.
+//! - `energy-drift`: the elastic gas with each integrator.
 //!
 //! Results (CSV, Markdown summaries) go to `--out` (default docs/accuracy); `plot_accuracy.py`
 //! draws the PNGs from the CSVs.
@@ -13,7 +16,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dem_bench::accuracy::{longrun, stress, workprec};
+use dem_bench::accuracy::{longrun, order, stress, workprec};
 use dem_testkit::stress::ContactCheck;
 
 #[derive(Parser)]
@@ -33,6 +36,15 @@ enum Command {
     WorkPrecision,
     /// The elastic gas and the damped bed at rest over many steps: energy drift and creep.
     LongRun {
+        /// Steps of each run.
+        #[arg(long, default_value_t = 1_000_000)]
+        steps: u64,
+    },
+    /// The observed order of the integrators on single damped impacts against the exact solution,
+    /// averaged over where in a step the first touch falls; their work-precision relation.
+    Order,
+    /// The elastic gas with each integrator: energy drift.
+    EnergyDrift {
         /// Steps of each run.
         #[arg(long, default_value_t = 1_000_000)]
         steps: u64,
@@ -63,6 +75,16 @@ fn main() -> std::io::Result<()> {
             let text = longrun::run_all(&cli.out, steps)?;
             println!("{text}");
             std::fs::write(cli.out.join("long_run_summary.md"), text)?;
+        }
+        Command::Order => {
+            let text = order::run_all(&cli.out)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("order_summary.md"), text)?;
+        }
+        Command::EnergyDrift { steps } => {
+            let text = order::gas_drift(&cli.out, steps)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("energy_drift_summary.md"), text)?;
         }
         Command::Stress { scene, all_pairs } => {
             let contacts = if all_pairs { ContactCheck::AllPairs } else { ContactCheck::Cheap };

@@ -101,6 +101,9 @@ enum Cmd {
         /// for timing them against each other).
         #[arg(long, default_value = "auto")]
         evaluation: String,
+        /// The time integration scheme: liggghts (the default) or second_order.
+        #[arg(long, default_value = "liggghts")]
+        integrator: String,
     },
 }
 
@@ -171,7 +174,7 @@ fn main() {
         Cmd::ScalingChild { n, steps, threads, frictionless, rotate } => {
             scaling::child(n, steps, threads, scaling::Variant { frictionless, rotate })
         }
-        Cmd::Run { scene, steps_scale, threads, general, evaluation } => {
+        Cmd::Run { scene, steps_scale, threads, general, evaluation, integrator } => {
             use dem_step_monitor::dem::forces::{Evaluation, KernelOptions};
             let form = match evaluation.as_str() {
                 "auto" => Evaluation::Auto,
@@ -191,18 +194,28 @@ fn main() {
             let mut w = dem_step_monitor::dem::world::World::new(&sc, scenes::SKIN).unwrap();
             w.set_threads(threads);
             w.set_kernel_options(KernelOptions { evaluation: form, general, ..KernelOptions::default() });
+            match dem_step_monitor::dem::integrator::Integrator::parse(&integrator) {
+                Ok(scheme) => w.set_integrator(scheme),
+                Err(e) => {
+                    eprintln!("--integrator: {e}");
+                    std::process::exit(2);
+                }
+            }
             let t0 = std::time::Instant::now();
+            let c0 = common::thread_cpu_seconds();
             common::advance_profiled(&mut w, steps, scenes::DT, &name);
             let secs = t0.elapsed().as_secs_f64();
+            let cpu = common::thread_cpu_seconds() - c0;
             let c = common::Contacts::of(&w);
             println!(
-                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}, state hash {:016x}",
+                "{name}: {} particles, {steps} steps, {:.2} ns per particle-step, Z = {:.3}, neighbours/particle = {:.3}, builds = {}, state hash {:016x}, CPU {:.2} ns per particle-step",
                 w.n_particles(),
                 secs / (w.n_particles() as f64 * steps as f64) * 1e9,
                 c.coordination(w.n_particles()),
                 2.0 * c.neighbor_pairs as f64 / w.n_particles() as f64,
                 w.neighbor.builds,
-                state_hash(&w)
+                state_hash(&w),
+                cpu / (w.n_particles() as f64 * steps as f64) * 1e9
             );
         }
     }

@@ -24,6 +24,7 @@ fn params(nevery: i32) -> Params {
         threads: 1,
         // No bound on the work of one call.
         max_particle_steps: f64::INFINITY,
+        integrator: "liggghts".into(),
     }
 }
 

@@ -65,15 +65,49 @@ pub struct Out {
     pub fn_: f64,
 }
 
+/// g(a) = -zeta(-1/4, 1 + a) on [0, 1] (Hurwitz zeta), as a polynomial in a (coefficients from
+/// a = 0 up; least-squares fit, largest error 2.3e-5): the onset weight of `hertz_normal`.
+const ONSET_G: [f64; 5] =
+    [0.320_428_741_238_047_3, 0.861_071_113_298_297_6, 0.178_081_192_052_122_1, -0.050_042_710_957_212_18, 0.010_929_983_419_390_77];
+
 /// The Hertz normal force (clamped at +0.0 where `limit` and pulling) and the tangential stiffness
 /// and damping: (fn, kt, gamma_t), as `hertz::normal`.
+///
+/// `onset` (the second-order integrator; the step dt): the damping coefficients grow like
+/// delta^(1/4) from the first touch, so the sum over the steps of a contact misses the impulse of
+/// its first and last step by O(dt^(5/4)), which caps the order at 5/4. Where the overlap is less
+/// than one step's travel, a = delta / (|vn| dt) < 1 (the touch lies a dt before this instant, or
+/// the separation a dt after it), the damping is weighted so that the sum over the steps
+/// integrates delta^(1/4) exactly: the sampled factor (m* sqrt(R* delta))^(1/2) becomes
+/// g(a) (m* sqrt(R* |vn| dt))^(1/2), g(a) = -zeta(-1/4, 1 + a) (the Euler-Maclaurin remainder of
+/// samples of s^(1/4) at a, a + 1, ...; docs/physics.md).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn hertz_normal<L: Lanes>(isa: L::Isa, limit: bool, deltan: L, vn: L, r_eff: L, m_eff: L, c: &LawConsts<L>) -> (L, L, L) {
+pub fn hertz_normal<L: Lanes>(
+    isa: L::Isa,
+    limit: bool,
+    deltan: L,
+    vn: L,
+    r_eff: L,
+    m_eff: L,
+    c: &LawConsts<L>,
+    onset: Option<L>,
+) -> (L, L, L) {
     let sqrtval = (r_eff * deltan).sqrt();
     let kn = c.kn_coef * sqrtval;
     let kt = c.kt_coef * sqrtval;
-    let root = (m_eff * sqrtval).sqrt();
+    let mut root = (m_eff * sqrtval).sqrt();
+    if let Some(dt) = onset {
+        let travel = vn.abs() * dt;
+        let a = deltan / travel;
+        // False for NaN (no relative motion and no overlap): no weight.
+        let near = a.lt(L::splat(isa, 1.0));
+        if L::may_any(near) {
+            let s = |k: usize| L::splat(isa, ONSET_G[k]);
+            let g = (((s(4) * a + s(3)) * a + s(2)) * a + s(1)) * a + s(0);
+            root = L::select(near, g * (m_eff * (r_eff * travel).sqrt()).sqrt(), root);
+        }
+    }
     let gamman = c.gn_coef * root;
     let gammat = c.gt_coef * root;
     let fn_raw = kn * deltan - gamman * vn;
@@ -84,6 +118,12 @@ pub fn hertz_normal<L: Lanes>(isa: L::Isa, limit: bool, deltan: L, vn: L, r_eff:
 
 /// The tangential history law (`tangential::history`): the tangential force, the new shear, and
 /// where the contact slides. `vn` = vr . en.
+///
+/// `second_order` (the second-order integrator, whose velocities are end-of-step estimates): the
+/// stored history is the sum of dt vtr over the contact's steps, and the spring's displacement is
+/// that minus dt/2 vtr (the trapezoidal rule for the integral of vtr); the Coulomb cap applies to
+/// the displacement, and the history stored is the capped displacement plus dt/2 vtr. Without it
+/// the history is the displacement (the midpoint rule on half-step velocities, as LIGGGHTS).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn tangential<L: Lanes>(
@@ -96,6 +136,7 @@ pub fn tangential<L: Lanes>(
     fn_: L,
     shear: [L; 3],
     dt: L,
+    second_order: bool,
 ) -> ([L; 3], [L; 3], L::Mask) {
     let vt = sub3(k.vr, scale3(k.en, vn));
     let wr = add3(scale3(k.omega_i, k.cri), scale3(k.omega_j, k.crj));
@@ -103,6 +144,10 @@ pub fn tangential<L: Lanes>(
     let mut s = add3(shear, scale3(vtr, dt));
     let rsht = dot3(s, k.en);
     s = sub3(s, scale3(k.en, rsht));
+    let half_step = if second_order { Some(scale3(vtr, L::splat(isa, 0.5) * dt)) } else { None };
+    if let Some(h) = half_step {
+        s = sub3(s, h);
+    }
     let shrmag = dot3(s, s).sqrt();
     let ft0 = scale3(s, -kt);
     let ft_shear = kt * shrmag;
@@ -125,10 +170,14 @@ pub fn tangential<L: Lanes>(
             s_out[q] = L::select(slide_nonzero, s_slide[q], s[q]);
         }
     }
+    if let Some(h) = half_step {
+        s_out = add3(s_out, h);
+    }
     (ft, s_out, slide)
 }
 
-/// One contact (`HERTZ`: the Hertz law, else the law in `law`); updates `shear` if `TANGENTIAL`.
+/// One contact (`HERTZ`: the Hertz law, else the law in `law`); updates `shear` if `TANGENTIAL`
+/// (`second_order`: the onset weight of `hertz_normal` and the history rule of `tangential`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn contact<const TANGENTIAL: bool, const HERTZ: bool>(
@@ -139,10 +188,11 @@ pub fn contact<const TANGENTIAL: bool, const HERTZ: bool>(
     p: &PairProps,
     shear: &mut V,
     dt: f64,
+    second_order: bool,
 ) -> Out {
     let vn = dot3(k.vr, k.en);
     let (fn_, kt, gammat) = if HERTZ {
-        hertz_normal::<f64>(Scalar, limit, k.deltan, vn, k.r_eff, k.m_eff, c)
+        hertz_normal::<f64>(Scalar, limit, k.deltan, vn, k.r_eff, k.m_eff, c, if second_order { Some(dt) } else { None })
     } else {
         let cv = match law {
             NormalLaw::Hooke { characteristic_velocity } => characteristic_velocity,
@@ -154,7 +204,7 @@ pub fn contact<const TANGENTIAL: bool, const HERTZ: bool>(
     let mut force = scale3(k.en, fn_);
     let mut tor = [0.0; 3];
     if TANGENTIAL {
-        let (ft, s, _) = tangential::<f64>(Scalar, k, vn, kt, gammat, c.mu, fn_, *shear, dt);
+        let (ft, s, _) = tangential::<f64>(Scalar, k, vn, kt, gammat, c.mu, fn_, *shear, dt, second_order);
         *shear = s;
         force = add3(force, ft);
         tor = cross3(k.en, ft);
@@ -219,8 +269,8 @@ mod tests {
                         let mut s = shear0;
                         let c = LawConsts::new(p);
                         let o = match law {
-                            NormalLaw::Hertz => contact::<true, true>(law, limit, &k, &c, p, &mut s, 1e-5),
-                            _ => contact::<true, false>(law, limit, &k, &c, p, &mut s, 1e-5),
+                            NormalLaw::Hertz => contact::<true, true>(law, limit, &k, &c, p, &mut s, 1e-5, false),
+                            _ => contact::<true, false>(law, limit, &k, &c, p, &mut s, 1e-5, false),
                         };
                         assert_eq!(v(o.force), r.force);
                         assert_eq!(v(scale3(o.tor, -k.cri)), r.torque_i);

@@ -255,19 +255,47 @@ fn batched<const TANGENTIAL: bool, const PERIODIC: bool, const MULTI_MATERIAL: b
         }
         phase!(2);
         bt.n = n;
-        let (limit, dt) = (c.limit, c.dt);
+        let (limit, dt, second_order) = (c.limit, c.dt, c.second_order);
         match evaluation {
             // SAFETY: `Evaluation::resolve` gives this form only where the processor has AVX-512F/VL.
             #[cfg(target_arch = "x86_64")]
             Evaluation::Avx512 => unsafe {
-                lanes::evaluate_avx512::<TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(&mut bt, &consts0, r0, r_eff0, m_eff0, limit, dt)
+                lanes::evaluate_avx512::<TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(
+                    &mut bt,
+                    &consts0,
+                    r0,
+                    r_eff0,
+                    m_eff0,
+                    limit,
+                    dt,
+                    second_order,
+                )
             },
             // SAFETY: as above, for AVX2.
             #[cfg(target_arch = "x86_64")]
             Evaluation::Avx2 => unsafe {
-                lanes::evaluate_avx2::<TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(&mut bt, &consts0, r0, r_eff0, m_eff0, limit, dt)
+                lanes::evaluate_avx2::<TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(
+                    &mut bt,
+                    &consts0,
+                    r0,
+                    r_eff0,
+                    m_eff0,
+                    limit,
+                    dt,
+                    second_order,
+                )
             },
-            _ => lanes::evaluate::<f64, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(Scalar, &mut bt, &consts0, r0, r_eff0, m_eff0, limit, dt),
+            _ => lanes::evaluate::<f64, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(
+                Scalar,
+                &mut bt,
+                &consts0,
+                r0,
+                r_eff0,
+                m_eff0,
+                limit,
+                dt,
+                second_order,
+            ),
         }
         #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
         if TANGENTIAL {

@@ -284,6 +284,7 @@ pub(super) fn evaluate<L: Lanes, const TANGENTIAL: bool, const MULTI_MATERIAL: b
     m_eff0: f64,
     limit: bool,
     dt: f64,
+    second_order: bool,
 ) {
     const { assert!(BATCH.is_multiple_of(L::N)) };
     let n = bt.n.min(BATCH);
@@ -324,13 +325,14 @@ pub(super) fn evaluate<L: Lanes, const TANGENTIAL: bool, const MULTI_MATERIAL: b
         let en = scale3(ld3(&bt.d), inv_r);
         let vr = ld3(&bt.vr);
         let vn = dot3(vr, en);
-        let (fn_, kt, gammat) = hertz_normal::<L>(isa, limit, deltan, vn, r_eff, m_eff, &consts);
+        let (fn_, kt, gammat) =
+            hertz_normal::<L>(isa, limit, deltan, vn, r_eff, m_eff, &consts, if second_order { Some(dtv) } else { None });
         let mut force = scale3(en, fn_);
         let cri = ri - half * deltan;
         let crj = if POLYDISPERSE { rj - half * deltan } else { cri };
         if TANGENTIAL {
             let k = Kin { en, deltan, vr, omega_i: ld3(&bt.oi), omega_j: ld3(&bt.oj), cri, crj, r_eff, m_eff };
-            let (ft, s, _slide) = tangential::<L>(isa, &k, vn, kt, gammat, consts.mu, fn_, ld3(&bt.shear), dtv);
+            let (ft, s, _slide) = tangential::<L>(isa, &k, vn, kt, gammat, consts.mu, fn_, ld3(&bt.shear), dtv, second_order);
             #[cfg(all(feature = "phase-timing", target_arch = "x86_64"))]
             st(&mut bt.slide, L::and(_slide, one));
             st3(&mut bt.shear, s);
@@ -369,10 +371,11 @@ pub(super) unsafe fn evaluate_avx2<const TANGENTIAL: bool, const MULTI_MATERIAL:
     m_eff0: f64,
     limit: bool,
     dt: f64,
+    second_order: bool,
 ) {
     // SAFETY: the caller's contract.
     let isa = unsafe { Avx2::new_unchecked() };
-    evaluate::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(isa, bt, c0, r0, r_eff0, m_eff0, limit, dt)
+    evaluate::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(isa, bt, c0, r0, r_eff0, m_eff0, limit, dt, second_order)
 }
 
 /// `evaluate_avx2` compiled for AVX-512F/VL: the same 256-bit operations with 32 vector registers
@@ -391,10 +394,11 @@ pub(super) unsafe fn evaluate_avx512<const TANGENTIAL: bool, const MULTI_MATERIA
     m_eff0: f64,
     limit: bool,
     dt: f64,
+    second_order: bool,
 ) {
     // SAFETY: the caller's contract.
     let isa = unsafe { Avx2::new_unchecked() };
-    evaluate::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(isa, bt, c0, r0, r_eff0, m_eff0, limit, dt)
+    evaluate::<F64x4, TANGENTIAL, MULTI_MATERIAL, POLYDISPERSE>(isa, bt, c0, r0, r_eff0, m_eff0, limit, dt, second_order)
 }
 
 #[cfg(test)]
@@ -455,13 +459,13 @@ mod tests {
                 let c0 = LawConsts::new(&props[0]);
                 let mut results = vec![];
                 let mut scalar = Box::new(clone_batch(&bt));
-                evaluate::<f64, true, true, true>(Scalar, &mut scalar, &c0, 0.0, 0.0, 0.0, limit, dt);
+                evaluate::<f64, true, true, true>(Scalar, &mut scalar, &c0, 0.0, 0.0, 0.0, limit, dt, false);
                 results.push(scalar);
                 #[cfg(target_arch = "x86_64")]
                 if Avx2::detect().is_some() {
                     let mut four = Box::new(clone_batch(&bt));
                     // SAFETY: the processor has AVX2 (detected above).
-                    unsafe { evaluate_avx2::<true, true, true>(&mut four, &c0, 0.0, 0.0, 0.0, limit, dt) };
+                    unsafe { evaluate_avx2::<true, true, true>(&mut four, &c0, 0.0, 0.0, 0.0, limit, dt, false) };
                     results.push(four);
                 }
                 forms = results.len();

@@ -114,8 +114,14 @@ struct Ctx<'a> {
     mats: &'a MaterialTable,
     walls: &'a [Wall],
     x: &'a [Vec3],
+    /// The velocities and spins the contact laws see: the particles' (half-step) values, or their
+    /// end-of-step estimates where the integrator provides them (`Particles::v_end`).
     v: &'a [Vec3],
     omega: &'a [Vec3],
+    /// The velocities are end-of-step estimates (the second-order integrator): the tangential
+    /// history by the trapezoidal rule (`contact::fast::tangential`) and the damping's onset weight
+    /// (`contact::fast::hertz_normal`).
+    second_order: bool,
     radius: &'a [f64],
     mass: &'a [f64],
     material: &'a [u32],
@@ -253,6 +259,7 @@ fn run<const TANGENTIAL: bool, const PERIODIC: bool, const GRAVITY: bool, const 
         });
     }
     let (r0, m0) = if n > 0 { (p.radius[0], p.mass[0]) } else { (0.0, 0.0) };
+    let end = !p.v_end.is_empty();
     let ctx = Ctx {
         law,
         limit,
@@ -262,8 +269,9 @@ fn run<const TANGENTIAL: bool, const PERIODIC: bool, const GRAVITY: bool, const 
         mats,
         walls,
         x: &p.x,
-        v: &p.v,
-        omega: &p.omega,
+        v: if end { &p.v_end } else { &p.v },
+        omega: if end { &p.omega_end } else { &p.omega },
+        second_order: end,
         radius: &p.radius,
         mass: &p.mass,
         material: &p.material,

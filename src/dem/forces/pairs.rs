@@ -92,7 +92,7 @@ pub(super) fn pairs<
                 // the law does not touch this one.
                 let mut unused: V = [0.0; 3];
                 let shear = if TANGENTIAL { &mut *(c.shear.0.add(k) as *mut V) } else { &mut unused };
-                let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+                let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt, c.second_order);
                 fi = add3(fi, cf.force);
                 sub_from(c.f.0.add(j), cf.force);
                 if TANGENTIAL {
@@ -174,7 +174,7 @@ pub(super) fn wall_contacts<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, 
         let mut unused: V = [0.0; 3];
         // SAFETY: as above.
         let shear = if TANGENTIAL { unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) } } else { &mut unused };
-        let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+        let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt, c.second_order);
         // SAFETY: particle i (< n) belongs to this slab.
         unsafe { add_to(c.f.0.add(i), cf.force) };
         if TANGENTIAL {
