@@ -3,7 +3,7 @@
 
     python3 bench/plot_accuracy.py [DIR]        (default DIR: docs/accuracy)
 
-Reads work_precision.csv, work_precision_ensemble.csv, stress.csv and long_run.csv (whichever exist)
+Reads work_precision.csv, work_precision_ensemble.csv, stress.csv, long_run.csv and order.csv (whichever exist)
 written by `cargo run --release -p dem-bench --bin accuracy -- <command>`, and writes the PNGs next
 to them. Needs python3 with matplotlib and numpy only.
 """
@@ -46,6 +46,23 @@ def save(fig, name):
     print("wrote", os.path.join(DIR, name))
 
 
+# The impact scenes of the work-precision study and their cases in order.csv (`accuracy order`),
+# whose second-order scheme is drawn into the same panels.
+SECOND_ORDER_CASES = {"impact": "pair_e0.9_friction", "wall_impact": "wall_e0.9_friction",
+                      "impact_elastic": "pair_e1_friction", "impact_e0.5": "pair_e0.5_friction"}
+
+
+def second_order_curves(ax, scene):
+    rows = read("order.csv")
+    case = SECOND_ORDER_CASES.get(scene)
+    if not rows or not case:
+        return
+    rs = sorted([r for r in rows if r["case"] == case and r["integrator"] == "second_order"], key=lambda r: num(r["fraction_h"]))
+    for c, metric in enumerate(["duration", "max_overlap", "rebound"]):
+        ax.loglog([num(r["fraction_h"]) for r in rs], [num(r[metric + "_max"]) for r in rs], "--", lw=1.2,
+                  color=COLORS[c % len(COLORS)], label=metric + ", second_order")
+
+
 def work_precision():
     rows = read("work_precision.csv")
     if not rows:
@@ -80,6 +97,8 @@ def work_precision():
                 if failed and c == 0:
                     fx = [num(r[xkey]) for r in failed]
                     ax.plot(fx, [3.0] * len(fx), "kx", ms=5, label="run failed")
+            if xkey == "fraction_hertz":
+                second_order_curves(ax, scene)
             if mark_default:
                 ax.axvline(DEFAULT_FRACTION, color="k", ls=":", lw=1.2)
                 ax.text(DEFAULT_FRACTION, 1e-6, " default 0.1", rotation=90, va="bottom", fontsize=8)
@@ -93,7 +112,8 @@ def work_precision():
             ax.legend(fontsize=7, loc="lower right" if mark_default else "upper right")
         for k in range(len(scenes), nrows * cols):
             axes[k // cols][k % cols].axis("off")
-        fig.suptitle("Work-precision: star = dt_limit at the default thresholds; x = run failed (beyond stability)", fontsize=10)
+        fig.suptitle("Work-precision: star = dt_limit at the default thresholds; x = run failed (beyond stability)"
+                     + ("; dashed: integrator = second_order (largest error over 16 touch positions, order.csv)" if xkey == "fraction_hertz" else ""), fontsize=10)
         save(fig, fname)
 
     panel_plot("cpu_seconds", "run time (CPU s, one thread)", "work_precision_time.png", False)
