@@ -456,6 +456,7 @@ pub fn finalize_par<const TANGENTIAL: bool>(p: &mut Particles, dt: f64, slabs: &
 /// forces and torques from that particle on are the step's, for the error report. `uniform`: every
 /// particle has the same mass and radius (a monodisperse single-density scene), so the AVX2 groups
 /// take the constants once instead of loading them per particle (same values, same bits).
+#[allow(clippy::too_many_arguments)]
 pub fn fused_par<const TANGENTIAL: bool>(
     p: &mut Particles,
     x_build: &[Vec3],

@@ -236,9 +236,10 @@ def check_max_particle_steps(fmu_path, log):
 
 
 def check_integrator(fmu_path, log):
-    # The head-on impact at e = 0.9 through its contact (t_c is about 10 DEM steps at dt = 1e-5):
-    # the rebound's kinetic energy is e^2 times the impact's. The second-order scheme comes closer
-    # to it than LIGGGHTS' scheme; both keep the approach energy exactly.
+    # The head-on impact at e = 0.9 through its contact (about 50 DEM steps at dt = 1e-5): the
+    # rebound's kinetic energy is e^2 times the impact's. The schemes differ; the second-order one
+    # meets it to 1e-3 (its rebound speed error at 50 steps per contact is below 2e-4 wherever the
+    # touch falls within a step: docs/accuracy/order.csv).
     def kinetic(integrator):
         res = simulate(fmu_path, start_values={"scene": SMALL, "integrator": integrator}, stop_time=0.01,
                        output_interval=1e-3, logger=Log(), output=["kinetic_energy", "n_contacts"])
@@ -247,8 +248,8 @@ def check_integrator(fmu_path, log):
     k0, ligg = kinetic("liggghts")
     k0b, second = kinetic("second_order")
     assert k0 == k0b
-    want = 0.81 * k0
-    assert abs(second - want) < 0.2 * abs(ligg - want), (ligg / k0, second / k0)
+    assert ligg != second
+    assert abs(second / k0 - 0.81) < 1e-3, (ligg / k0, second / k0)
     with pytest.raises(FMICallException):
         simulate(fmu_path, start_values={"scene": SMALL, "integrator": "verlet"}, stop_time=0.001, logger=log)
     assert log.matching(fmi2Error, "'integrator' (String vr 17)", '"verlet" is not an integrator', '"liggghts" or "second_order"'), log.dump()
