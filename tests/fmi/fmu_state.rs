@@ -274,7 +274,8 @@ fn malformed_serialized_states_are_refused_and_change_nothing() {
         fmu_state::frame("{00000000-0000-0000-0000-000000000000}", fmu_state::FORMAT_VERSION, payload),
         "another FMU",
     ));
-    cases.push(("another version".into(), fmu_state::frame(GUID, fmu_state::FORMAT_VERSION + 1, payload), "format version 2"));
+    let next_version = format!("format version {}", fmu_state::FORMAT_VERSION + 1);
+    cases.push(("another version".into(), fmu_state::frame(GUID, fmu_state::FORMAT_VERSION + 1, payload), next_version.as_str()));
     // A length field that disagrees with the parts, with a right checksum.
     let mut lengths = good.clone();
     lengths[24] ^= 1;
