@@ -4,8 +4,8 @@
 //!
 //! `Integrator::SecondOrder` runs the same steps and also writes, in the pass that drifts, an
 //! estimate of the velocities at the end of the step (`end_estimate`: v(n+1/2) + dt/2 a(n) plus a
-//! share of the change of acceleration since the last step; likewise for the spins), which the
-//! force pass reads for its velocity-dependent terms (docs/physics.md).
+//! share of the change of acceleration since the last step; the spins omega(n+1/2) + dt/2
+//! torque/I), which the force pass reads for its velocity-dependent terms (docs/physics.md).
 //!
 //! `fused` runs the final half-kick of one step and the initial half-kick and drift of the next in
 //! one pass (both read the same forces): per particle the same operations in the same order as
@@ -23,7 +23,7 @@ pub enum Integrator {
     #[default]
     Liggghts,
     /// The same velocity Verlet steps; the contact forces at x(n+1) see end-of-step estimates of
-    /// the velocities and spins (`end_estimate`), the tangential history is integrated by the
+    /// the velocities (`end_estimate`) and spins, the tangential history is integrated by the
     /// trapezoidal rule on them, and the damping of a contact's first and last step is weighted
     /// for its delta^(1/4) onset (docs/physics.md, "Second-order contact integration").
     SecondOrder,
@@ -98,9 +98,10 @@ impl Ke4 {
 }
 
 /// First half-kick and drift of one contiguous range (plain slices, so the loops compile tight);
-/// the largest squared displacement since the last build. `END`: also the end-of-step estimates
-/// (`end_estimate`) into `v_end` (and `omega_end` with `TANGENTIAL`), which hold the previous
-/// step's estimates on entry.
+/// the largest squared displacement since the last build. `END`: also the end-of-step estimates:
+/// `end_estimate` into `v_end` (which holds the previous step's on entry), and with `TANGENTIAL`
+/// omega(n+1/2) + dt/2 torque/I into `omega_end` (the spins without the change-of-acceleration
+/// term: one stream less).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn initial_range<const TANGENTIAL: bool, const END: bool>(
@@ -144,7 +145,7 @@ fn initial_range<const TANGENTIAL: bool, const END: bool>(
             o.y += t.y * h;
             o.z += t.z * h;
             if END {
-                omega_end[i] = end_estimate(*o, omega_end[i], Vec3::new(t.x * h, t.y * h, t.z * h));
+                omega_end[i] = Vec3::new(o.x + t.x * h, o.y + t.y * h, o.z + t.z * h);
             }
         }
     }
@@ -326,7 +327,7 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool, co
             o.y += t.y * h;
             o.z += t.z * h;
             if END {
-                omega_end[i] = end_estimate(*o, omega_end[i], Vec3::new(t.x * h, t.y * h, t.z * h));
+                omega_end[i] = Vec3::new(o.x + t.x * h, o.y + t.y * h, o.z + t.z * h);
             }
             torque[i] = Vec3::zeros();
             i += 1;
@@ -1049,8 +1050,9 @@ mod simd {
                 kick(&mut o, &t, h);
                 store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
                 if END {
-                    let prev = load::<UNIFORM>(omega_end.as_ptr().add(i));
-                    store::<UNIFORM>(omega_end.as_mut_ptr().add(i), end_estimate(&o, &prev, &t, h));
+                    let mut oe = o;
+                    kick(&mut oe, &t, h);
+                    store::<UNIFORM>(omega_end.as_mut_ptr().add(i), oe);
                 }
                 store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
                 i += 4;
@@ -1215,7 +1217,7 @@ mod tests {
                     assert!(eq(args.0, &xa) && eq(args.1, &va) && eq(args.2, &oa), "end: n = {n}");
                     let prev = |k: usize| Vec3::new(1e-3 * k as f64, -2e-3, 0.5);
                     let want_v: Vec<Vec3> = (0..n).map(|k| end_estimate(va[k], prev(k), f[k] * (0.5 * 1e-5 * inv_mass[k]))).collect();
-                    let want_o: Vec<Vec3> = (0..n).map(|k| end_estimate(oa[k], prev(k), t[k] * (0.5 * 1e-5 * inv_inertia[k]))).collect();
+                    let want_o: Vec<Vec3> = (0..n).map(|k| oa[k] + t[k] * (0.5 * 1e-5 * inv_inertia[k])).collect();
                     assert!(eq(&v_end, &want_v) && eq(&o_end, &want_o), "end estimates: n = {n}");
                 }
             }
