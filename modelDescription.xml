@@ -178,6 +178,9 @@
     <!-- 43 --><ScalarVariable name="fraction_r_used" valueReference="222" causality="output" variability="discrete" initial="calculated"
       description="Rayleigh fraction in force: fraction_r, or the one target_error selects">
       <Real/></ScalarVariable>
+    <!-- 44 --><ScalarVariable name="integrator" valueReference="17" causality="parameter" variability="fixed" initial="exact"
+      description="Time integration: &quot;liggghts&quot; (velocity Verlet as LIGGGHTS' nve/sphere; contact damping and friction at the half-step velocity: first order in dt on damped contacts) or &quot;second_order&quot; (the same steps, contact damping and friction at an end-of-step velocity estimate: second order)">
+      <String start="liggghts"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>

@@ -215,6 +215,13 @@ pub fn check_world(w: &World) -> Result<(), String> {
             return Err(format!("{name} has {len} entries for {n} particles"));
         }
     }
+    // The end-of-step estimates exist exactly with the second-order integrator.
+    let ends = if w.integrator() == crate::dem::integrator::Integrator::SecondOrder { n } else { 0 };
+    for (name, len) in [("v_end", p.v_end.len()), ("omega_end", p.omega_end.len())] {
+        if len != ends {
+            return Err(format!("{name} has {len} entries for {n} particles with the {} integrator", w.integrator().name()));
+        }
+    }
     let m = w.materials.materials.len();
     if w.materials.pairs.len() != m * m {
         return Err(format!("{} pair entries for {m} materials", w.materials.pairs.len()));

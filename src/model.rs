@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::accuracy_target;
+use crate::dem::integrator::Integrator;
 use crate::dem::scene;
 use crate::dem::world::World;
 use crate::monitor::{Check, Monitor, MonitorSettings};
@@ -35,6 +36,8 @@ pub struct Params {
     /// 0 = off; else the relative contact error the fractions in force are chosen for
     /// (`crate::accuracy_target`).
     pub target_error: f64,
+    /// The time integration scheme, by name (`Integrator::parse`).
+    pub integrator: String,
 }
 
 /// Input values (causality = input).
@@ -420,7 +423,7 @@ impl Model {
 
     /// The integrator whose work-precision relation `target_error` uses.
     pub fn integrator(&self) -> &str {
-        "liggghts"
+        &self.params.integrator
     }
 
     /// The fractions in force for `world`: the parameters, or with `target_error` > 0 those of the
@@ -452,7 +455,9 @@ impl Model {
 
     /// As `initialize`, with an already resolved scene (tests, benchmarks).
     pub fn initialize_scene(&mut self, scene: &scene::Scene) -> Result<Outcome, ModelError> {
+        let integrator = Integrator::parse(&self.params.integrator).map_err(|e| ModelError::new(format!("integrator: {e}")))?;
         let mut world = World::new(scene, self.params.skin).map_err(|e| ModelError::new(format!("{}: {}", scene.source, e)))?;
+        world.set_integrator(integrator);
         world.check_neighbors = self.params.check_neighbors;
         world.set_threads(self.params.threads.max(0) as usize);
         world.set_wall_velocity(self.inputs.wall_velocity);

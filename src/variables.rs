@@ -203,6 +203,7 @@ pub fn get(model: &Model, var: Var) -> Value<'_> {
         Var::CheckNeighbors => Value::Boolean(p.check_neighbors),
         Var::Threads => Value::Integer(p.threads),
         Var::MaxParticleSteps => Value::Real(p.max_particle_steps),
+        Var::Integrator => Value::String(&p.integrator),
         Var::WallVelocity => Value::Real(i.wall_velocity),
         Var::FractionRayleigh => Value::Real(o.fraction_rayleigh),
         Var::FractionHertz => Value::Real(o.fraction_hertz),
@@ -286,6 +287,7 @@ pub fn validate(var: Var, value: &Value<'_>) -> Result<(), String> {
         (Var::Scene, Value::String(s)) if s.trim().is_empty() => {
             Err(format!("{var}: must not be empty (a built-in scene name or the path of a scene file)"))
         }
+        (Var::Integrator, Value::String(s)) => crate::dem::integrator::Integrator::parse(s).map(|_| ()).map_err(|e| format!("{var}: {e}")),
         _ => Ok(()),
     }
 }
@@ -334,6 +336,10 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         Var::CheckNeighbors => put!(p.check_neighbors, Boolean),
         Var::Threads => put!(p.threads, Integer),
         Var::MaxParticleSteps => put!(p.max_particle_steps, Real),
+        Var::Integrator => match value {
+            Value::String(s) => p.integrator = s.to_owned(),
+            _ => return Err(mismatch()),
+        },
         Var::WallVelocity => put!(i.wall_velocity, Real),
         Var::WallAngularVelocity => put!(i.wall_angular_velocity, Real),
         Var::AutoStep => put!(p.auto_step, Boolean),
@@ -359,11 +365,9 @@ pub fn set(model: &mut Model, var: Var, value: Value<'_>) -> Result<(), String> 
         | Var::NSteps
         | Var::WallTorque
         | Var::WallAngle => return Err(format!("{var} is an output and cannot be set")),
-        | Var::DtMinUsed
-        | Var::DtMaxUsed
-        | Var::NStepsInterval
-        | Var::FractionHUsed
-        | Var::FractionRUsed => return Err(format!("{var} is an output and cannot be set")),
+        Var::DtMinUsed | Var::DtMaxUsed | Var::NStepsInterval | Var::FractionHUsed | Var::FractionRUsed => {
+            return Err(format!("{var} is an output and cannot be set"))
+        }
     }
     Ok(())
 }
@@ -479,6 +483,7 @@ mod tests {
             },
             (BaseType::Integer, Value::Integer(v)) => Value::Integer(v + 1 + k as i32),
             (BaseType::Boolean, Value::Boolean(v)) => Value::Boolean(!v),
+            (BaseType::String, _) if var == Var::Integrator => Value::String("second_order"),
             (BaseType::String, _) => Value::String(NAMES[k % NAMES.len()]),
             _ => unreachable!(),
         }
@@ -487,7 +492,7 @@ mod tests {
     #[test]
     fn every_settable_variable_maps_to_its_own_field() {
         let settable: Vec<Var> = Var::all().filter(|v| matches!(v.info().causality, Causality::Parameter | Causality::Input)).collect();
-        assert_eq!(settable.len(), 18);
+        assert_eq!(settable.len(), 19);
         for (k, &var) in settable.iter().enumerate() {
             let mut m = new_model();
             let before: Vec<String> = Var::all().map(|v| format!("{:?}", get(&m, v))).collect();
@@ -545,6 +550,8 @@ mod tests {
             (Var::Nevery, Value::Integer(0), "min"),
             (Var::Scene, Value::String(""), "empty"),
             (Var::Scene, Value::String("  "), "empty"),
+            (Var::Integrator, Value::String("verlet"), "\"liggghts\" or \"second_order\""),
+            (Var::Integrator, Value::String("Second_Order"), "not an integrator"),
             (Var::Dt, Value::Integer(1), "is a Real"),
             (Var::Safety, Value::Real(0.0), "greater than 0"),
             (Var::Safety, Value::Real(1.5), "max"),

@@ -29,6 +29,7 @@ fn params(dt: f64) -> Params {
         auto_step: false,
         safety: 0.9,
         target_error: 0.0,
+        integrator: "liggghts".into(),
     }
 }
 

@@ -460,13 +460,13 @@ fn wall_normals_of_any_length() {
 /// What the world finds wrong before any step is the scene's doing, and says so.
 #[test]
 fn initial_state_errors_blame_the_scene() {
-    use dem_step_monitor::model::Model;
     let cut = BASE.find("[[particles]]").unwrap();
     let dir = TempDir::new("initial");
     let path = dir.0.join("i.toml");
     let two = "[[particles]]\nposition = [0.02, 0.02, 0.05]\nradius = 0.002\n";
     std::fs::write(&path, format!("{}{two}{two}", &BASE[..cut])).unwrap();
-    let mut m = Model::default();
+    // The XML start values, as a master's instance has them.
+    let mut m = dem_step_monitor::variables::new_model();
     m.params.scene = path.to_str().unwrap().to_string();
     let e = m.initialize(None).unwrap_err().message;
     has(&e, &["the initial state: particles 1 and 2 overlap by 4e-3 m, more than the smaller radius 2e-3 m (as the scene gives them: check its positions, radii and velocities)"]);

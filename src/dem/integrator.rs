@@ -2,6 +2,11 @@
 //! initial: v += dt/2 f/m, x += dt v, omega += dt/2 torque/I;
 //! final:   v += dt/2 f/m, omega += dt/2 torque/I.
 //!
+//! `Integrator::SecondOrder` runs the same steps and also writes, in the pass that drifts, an
+//! estimate of the velocities at the end of the step (`end_estimate`: v(n+1/2) + dt/2 a(n) plus a
+//! share of the change of acceleration since the last step; the spins omega(n+1/2) + dt/2
+//! torque/I), which the force pass reads for its velocity-dependent terms (docs/physics.md).
+//!
 //! `fused` runs the final half-kick of one step and the initial half-kick and drift of the next in
 //! one pass (both read the same forces): per particle the same operations in the same order as
 //! `finalize` followed by `initial`, so the same bits, with one pass over the arrays instead of two.
@@ -9,6 +14,56 @@
 use crate::dem::forces::{Exec, SharedMut};
 use crate::dem::particles::{Particles, INERTIA};
 use crate::math::Vec3;
+
+/// The time integration scheme (the FMU parameter `integrator`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Integrator {
+    /// LIGGGHTS' `fix nve/sphere` with `pair gran`: the contact forces at x(n+1) see the half-step
+    /// velocities v(n+1/2).
+    #[default]
+    Liggghts,
+    /// The same velocity Verlet steps; the contact forces at x(n+1) see end-of-step estimates of
+    /// the velocities (`end_estimate`) and spins, the tangential history is integrated by the
+    /// trapezoidal rule on them, and the damping of a contact's first and last step is weighted
+    /// for its delta^(1/4) onset (docs/physics.md, "Second-order contact integration").
+    SecondOrder,
+}
+
+impl Integrator {
+    /// The values of the FMU parameter, in the order of the variants.
+    pub const NAMES: [&'static str; 2] = ["liggghts", "second_order"];
+
+    /// The scheme of a parameter value (exact, lower-case names).
+    pub fn parse(name: &str) -> Result<Integrator, String> {
+        match name {
+            "liggghts" => Ok(Integrator::Liggghts),
+            "second_order" => Ok(Integrator::SecondOrder),
+            other => Err(format!("{other:?} is not an integrator of this FMU: use \"liggghts\" or \"second_order\"")),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Liggghts => Self::NAMES[0],
+            Integrator::SecondOrder => Self::NAMES[1],
+        }
+    }
+}
+
+/// The weight of the change of acceleration in `end_estimate` (below 1, so that an error in a
+/// stored estimate dies out: it is carried to the next estimate times -ACCEL_TREND).
+pub const ACCEL_TREND: f64 = 0.75;
+
+/// The end-of-step estimate of a velocity (or spin) from its half-step value `half` = v(n+1/2),
+/// the half-kick `kick` = dt/2 a(n) and the previous estimate `prev` = v(n-1/2) + dt/2 a(n-1):
+/// v(n+1/2) + dt/2 a(n) + ACCEL_TREND dt/2 (a(n) - a(n-1)), the last term from
+/// dt/2 a(n-1) = prev - v(n-1/2) = prev - half + 2 kick. Per component
+/// ((half + kick) + ACCEL_TREND ((half - prev) - kick)), on every path.
+#[inline(always)]
+fn end_estimate(half: Vec3, prev: Vec3, kick: Vec3) -> Vec3 {
+    let c = |h: f64, p: f64, k: f64| (h + k) + ACCEL_TREND * ((h - p) - k);
+    Vec3::new(c(half.x, prev.x, kick.x), c(half.y, prev.y, kick.y), c(half.z, prev.z, kick.z))
+}
 
 /// `m.max(x)` for a non-NaN running maximum m (x NaN leaves m): one compare-select instead of
 /// `f64::max`'s NaN handling on both operands.
@@ -44,10 +99,13 @@ impl Ke4 {
 }
 
 /// First half-kick and drift of one contiguous range (plain slices, so the loops compile tight);
-/// the largest squared displacement since the last build.
+/// the largest squared displacement since the last build. `END`: also the end-of-step estimates:
+/// `end_estimate` into `v_end` (which holds the previous step's on entry), and with `TANGENTIAL`
+/// omega(n+1/2) + dt/2 torque/I into `omega_end` (the spins without the change-of-acceleration
+/// term: one stream less).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn initial_range<const TANGENTIAL: bool>(
+fn initial_range<const TANGENTIAL: bool, const END: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -57,6 +115,8 @@ fn initial_range<const TANGENTIAL: bool>(
     inv_inertia: &[f64],
     xb: &[Vec3],
     dt: f64,
+    v_end: &mut [Vec3],
+    omega_end: &mut [Vec3],
 ) -> f64 {
     let half = 0.5 * dt;
     let n = x.len();
@@ -73,6 +133,9 @@ fn initial_range<const TANGENTIAL: bool>(
         xi.z += vi.z * dt;
         let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
         m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
+        if END {
+            v_end[i] = end_estimate(*vi, v_end[i], Vec3::new(fi.x * h, fi.y * h, fi.z * h));
+        }
     }
     if TANGENTIAL {
         let (omega, torque, inv_inertia) = (&mut omega[..n], &torque[..n], &inv_inertia[..n]);
@@ -82,6 +145,9 @@ fn initial_range<const TANGENTIAL: bool>(
             o.x += t.x * h;
             o.y += t.y * h;
             o.z += t.z * h;
+            if END {
+                omega_end[i] = Vec3::new(o.x + t.x * h, o.y + t.y * h, o.z + t.z * h);
+            }
         }
     }
     m
@@ -152,10 +218,11 @@ pub struct FusedStats {
 /// (the step has blown up and will be reported), the rest of the range gets the final half-kick
 /// only, so the first non-finite particle is reported with its full-step state. `AVX2`: whole
 /// groups of four particles with AVX2 first (`simd`: the same operations lane by lane, the kinetic
-/// energy still summed particle by particle), the rest one at a time.
+/// energy still summed particle by particle), the rest one at a time. `END`: also the end-of-step
+/// estimates of `initial_range` (the particles that got the initial half-kick).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
+fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool, const END: bool>(
     x: &mut [Vec3],
     v: &mut [Vec3],
     omega: &mut [Vec3],
@@ -168,6 +235,8 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
     xb: &[Vec3],
     dt: f64,
     gravity: Vec3,
+    v_end: &mut [Vec3],
+    omega_end: &mut [Vec3],
 ) -> FusedStats {
     let half = 0.5 * dt;
     let n = x.len();
@@ -180,7 +249,7 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
     if AVX2 {
         // SAFETY: AVX2 is only set where the processor has AVX2 (`fused_par`); UNIFORM only where
         // every particle has the same mass and radius.
-        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke) };
+        (i, max_speed_sq, m) = unsafe { simd::translational::<UNIFORM, END>(x, v, f, inv_mass, mass, xb, dt, gravity, &mut ke, v_end) };
     }
     while i < n {
         let h = half * inv_mass[i];
@@ -206,6 +275,9 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
         xi.z += vi.z * dt;
         let (dx, dy, dz) = (xi.x - bi.x, xi.y - bi.y, xi.z - bi.z);
         m = max_nan_ignored(m, dx * dx + dy * dy + dz * dz);
+        if END {
+            v_end[i] = end_estimate(*vi, v_end[i], Vec3::new(fi.x * h, fi.y * h, fi.z * h));
+        }
         // The next force pass starts from this (`forces::compute` with `reset_done`).
         f[i] = gravity * mass[i];
         i += 1;
@@ -236,7 +308,7 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
             // SAFETY: as above.
-            i = unsafe { simd::rotational::<UNIFORM>(omega, torque, inv_inertia, mass, radius, dt, &mut ke) };
+            i = unsafe { simd::rotational::<UNIFORM, END>(omega, torque, inv_inertia, mass, radius, dt, &mut ke, omega_end) };
         }
         while i < n {
             let h = half * inv_inertia[i];
@@ -255,6 +327,9 @@ fn fused_range<const TANGENTIAL: bool, const AVX2: bool, const UNIFORM: bool>(
             o.x += t.x * h;
             o.y += t.y * h;
             o.z += t.z * h;
+            if END {
+                omega_end[i] = Vec3::new(o.x + t.x * h, o.y + t.y * h, o.z + t.z * h);
+            }
             torque[i] = Vec3::zeros();
             i += 1;
         }
@@ -312,19 +387,32 @@ fn per_block<R: Send>(n: usize, exec: &Exec, f: &(dyn Fn(usize, usize) -> R + Sy
 }
 
 /// First half-kick and drift over the blocks (in parallel where the executor has threads); the
-/// largest squared displacement since the last build.
-pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, exec: &Exec) -> f64 {
+/// largest squared displacement since the last build. `end`: also the end-of-step estimates into
+/// `p.v_end` and `p.omega_end` (which then have one entry per particle).
+pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, exec: &Exec, end: bool) -> f64 {
+    if end {
+        initial_blocks::<TANGENTIAL, true>(p, x_build, dt, exec)
+    } else {
+        initial_blocks::<TANGENTIAL, false>(p, x_build, dt, exec)
+    }
+}
+
+fn initial_blocks<const TANGENTIAL: bool, const END: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64, exec: &Exec) -> f64 {
+    assert!(!END || (p.v_end.len() == p.len() && p.omega_end.len() == p.len()), "end-of-step arrays not allocated");
     let n = p.len();
     if n <= BLOCK || exec.threads() <= 1 {
-        return initial::<TANGENTIAL>(p, x_build, dt);
+        return initial::<TANGENTIAL, END>(p, x_build, dt);
     }
     let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
+    let (ve, oe) = (SharedMut(p.v_end.as_mut_ptr()), SharedMut(p.omega_end.as_mut_ptr()));
     let (f, t, im, ii) = (&p.f, &p.torque, &p.inv_mass, &p.inv_inertia);
     let parts = per_block(n, exec, &|a, b| {
-        let (x, v, o) = (x, v, o);
-        // SAFETY: blocks are disjoint particle ranges.
+        let (x, v, o, ve, oe) = (x, v, o, ve, oe);
+        let end_len = if END { b - a } else { 0 };
+        // SAFETY: blocks are disjoint particle ranges (and without END the end arrays are taken
+        // as empty).
         unsafe {
-            initial_range::<TANGENTIAL>(
+            initial_range::<TANGENTIAL, END>(
                 range_mut(x, a, b - a),
                 range_mut(v, a, b - a),
                 range_mut(o, a, b - a),
@@ -334,6 +422,8 @@ pub fn initial_par<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], 
                 &ii[a..b],
                 &x_build[a..b],
                 dt,
+                range_mut(ve, if END { a } else { 0 }, end_len),
+                range_mut(oe, if END && TANGENTIAL { a } else { 0 }, if TANGENTIAL { end_len } else { 0 }),
             )
         }
     });
@@ -389,6 +479,7 @@ pub fn finalize_par<const TANGENTIAL: bool>(p: &mut Particles, dt: f64, exec: &E
 /// forces and torques from that particle on are the step's, for the error report. `uniform`: every
 /// particle has the same mass and radius (a monodisperse single-density scene), so the AVX2 groups
 /// take the constants once instead of loading them per particle (same values, same bits).
+#[allow(clippy::too_many_arguments)]
 pub fn fused_par<const TANGENTIAL: bool>(
     p: &mut Particles,
     x_build: &[Vec3],
@@ -396,13 +487,14 @@ pub fn fused_par<const TANGENTIAL: bool>(
     exec: &Exec,
     gravity: Vec3,
     uniform: bool,
+    end: bool,
 ) -> (KickStats, f64, bool) {
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
     let simd = false;
     #[allow(clippy::too_many_arguments)]
-    fn range<const TANGENTIAL: bool>(
+    fn range<const TANGENTIAL: bool, const END: bool>(
         simd: bool,
         uniform: bool,
         x: &mut [Vec3],
@@ -417,20 +509,83 @@ pub fn fused_par<const TANGENTIAL: bool>(
         xb: &[Vec3],
         dt: f64,
         gravity: Vec3,
+        ve: &mut [Vec3],
+        oe: &mut [Vec3],
     ) -> FusedStats {
         match (simd, uniform) {
-            (true, true) => {
-                fused_range::<TANGENTIAL, true, true>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
-            }
-            (true, false) => {
-                fused_range::<TANGENTIAL, true, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity)
-            }
-            _ => fused_range::<TANGENTIAL, false, false>(x, v, omega, f, torque, inv_mass, inv_inertia, mass, radius, xb, dt, gravity),
+            (true, true) => fused_range::<TANGENTIAL, true, true, END>(
+                x,
+                v,
+                omega,
+                f,
+                torque,
+                inv_mass,
+                inv_inertia,
+                mass,
+                radius,
+                xb,
+                dt,
+                gravity,
+                ve,
+                oe,
+            ),
+            (true, false) => fused_range::<TANGENTIAL, true, false, END>(
+                x,
+                v,
+                omega,
+                f,
+                torque,
+                inv_mass,
+                inv_inertia,
+                mass,
+                radius,
+                xb,
+                dt,
+                gravity,
+                ve,
+                oe,
+            ),
+            _ => fused_range::<TANGENTIAL, false, false, END>(
+                x,
+                v,
+                omega,
+                f,
+                torque,
+                inv_mass,
+                inv_inertia,
+                mass,
+                radius,
+                xb,
+                dt,
+                gravity,
+                ve,
+                oe,
+            ),
         }
     }
+    assert!(!end || (p.v_end.len() == p.len() && p.omega_end.len() == p.len()), "end-of-step arrays not allocated");
+    #[allow(clippy::type_complexity)]
+    let run: fn(
+        bool,
+        bool,
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [Vec3],
+        &mut [Vec3],
+        &[f64],
+        &[f64],
+        &[f64],
+        &[f64],
+        &[Vec3],
+        f64,
+        Vec3,
+        &mut [Vec3],
+        &mut [Vec3],
+    ) -> FusedStats = if end { range::<TANGENTIAL, true> } else { range::<TANGENTIAL, false> };
     let n = p.len();
     let parts: Vec<FusedStats> = if n <= BLOCK {
-        vec![range::<TANGENTIAL>(
+        vec![run(
             simd,
             uniform,
             &mut p.x,
@@ -445,16 +600,21 @@ pub fn fused_par<const TANGENTIAL: bool>(
             x_build,
             dt,
             gravity,
+            &mut p.v_end,
+            &mut p.omega_end,
         )]
     } else {
         let (x, v, o) = (SharedMut(p.x.as_mut_ptr()), SharedMut(p.v.as_mut_ptr()), SharedMut(p.omega.as_mut_ptr()));
         let (f, t) = (SharedMut(p.f.as_mut_ptr()), SharedMut(p.torque.as_mut_ptr()));
+        let (ve, oe) = (SharedMut(p.v_end.as_mut_ptr()), SharedMut(p.omega_end.as_mut_ptr()));
         let (im, ii, mass, radius) = (&p.inv_mass, &p.inv_inertia, &p.mass, &p.radius);
         per_block(n, exec, &|a, b| {
-            let (x, v, o, f, t) = (x, v, o, f, t);
-            // SAFETY: blocks are disjoint particle ranges.
+            let (x, v, o, f, t, ve, oe) = (x, v, o, f, t, ve, oe);
+            let end_len = if end { b - a } else { 0 };
+            // SAFETY: blocks are disjoint particle ranges (and without `end` the end arrays are
+            // taken as empty).
             unsafe {
-                range::<TANGENTIAL>(
+                run(
                     simd,
                     uniform,
                     range_mut(x, a, b - a),
@@ -469,6 +629,8 @@ pub fn fused_par<const TANGENTIAL: bool>(
                     &x_build[a..b],
                     dt,
                     gravity,
+                    range_mut(ve, if end { a } else { 0 }, end_len),
+                    range_mut(oe, if end && TANGENTIAL { a } else { 0 }, if TANGENTIAL { end_len } else { 0 }),
                 )
             }
         })
@@ -489,8 +651,20 @@ pub fn fused_par<const TANGENTIAL: bool>(
 /// First half-kick and drift. Returns the largest squared displacement since the last neighbour
 /// build (`x_build`), for the skin/2 rebuild trigger.
 #[inline]
-pub fn initial<const TANGENTIAL: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64) -> f64 {
-    initial_range::<TANGENTIAL>(&mut p.x, &mut p.v, &mut p.omega, &p.f, &p.torque, &p.inv_mass, &p.inv_inertia, x_build, dt)
+pub fn initial<const TANGENTIAL: bool, const END: bool>(p: &mut Particles, x_build: &[Vec3], dt: f64) -> f64 {
+    initial_range::<TANGENTIAL, END>(
+        &mut p.x,
+        &mut p.v,
+        &mut p.omega,
+        &p.f,
+        &p.torque,
+        &p.inv_mass,
+        &p.inv_inertia,
+        x_build,
+        dt,
+        &mut p.v_end,
+        &mut p.omega_end,
+    )
 }
 
 /// What the final half-kick measures on the way (so no extra pass is needed).
@@ -656,6 +830,23 @@ mod simd {
         }
     }
 
+    /// `super::end_estimate` lane-wise (the kick f h as `kick` computes it).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn end_estimate(half: &[__m256d; 3], prev: &[__m256d; 3], f: &[__m256d; 3], h: __m256d) -> [__m256d; 3] {
+        // SAFETY: the caller upholds this function's contract (`# Safety`).
+        unsafe {
+            let trend = _mm256_set1_pd(super::ACCEL_TREND);
+            let mut out = [_mm256_setzero_pd(); 3];
+            for q in 0..3 {
+                let k = _mm256_mul_pd(f[q], h);
+                let d = _mm256_sub_pd(_mm256_sub_pd(half[q], prev[q]), k);
+                out[q] = _mm256_add_pd(_mm256_add_pd(half[q], k), _mm256_mul_pd(trend, d));
+            }
+            out
+        }
+    }
+
     /// The lane maxima of two running maxima, as the scalar pass folds them (`max_nan_ignored`).
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -744,7 +935,7 @@ mod simd {
     /// the same bits.
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
-    pub unsafe fn translational<const UNIFORM: bool>(
+    pub unsafe fn translational<const UNIFORM: bool, const END: bool>(
         x: &mut [Vec3],
         v: &mut [Vec3],
         f: &mut [Vec3],
@@ -754,11 +945,13 @@ mod simd {
         dt: f64,
         gravity: Vec3,
         ke: &mut Ke4,
+        v_end: &mut [Vec3],
     ) -> (usize, f64, f64) {
         // SAFETY: the caller upholds this function's contract (`# Safety`).
         unsafe {
             let n = x.len();
             assert!(v.len() >= n && f.len() >= n && inv_mass.len() >= n && mass.len() >= n && xb.len() >= n);
+            assert!(!END || v_end.len() >= n);
             let half = _mm256_set1_pd(0.5 * dt);
             let dtv = _mm256_set1_pd(dt);
             let inf = _mm256_set1_pd(f64::INFINITY);
@@ -808,6 +1001,10 @@ mod simd {
                 max_d = max_lanes(max_d, norm::<UNIFORM>(&d));
                 store::<UNIFORM>(v.as_mut_ptr().add(i), vi);
                 store::<UNIFORM>(x.as_mut_ptr().add(i), xi);
+                if END {
+                    let prev = load::<UNIFORM>(v_end.as_ptr().add(i));
+                    store::<UNIFORM>(v_end.as_mut_ptr().add(i), end_estimate(&vi, &prev, &fi, h));
+                }
                 // gravity * mass, component by component, as the scalar pass.
                 let reset = if UNIFORM { reset_u } else { [_mm256_mul_pd(g[0], mi), _mm256_mul_pd(g[1], mi), _mm256_mul_pd(g[2], mi)] };
                 store::<UNIFORM>(f.as_mut_ptr().add(i), reset);
@@ -823,7 +1020,8 @@ mod simd {
     /// `translational` (mass, radius and inverse moment of inertia of the first particle, taken
     /// once; the arrays as stored).
     #[target_feature(enable = "avx2")]
-    pub unsafe fn rotational<const UNIFORM: bool>(
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn rotational<const UNIFORM: bool, const END: bool>(
         omega: &mut [Vec3],
         torque: &mut [Vec3],
         inv_inertia: &[f64],
@@ -831,11 +1029,13 @@ mod simd {
         radius: &[f64],
         dt: f64,
         ke: &mut Ke4,
+        omega_end: &mut [Vec3],
     ) -> usize {
         // SAFETY: the caller upholds this function's contract (`# Safety`).
         unsafe {
             let n = omega.len();
             assert!(torque.len() >= n && inv_inertia.len() >= n && mass.len() >= n && radius.len() >= n);
+            assert!(!END || omega_end.len() >= n);
             let half = _mm256_set1_pd(0.5 * dt);
             let inertia_factor = _mm256_set1_pd(INERTIA);
             let inf = _mm256_set1_pd(f64::INFINITY);
@@ -869,6 +1069,11 @@ mod simd {
                 kev = _mm256_add_pd(kev, ev);
                 kick(&mut o, &t, h);
                 store::<UNIFORM>(omega.as_mut_ptr().add(i), o);
+                if END {
+                    let mut oe = o;
+                    kick(&mut oe, &t, h);
+                    store::<UNIFORM>(omega_end.as_mut_ptr().add(i), oe);
+                }
                 store::<UNIFORM>(torque.as_mut_ptr().add(i), [_mm256_setzero_pd(); 3]);
                 i += 4;
             }
@@ -917,11 +1122,12 @@ mod tests {
                         o[k].z = f64::INFINITY;
                     }
                 }
+                let (xc0, vc0, oc0) = (x.clone(), v.clone(), o.clone());
                 let (mut xa, mut va, mut oa) = (x.clone(), v.clone(), o.clone());
                 let (mut fa, mut ta, mut fb, mut tb) = (f.clone(), t.clone(), f.clone(), t.clone());
                 let (mut xc, mut vc, mut oc, mut fc, mut tc) = (x.clone(), v.clone(), o.clone(), f.clone(), t.clone());
                 let g = Vec3::new(0.0, -0.5, -9.81);
-                let a = fused_range::<true, false, false>(
+                let a = fused_range::<true, false, false, false>(
                     &mut xa,
                     &mut va,
                     &mut oa,
@@ -934,8 +1140,10 @@ mod tests {
                     &xb,
                     1e-5,
                     g,
+                    &mut [],
+                    &mut [],
                 );
-                let b = fused_range::<true, true, false>(
+                let b = fused_range::<true, true, false, false>(
                     &mut x,
                     &mut v,
                     &mut o,
@@ -948,11 +1156,13 @@ mod tests {
                     &xb,
                     1e-5,
                     g,
+                    &mut [],
+                    &mut [],
                 );
                 let bits = |s: &FusedStats| (s.max_speed_sq.to_bits(), s.ke2.to_bits(), s.max_disp_sq.to_bits(), s.stopped);
                 assert_eq!(bits(&a), bits(&b), "n = {n}, {poison:?}");
                 if uniform {
-                    let c = fused_range::<true, true, true>(
+                    let c = fused_range::<true, true, true, false>(
                         &mut xc,
                         &mut vc,
                         &mut oc,
@@ -965,6 +1175,8 @@ mod tests {
                         &xb,
                         1e-5,
                         g,
+                        &mut [],
+                        &mut [],
                     );
                     assert_eq!(bits(&a), bits(&c), "uniform: n = {n}, {poison:?}");
                     let eq = |p: &[Vec3], q: &[Vec3]| p.iter().zip(q).all(|(a, b)| (0..3).all(|c| a[c].to_bits() == b[c].to_bits()));
@@ -977,6 +1189,57 @@ mod tests {
                     assert!(fb.iter().zip(&mass).all(|(fi, &m)| *fi == g * m) && tb.iter().all(|t| *t == Vec3::zeros()), "reset: n = {n}");
                 }
                 assert_eq!(a.stopped, poison.is_some(), "n = {n}");
+                if poison.is_none() {
+                    // With the end-of-step estimates: the same state, and estimates with the bits
+                    // of `end_estimate` on every path.
+                    let (mut xe, mut ve, mut oe) = (xc0.clone(), vc0.clone(), oc0.clone());
+                    let (mut fe, mut te) = (f.clone(), t.clone());
+                    let mut v_end: Vec<Vec3> = (0..n).map(|k| Vec3::new(1e-3 * k as f64, -2e-3, 0.5)).collect();
+                    let mut o_end = v_end.clone();
+                    let mut args = (&mut xe, &mut ve, &mut oe, &mut fe, &mut te);
+                    let e = if uniform {
+                        fused_range::<true, true, true, true>(
+                            args.0,
+                            args.1,
+                            args.2,
+                            args.3,
+                            args.4,
+                            &inv_mass,
+                            &inv_inertia,
+                            &mass,
+                            &radius,
+                            &xb,
+                            1e-5,
+                            g,
+                            &mut v_end,
+                            &mut o_end,
+                        )
+                    } else {
+                        fused_range::<true, true, false, true>(
+                            args.0,
+                            args.1,
+                            args.2,
+                            args.3,
+                            args.4,
+                            &inv_mass,
+                            &inv_inertia,
+                            &mass,
+                            &radius,
+                            &xb,
+                            1e-5,
+                            g,
+                            &mut v_end,
+                            &mut o_end,
+                        )
+                    };
+                    args = (&mut xe, &mut ve, &mut oe, &mut fe, &mut te);
+                    assert_eq!(bits(&a), bits(&e), "end: n = {n}");
+                    assert!(eq(args.0, &xa) && eq(args.1, &va) && eq(args.2, &oa), "end: n = {n}");
+                    let prev = |k: usize| Vec3::new(1e-3 * k as f64, -2e-3, 0.5);
+                    let want_v: Vec<Vec3> = (0..n).map(|k| end_estimate(va[k], prev(k), f[k] * (0.5 * 1e-5 * inv_mass[k]))).collect();
+                    let want_o: Vec<Vec3> = (0..n).map(|k| oa[k] + t[k] * (0.5 * 1e-5 * inv_inertia[k])).collect();
+                    assert!(eq(&v_end, &want_v) && eq(&o_end, &want_o), "end estimates: n = {n}");
+                }
             }
         }
     }

@@ -5,6 +5,7 @@ pub mod auto_step;
 pub mod csv;
 pub mod exact;
 pub mod longrun;
+pub mod order;
 pub mod scenes;
 pub mod stress;
 pub mod target;

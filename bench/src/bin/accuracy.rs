@@ -9,6 +9,9 @@
 //! - `target-relation`: the work-precision relation behind `target_error`.
 //! - `target-check`: the impacts through the model with `auto_step` and `target_error`.
 //! - `auto-stress`: the stress scenes with `auto_step`; dt over time of the fast shaker.
+//! - `order`: the observed order of the two integrators on single damped impacts, both at the
+//!   default fractions, and their work-precision relation.
+//! - `energy-drift`: the elastic gas with each integrator.
 //!
 //! Results (CSV, Markdown summaries) go to `--out` (default docs/accuracy); `plot_accuracy.py`
 //! draws the PNGs from the CSVs.
@@ -16,7 +19,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use dem_bench::accuracy::{auto_step, longrun, stress, target, workprec};
+use dem_bench::accuracy::{auto_step, longrun, order, stress, target, workprec};
 use dem_testkit::stress::ContactCheck;
 
 #[derive(Parser)]
@@ -36,6 +39,15 @@ enum Command {
     WorkPrecision,
     /// The elastic gas and the damped bed at rest over many steps: energy drift and creep.
     LongRun {
+        /// Steps of each run.
+        #[arg(long, default_value_t = 1_000_000)]
+        steps: u64,
+    },
+    /// The observed order of the integrators on single damped impacts against the exact solution,
+    /// averaged over where in a step the first touch falls; their work-precision relation.
+    Order,
+    /// The elastic gas with each integrator: energy drift.
+    EnergyDrift {
         /// Steps of each run.
         #[arg(long, default_value_t = 1_000_000)]
         steps: u64,
@@ -82,6 +94,16 @@ fn main() -> std::io::Result<()> {
             let text = longrun::run_all(&cli.out, steps)?;
             println!("{text}");
             std::fs::write(cli.out.join("long_run_summary.md"), text)?;
+        }
+        Command::Order => {
+            let text = order::run_all(&cli.out)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("order_summary.md"), text)?;
+        }
+        Command::EnergyDrift { steps } => {
+            let text = order::gas_drift(&cli.out, steps)?;
+            println!("{text}");
+            std::fs::write(cli.out.join("energy_drift_summary.md"), text)?;
         }
         Command::Stress { scene, all_pairs } => {
             let contacts = if all_pairs { ContactCheck::AllPairs } else { ContactCheck::Cheap };

@@ -27,6 +27,7 @@ fn params(nevery: i32) -> Params {
         auto_step: false,
         safety: 0.9,
         target_error: 0.0,
+        integrator: "liggghts".into(),
     }
 }
 

@@ -94,7 +94,7 @@ pub(super) fn pairs<
                 // the law does not touch this one.
                 let mut unused: V = [0.0; 3];
                 let shear = if TANGENTIAL { &mut *(c.shear.0.add(k) as *mut V) } else { &mut unused };
-                let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+                let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt, c.second_order);
                 fi = add3(fi, cf.force);
                 if TANGENTIAL {
                     let tor_j = scale3(cf.tor, -crj);
@@ -175,7 +175,7 @@ pub(super) fn wall_contacts<const TANGENTIAL: bool, const MULTI_MATERIAL: bool, 
         let mut unused: V = [0.0; 3];
         // SAFETY: as above.
         let shear = if TANGENTIAL { unsafe { &mut *(c.wall_shear.0.add(k) as *mut V) } } else { &mut unused };
-        let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt);
+        let cf = fast::contact::<TANGENTIAL, HERTZ>(c.law, c.limit, &kin, &consts, props, shear, c.dt, c.second_order);
         let tor = if TANGENTIAL { scale3(cf.tor, -cri) } else { [0.0; 3] };
         // SAFETY: particle i (< n) belongs to this slab.
         unsafe { write::owner::<TANGENTIAL, DEFER>(c, sink, i, cf.force, tor) };
