@@ -261,6 +261,20 @@ def check_wall_velocity(fmu_path, log):
     assert b - a == pytest.approx(0.1 * 0.002, rel=1e-9)
 
 
+DRUM = os.path.join(os.path.dirname(__file__), "..", "..", "examples", "mesh_scenes", "drum.toml")
+
+
+def check_wall_angular_velocity(fmu_path, log):
+    # The driven drum turns at its own omega plus the input; the bed exerts a torque on it.
+    out = ["wall_angle", "wall_torque"]
+    a = simulate(fmu_path, start_values={"scene": DRUM}, stop_time=0.002, output_interval=1e-3, logger=log, output=out)
+    b = simulate(fmu_path, start_values={"scene": DRUM, "wall_angular_velocity": 1.5}, stop_time=0.002,
+                 output_interval=1e-3, logger=log, output=out)
+    assert a["wall_angle"][-1] == pytest.approx(4.2 * 0.002, rel=1e-9)
+    assert b["wall_angle"][-1] - a["wall_angle"][-1] == pytest.approx(1.5 * 0.002, rel=1e-9)
+    assert np.isfinite(b["wall_torque"]).all()
+
+
 def run_auto(fmu_path, log=None, **start):
     return simulate(fmu_path, start_values=start, stop_time=0.003, output_interval=1e-3, logger=log or Log(),
                     debug_logging=log is not None,
