@@ -20,8 +20,11 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root/fuzz"
 
 # -sanitizer=address is cargo-fuzz's default; spelled out so that build and run use the same flags
-# (a run then finds the binaries up to date).
-if ! cargo +nightly fuzz build --sanitizer=address; then
+# (a run then finds the binaries up to date). cargo-fuzz builds each crate as one codegen unit by
+# default, which leaves the crate under test compiling on one core for minutes; 16 units build it
+# on every core, for somewhat slower fuzzing per second.
+flags=(--sanitizer=address --codegen-units=16)
+if ! cargo +nightly fuzz build "${flags[@]}"; then
     echo "FAILED: the fuzz targets do not build"
     exit 1
 fi
@@ -44,7 +47,7 @@ run_one() {
     mkdir -p "$work" "$root/fuzz/artifacts/$t"
     # Leaks are reported by LeakSanitizer at the end of each input that allocated more than it
     # freed (-detect_leaks=1, the default).
-    cargo +nightly fuzz run --sanitizer=address "$t" "$work" "corpus/$t" -- \
+    cargo +nightly fuzz run "${flags[@]}" "$t" "$work" "corpus/$t" -- \
         -max_total_time="$seconds" -timeout="$timeout_s" -rss_limit_mb=4096 -detect_leaks=1 -print_final_stats=1 \
         >"$logs/$t.log" 2>&1
 }

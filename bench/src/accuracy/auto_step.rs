@@ -11,6 +11,7 @@
 
 use std::path::Path;
 
+use dem_step_monitor::dem::integrator::Integrator;
 use dem_step_monitor::model::Model;
 use dem_step_monitor::variables::{new_model_with, Value};
 
@@ -26,8 +27,9 @@ pub const TARGETS: [f64; 3] = [1e-2, 1e-3, 1e-4];
 pub const IMPACTS: [&str; 4] = ["impact", "impact_elastic", "impact_e0.5", "wall_impact"];
 
 /// The model of an impact scene with the adaptive step and a target.
-fn impact_model(setup: &ImpactSetup, target_error: f64) -> Model {
+fn impact_model(setup: &ImpactSetup, target_error: f64, integrator: Integrator) -> Model {
     let mut m = new_model_with(&[
+        ("integrator", Value::String(integrator.name())),
         ("dt", Value::Real(1e-3)),
         ("auto_step", Value::Boolean(true)),
         ("target_error", Value::Real(target_error)),
@@ -87,9 +89,9 @@ fn parabola_max(t: [f64; 3], y: [f64; 3]) -> f64 {
     y[1] + a * (tv - t[1]) * (tv - t[1]) + (2.0 * a * t[1] + b) * (tv - t[1])
 }
 
-pub fn adaptive_impact(setup: &ImpactSetup, target_error: f64) -> AdaptiveImpact {
+pub fn adaptive_impact(setup: &ImpactSetup, target_error: f64, integrator: Integrator) -> AdaptiveImpact {
     let c0 = cpu_seconds();
-    let mut m = impact_model(setup, target_error);
+    let mut m = impact_model(setup, target_error, integrator);
     let (mut prev_gap, _) = gap_and_speed(&m, setup.wall);
     let (mut t, mut start, mut end, mut rebound) = (0.0, None, None, f64::NAN);
     let mut samples: Vec<(f64, f64)> = Vec::new();
@@ -140,10 +142,10 @@ pub fn adaptive_impact(setup: &ImpactSetup, target_error: f64) -> AdaptiveImpact
 }
 
 /// The largest fixed dt of the sweep at which it and every finer run meet `target`, and its CPU time.
-fn best_fixed(setup: &ImpactSetup, t_h: f64, target: f64) -> (f64, f64) {
+fn best_fixed(setup: &ImpactSetup, t_h: f64, target: f64, integrator: Integrator) -> (f64, f64) {
     let mut best = (f64::NAN, f64::NAN);
     for n in target::sweep_n() {
-        let run = workprec::impact_run(setup, t_h / n);
+        let run = workprec::impact_run_with(setup, t_h / n, integrator);
         let v = &run.values;
         let x = &setup.exact;
         let rel = |p: f64, q: f64| (p - q).abs() / q.abs();
@@ -162,11 +164,9 @@ fn best_fixed(setup: &ImpactSetup, t_h: f64, target: f64) -> (f64, f64) {
 }
 
 pub fn target_check(out: &Path, integrator: &str) -> std::io::Result<String> {
-    if integrator != "liggghts" {
-        return Err(std::io::Error::other(format!("integrator \"{integrator}\": this build has only \"liggghts\"")));
-    }
+    let scheme = Integrator::parse(integrator).map_err(std::io::Error::other)?;
     let mut csv = Csv::create(
-        &out.join("target_check.csv"),
+        &out.join(target::suffixed("target_check", scheme, "csv")),
         &[
             "integrator",
             "scene",
@@ -197,9 +197,9 @@ pub fn target_check(out: &Path, integrator: &str) -> std::io::Result<String> {
         let mon = dem_step_monitor::monitor::Monitor::new(&w, false);
         let t_h = mon.check(&w, 1.0, &dem_testkit::stress::default_settings(workprec::SKIN)).hertz_time;
         for target in TARGETS {
-            let r = adaptive_impact(&setup, target);
+            let r = adaptive_impact(&setup, target, scheme);
             let e_max = r.errors.iter().cloned().fold(0.0, f64::max);
-            let (best, best_cpu) = best_fixed(&setup, t_h, target);
+            let (best, best_cpu) = best_fixed(&setup, t_h, target, scheme);
             let over = e_max / target;
             if over > worst.0 {
                 worst = (over, format!("{name} at target {target:e}"));

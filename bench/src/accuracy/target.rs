@@ -15,6 +15,7 @@
 use std::path::Path;
 
 use dem_step_monitor::accuracy_target;
+use dem_step_monitor::dem::integrator::Integrator;
 use dem_step_monitor::dem::material::PairProps;
 use dem_step_monitor::dem::scene::Scene;
 use dem_step_monitor::dem::world::World;
@@ -107,7 +108,7 @@ fn errors(s: &ImpactSetup, run: &workprec::Run) -> f64 {
 }
 
 /// One curve of the relation: (N, fraction_h, fraction_r, worst error over the phases).
-pub fn curve(e: f64, wall: bool) -> Vec<(f64, f64, f64, f64)> {
+pub fn curve(e: f64, wall: bool, integrator: Integrator) -> Vec<(f64, f64, f64, f64)> {
     let (t_h, t_r, v_rel) = times(&impact_with(e, wall, None));
     // Travel per step towards the contact: both spheres (v_rel) or one onto the floor (v_rel / 2).
     let closing = if wall { 0.5 * v_rel } else { v_rel };
@@ -119,7 +120,7 @@ pub fn curve(e: f64, wall: bool) -> Vec<(f64, f64, f64, f64)> {
                 .map(|k| {
                     let gap = (APPROACH + k as f64 / PHASES as f64) * closing * dt;
                     let s = setup_for(impact_with(e, wall, Some(gap)));
-                    errors(&s, &workprec::impact_run(&s, dt))
+                    errors(&s, &workprec::impact_run_with(&s, dt, integrator))
                 })
                 .fold(0.0f64, f64::max);
             (n, dt / t_h, dt / t_r, worst)
@@ -145,16 +146,17 @@ fn frontier(c: &[(f64, f64, f64, f64)], level: f64) -> Option<(f64, f64)> {
 /// Measure the relation, write docs/accuracy/target_relation.csv, and return the summary with the
 /// table's Rust source.
 pub fn relation(out: &Path, integrator: &str) -> std::io::Result<String> {
+    let scheme = Integrator::parse(integrator).map_err(std::io::Error::other)?;
     let mut csv = Csv::create(
-        &out.join("target_relation.csv"),
+        &out.join(suffixed("target_relation", scheme, "csv")),
         &["integrator", "restitution", "scene", "th_over_dt", "fraction_h", "fraction_r", "error"],
     )?;
     let mut text = format!(
         "Work-precision relation for `target_error`, integrator \"{integrator}\": for each restitution, the largest fractions at which every impact at that dt or finer (sphere-sphere and sphere-floor, {PHASES} touch phases) met the error level (largest relative error of rebound speed, maximum overlap and duration).\n\nRust rows for `dem_step_monitor::accuracy_target::RELATIONS` (error, fraction_h, fraction_r):\n\n```rust\n"
     );
     for &e in &RESTITUTIONS {
-        let sphere = curve(e, false);
-        let wall = curve(e, true);
+        let sphere = curve(e, false, scheme);
+        let wall = curve(e, true, scheme);
         for (name, c) in [("impact", &sphere), ("wall_impact", &wall)] {
             for &(n, fh, fr, err) in c.iter() {
                 csv.row(vec![integrator.into(), e.into(), name.into(), n.into(), fh.into(), fr.into(), err.into()])?;
@@ -171,4 +173,13 @@ pub fn relation(out: &Path, integrator: &str) -> std::io::Result<String> {
     }
     text.push_str("```\n");
     Ok(text)
+}
+
+/// `stem.ext` for the default integrator, `stem_<integrator>.ext` for another one, so that each
+/// scheme's results stand side by side.
+pub fn suffixed(stem: &str, integrator: Integrator, ext: &str) -> String {
+    match integrator {
+        Integrator::Liggghts => format!("{stem}.{ext}"),
+        other => format!("{stem}_{}.{ext}", other.name()),
+    }
 }

@@ -37,6 +37,7 @@
 
 use std::path::Path;
 
+use dem_step_monitor::dem::integrator::Integrator;
 use dem_step_monitor::dem::material::PairProps;
 use dem_step_monitor::dem::scene::Scene;
 use dem_step_monitor::dem::world::World;
@@ -203,8 +204,14 @@ pub fn impact_setup(name: &str) -> ImpactSetup {
 
 /// Run an impact at step dt and measure it.
 pub fn impact_run(s: &ImpactSetup, dt: f64) -> Run {
+    impact_run_with(s, dt, Integrator::Liggghts)
+}
+
+/// `impact_run` with the given integrator.
+pub fn impact_run_with(s: &ImpactSetup, dt: f64, integrator: Integrator) -> Run {
     let (t0, c0) = (std::time::Instant::now(), cpu_seconds());
     let mut w = World::new(&s.scene, SKIN).expect("scene");
+    w.set_integrator(integrator);
     w.set_wall_velocity(0.0);
     let mut tr = Tracker::new(&w, dt);
     let (mut prev_gap, _) = impact_state(&w, s.wall);

@@ -115,12 +115,14 @@ fn main() -> std::io::Result<()> {
         Command::TargetRelation { integrator } => {
             let text = target::relation(&cli.out, &integrator)?;
             println!("{text}");
-            std::fs::write(cli.out.join("target_relation_summary.md"), text)?;
+            let scheme = dem_step_monitor::dem::integrator::Integrator::parse(&integrator).map_err(std::io::Error::other)?;
+            std::fs::write(cli.out.join(target::suffixed("target_relation_summary", scheme, "md")), text)?;
         }
         Command::TargetCheck { integrator } => {
             let text = auto_step::target_check(&cli.out, &integrator)?;
             println!("{text}");
-            std::fs::write(cli.out.join("target_check_summary.md"), text)?;
+            let scheme = dem_step_monitor::dem::integrator::Integrator::parse(&integrator).map_err(std::io::Error::other)?;
+            std::fs::write(cli.out.join(target::suffixed("target_check_summary", scheme, "md")), text)?;
         }
         Command::AutoStress => {
             let text = auto_step::stress(&cli.out)?;
