@@ -20,10 +20,8 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root/fuzz"
 
 # -sanitizer=address is cargo-fuzz's default; spelled out so that build and run use the same flags
-# (a run then finds the binaries up to date). cargo-fuzz builds each crate as one codegen unit by
-# default, which leaves the crate under test compiling on one core for minutes; 16 units build it
-# on every core, for somewhat slower fuzzing per second.
-flags=(--sanitizer=address --codegen-units=16)
+# (a run then finds the binaries up to date).
+flags=(--sanitizer=address)
 if ! cargo +nightly fuzz build "${flags[@]}"; then
     echo "FAILED: the fuzz targets do not build"
     exit 1
